@@ -1,0 +1,26 @@
+"""Trainers, registered in one place. Each entry point is ``train(cfg, run) -> policy``."""
+
+from __future__ import annotations
+
+from benchmark.registry import register_trainer
+
+register_trainer(
+    name="ppo",
+    entry_point="baselines.trainers.ppo:train",
+    description="PPO with FGPrompt/ZER hyper-parameters over vectorised envs",
+)
+register_trainer(
+    name="ddppo",
+    entry_point="baselines.trainers.ddppo:train",
+    description="decentralised distributed PPO over torch.distributed (launch with torchrun)",
+)
+register_trainer(
+    name="bc",
+    entry_point="baselines.trainers.bc:train",
+    description="behaviour cloning from oracle demonstrations stored as a LeRobotDataset",
+)
+register_trainer(
+    name="dagger",
+    entry_point="baselines.trainers.dagger:train",
+    description="DAgger: roll out, relabel with the oracle, aggregate, retrain",
+)

@@ -1,0 +1,60 @@
+"""``python -m benchmark``: the suite's command line.
+
+Each subcommand is a module in ``benchmark/commands/`` with ``NAME``, ``HELP``,
+``add_arguments(parser)`` and ``main(args) -> int``; add new ones to ``COMMANDS``.
+Every user error is printed as one line and exits with code 2 (see ``benchmark.errors``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from benchmark.errors import UsageError
+
+COMMANDS = (
+    "benchmark.commands.list_cmd",
+    "benchmark.commands.run",
+    "benchmark.commands.tables",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad option is one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"error: {self.prog}: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="benchmark",
+        description="FGPrompt Bench: tasks x agents x trainers, runs and the paper's tables",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for module_name in COMMANDS:
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_main=module.main)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._main(args) or 0)
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of ``python -m benchmark`` (one module each; see benchmark/cli.py)."""

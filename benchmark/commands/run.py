@@ -1,0 +1,118 @@
+"""``benchmark run``: train (if the agent learns), evaluate and record one run.
+
+Everything the user typed is checked before anything is created on disk: task, agent
+and variant, trainer, profile, every ``--set`` key and value, the rendering device, and
+whether a run with this identity is already recorded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from benchmark import config as config_mod
+from benchmark import graphics
+from benchmark.errors import UsageError
+from benchmark.registry import (
+    AGENTS,
+    PROFILES,
+    TASKS,
+    TRAINERS,
+    load_builtins,
+    resolve_agent,
+)
+
+NAME = "run"
+HELP = "train and/or evaluate one (task, agent[:variant], trainer, profile, seed) and record it"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
+    parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
+    parser.add_argument(
+        "--trainer", default=None, help="ppo, ddppo, bc or dagger (default: ppo for learned agents)"
+    )
+    parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field, e.g. --set ppo.lr=1e-4 (repeatable)",
+    )
+    parser.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a recorded run (the old record is moved to results/runs/.replaced/)",
+    )
+    parser.add_argument(
+        "--skip-recorded",
+        action="store_true",
+        help="if this run is already recorded, print it and stop; if interrupted, resume it",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
+    """Check every name and override in ``args``; return the resolved config."""
+    load_builtins()
+    task = TASKS.get(args.task)
+    agent_spec, variant = resolve_agent(args.agent)
+    profile = PROFILES.get(args.profile)
+    if agent_spec.trainable:
+        trainer = args.trainer or "ppo"
+        TRAINERS.get(trainer)
+    else:
+        if args.trainer not in (None, "none"):
+            raise UsageError(
+                f"agent '{agent_spec.name}' is a reference agent and is not trained; "
+                f"drop --trainer {args.trainer}"
+            )
+        trainer = "none"
+    agent = agent_spec.name if variant == "default" else f"{agent_spec.name}:{variant}"
+    cfg = config_mod.RunConfig(
+        task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
+    )
+    cfg = config_mod.apply_overrides(cfg, dict(profile.overrides))
+    return config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
+
+
+def main(args: argparse.Namespace) -> int:
+    cfg = resolve_config(args)
+    task = TASKS.get(cfg.task)
+    agent_spec, _ = resolve_agent(cfg.agent)
+    # Fail on anything missing before a run directory exists.
+    graphics.require(task.renderer)
+    trainer_fn = TRAINERS.load(cfg.trainer) if cfg.trainer != "none" else None
+    agent_factory = AGENTS.load(agent_spec.name)
+    TASKS.load(task.name)
+
+    from benchmark import evaluation, reporting
+    from benchmark.runs import Run, results_root, run_id
+
+    resume = args.resume
+    if args.skip_recorded:
+        existing = Run(results_root() / "runs" / run_id(cfg), cfg)
+        if existing.finished:
+            print(f"run {existing.id} already recorded; not rerun")
+            print(reporting.summary_table(existing))
+            return 0
+        resume = existing.path.exists()
+    run = Run.open(cfg, resume=resume, overwrite=args.overwrite)
+    print(f"run {run.id} -> {run.path}")
+    start = time.perf_counter()
+    if trainer_fn is not None:
+        make_agent = trainer_fn(cfg, run, progress=not args.no_progress)
+    else:
+
+        def make_agent():
+            return agent_factory(seed=cfg.seed)
+
+    episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
+    wall = time.perf_counter() - start
+    reporting.record_evaluation(run, episodes, wall_seconds=wall)
+    print(reporting.summary_table(run))
+    return 0

@@ -1,0 +1,28 @@
+"""``benchmark tables``: rebuild results/tables/ from recorded runs and results/paper/."""
+
+from __future__ import annotations
+
+import argparse
+
+from benchmark.registry import PROFILES, load_builtins
+
+NAME = "tables"
+HELP = "regenerate the paper's tables from recorded runs (ours beside the paper's numbers)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--profile", default=None, help="only use runs of this profile (default: all runs)"
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    load_builtins()
+    if args.profile is not None:
+        PROFILES.get(args.profile)
+    from benchmark.table_defs import TABLES
+    from benchmark.tables import build_all
+
+    written = build_all(TABLES, profile=args.profile)
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0

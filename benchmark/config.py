@@ -1,0 +1,248 @@
+"""Run configuration: dataclasses whose defaults reproduce the paper.
+
+A run's config is a tree of dataclasses. Each default cites its source. Profiles
+(``benchmark/profiles.py``) override a few fields; ``--set section.key=value`` overrides
+any other. Every key is checked against the tree and every value is parsed to the
+field's type, so a typo is an error, not a silently ignored option.
+
+Example:
+    >>> cfg = RunConfig(task="imagenav", agent="ef")
+    >>> apply_overrides(cfg, {"ppo.lr": "1e-4", "env.resolution": "64"}).ppo.lr
+    0.0001
+    >>> apply_overrides(cfg, {"ppo.learning_rate": "1"})
+    Traceback (most recent call last):
+    ...
+    benchmark.errors.UnknownNameError: unknown --set key 'ppo.learning_rate'; valid --set keys: ...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from benchmark.errors import UnknownNameError, UsageError
+
+
+@dataclass
+class EnvConfig:
+    """Observation and episode settings (REFERENCE.md 1; DESIGN.md "Tasks")."""
+
+    resolution: int = 128
+    """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
+    max_episode_steps: int = 1000
+    """Step cap while training (FGPrompt ppo config: 1000)."""
+    eval_max_episode_steps: int = 500
+    """Step cap while evaluating (FGPrompt eval config: 500)."""
+    train_dataset: str = "houses"
+    """Procedural scene dataset for training (the Gibson analog)."""
+
+
+@dataclass
+class PPOConfig:
+    """PPO / DD-PPO hyper-parameters (FGPrompt's ppo config; REFERENCE.md 1)."""
+
+    lr: float = 2.5e-4
+    eps: float = 1e-5
+    clip_param: float = 0.2
+    ppo_epoch: int = 2
+    num_mini_batch: int = 2
+    num_steps: int = 128
+    """Rollout length per environment."""
+    value_loss_coef: float = 0.5
+    entropy_coef: float = 0.01
+    max_grad_norm: float = 0.2
+    gamma: float = 0.99
+    tau: float = 0.95
+    """GAE lambda."""
+    use_linear_lr_decay: bool = False
+    sync_frac: float = 0.6
+    """DD-PPO preemption threshold."""
+    num_envs: int = 10
+    """Environments per process (the README command: 10 per GPU)."""
+
+
+@dataclass
+class ImitationConfig:
+    """BC / DAgger settings (no paper default for navigation; rearrangement: DAgger)."""
+
+    demos: int = 1000
+    """Oracle demonstration episodes recorded before training."""
+    lr: float = 3e-4
+    batch_episodes: int = 16
+    bptt: int = 16
+    """Truncated back-propagation length (steps per chunk)."""
+    epochs: int = 10
+    dagger_iterations: int = 10
+    dagger_episodes: int = 150
+    dagger_beta0: float = 0.5
+    """Initial oracle mixing probability; decays geometrically."""
+    dagger_beta_decay: float = 0.5
+    prev_action_input: bool = True
+
+
+@dataclass
+class TrainConfig:
+    total_steps: int = 500_000_000
+    """Environment steps (paper: 500M for the main table, 50M for ablations)."""
+    checkpoint_interval: int = 10_000_000
+    log_interval: int = 10
+
+
+@dataclass
+class EvalConfig:
+    episodes_per_difficulty: int = 1000
+    """Episodes per difficulty level and split (paper: 1k per level)."""
+    deterministic: bool = True
+    """Greedy actions (True) or seeded sampling (False)."""
+    workers: int = 1
+    splits: tuple[str, ...] = ()
+    """Override the task's evaluation splits, as 'dataset/split' strings; () = the task's."""
+
+
+@dataclass
+class RunConfig:
+    """One run: (task, agent, variant, trainer, profile, seed) plus the sections above."""
+
+    task: str
+    agent: str
+    trainer: str = "ppo"
+    profile: str = "paper"
+    seed: int = 0
+    device: str = "auto"
+    """'auto' picks CUDA when present, else CPU."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    il: ImitationConfig = field(default_factory=ImitationConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+
+# Fields fixed by the command line itself, not by --set.
+_IDENTITY = ("task", "agent", "trainer", "profile", "seed")
+
+
+def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
+    """All dotted keys that ``--set`` accepts, with their types."""
+    cls = type(cfg) if cfg is not None else RunConfig
+    hints = typing.get_type_hints(cls)
+    keys: dict[str, type] = {}
+    for f in dataclasses.fields(cls):
+        if not prefix and f.name in _IDENTITY:
+            continue
+        hint = hints[f.name]
+        if dataclasses.is_dataclass(hint):
+            keys.update(settable_keys(hint(), prefix + f.name + "."))
+        else:
+            keys[prefix + f.name] = hint
+    return keys
+
+
+def parse_value(key: str, raw: Any, hint: Any) -> Any:
+    """Parse a command-line string (or check a typed value) against the field type."""
+    is_tuple = typing.get_origin(hint) is tuple
+    if isinstance(raw, str):
+        value = _parse_str(key, raw, hint, is_tuple)
+    else:
+        value = tuple(raw) if is_tuple and isinstance(raw, list) else raw
+        if hint is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+    expected = tuple if is_tuple else hint
+    if not isinstance(value, expected) or (hint in (int, float) and isinstance(value, bool)):
+        raise UsageError(f"invalid value {raw!r} for --set {key}: expected {expected.__name__}")
+    if hint in (int, float) and value < 0:
+        raise UsageError(f"invalid value {raw!r} for --set {key}: must be >= 0")
+    return value
+
+
+def _parse_str(key: str, raw: str, hint: Any, is_tuple: bool) -> Any:
+    text = raw.strip()
+    if is_tuple:
+        return tuple(part.strip() for part in text.split(",") if part.strip())
+    if hint is bool:
+        if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+            raise UsageError(f"invalid value '{raw}' for --set {key}: expected true or false")
+        return text.lower() in ("true", "1", "yes")
+    if hint is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise UsageError(f"invalid value '{raw}' for --set {key}: expected float") from None
+    if hint is int:
+        try:
+            return int(text.replace("_", ""))
+        except ValueError:
+            pass
+        try:  # allow 5e6 for step counts, but not 2.5
+            as_float = float(text)
+        except ValueError:
+            as_float = float("nan")
+        if as_float.is_integer():
+            return int(as_float)
+        raise UsageError(f"invalid value '{raw}' for --set {key}: expected int")
+    return text
+
+
+def apply_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
+    """Return a copy of ``cfg`` with dotted-key overrides applied and type-checked."""
+    keys = settable_keys()
+    new = _deepcopy(cfg)
+    for key, raw in overrides.items():
+        if key not in keys:
+            raise UnknownNameError("--set key", key, keys)
+        value = parse_value(key, raw, keys[key])
+        *path, leaf = key.split(".")
+        target = new
+        for part in path:
+            target = getattr(target, part)
+        setattr(target, leaf, value)
+    return new
+
+
+def parse_set_args(items: list[str]) -> dict[str, str]:
+    """``["a.b=1", "c=x"]`` -> ``{"a.b": "1", "c": "x"}``; malformed items are errors."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise UsageError(f"--set expects key=value, got '{item}'")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(data: dict[str, Any]) -> RunConfig:
+    """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
+    base = RunConfig(**{k: data[k] for k in _IDENTITY})
+    rest = {k: v for k, v in _flatten(data).items() if k.split(".")[0] not in _IDENTITY}
+    return apply_overrides(base, rest)
+
+
+def to_json(cfg: RunConfig) -> str:
+    return json.dumps(to_dict(cfg), indent=2, sort_keys=True)
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            flat.update(_flatten(v, prefix + k + "."))
+        else:
+            flat[prefix + k] = tuple(v) if isinstance(v, list) else v
+    return flat
+
+
+def _deepcopy(cfg: RunConfig) -> RunConfig:
+    return dataclasses.replace(
+        cfg,
+        **{
+            f.name: dataclasses.replace(getattr(cfg, f.name))
+            for f in dataclasses.fields(cfg)
+            if dataclasses.is_dataclass(getattr(cfg, f.name))
+        },
+    )

@@ -1,0 +1,44 @@
+"""Errors that the command line reports as one line and exit code 2.
+
+Everything a user can get wrong (a name, a ``--set`` value, a checkpoint, a dataset, a
+missing graphics library) raises a :class:`UsageError` subclass with a message that names
+the bad value and, where there is a finite set, the valid ones.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class UsageError(Exception):
+    """Bad input from the user; the CLI prints ``str(err)`` on one line and exits 2."""
+
+    exit_code = 2
+
+
+class UnknownNameError(UsageError, KeyError):
+    """A name that is not registered (task, agent, variant, trainer, profile, key)."""
+
+    def __init__(self, kind: str, name: str, valid: Iterable[str], where: str = ""):
+        self.kind, self.name, self.valid = kind, name, sorted(valid)
+        hint = difflib.get_close_matches(name, self.valid, n=1)
+        did_you_mean = f" (did you mean '{hint[0]}'?)" if hint else ""
+        listing = ", ".join(self.valid) or "(none)"
+        where = f" {where}" if where else ""
+        super().__init__(f"unknown {kind} '{name}'{where}{did_you_mean}; valid {kind}s: {listing}")
+
+    def __str__(self) -> str:  # KeyError would otherwise quote the message
+        return str(self.args[0])
+
+
+class DuplicateNameError(ValueError):
+    """Registering a name twice is a programming error, not a user error."""
+
+
+class NotAvailableError(UsageError):
+    """A registered component whose implementation is not in this version."""
+
+
+class GraphicsUnavailableError(UsageError):
+    """No EGL (MiniWorld) or Vulkan (ManiSkill/SAPIEN) device could be opened."""

@@ -1,0 +1,53 @@
+"""Turn a run's per-episode evaluation rows into its summary and a printed table."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+from benchmark import stats
+from benchmark.runs import Run
+
+SUMMARY_METRICS = ("success", "spl", "soft_spl")
+
+
+def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) -> dict[str, Any]:
+    """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished)."""
+    run.write_episodes(episodes)
+    metrics = [m for m in SUMMARY_METRICS if m in episodes.columns]
+    table = stats.aggregate(episodes, metrics=metrics, seed=run.cfg.seed)
+    summary = {
+        "task": run.cfg.task,
+        "agent": run.cfg.agent,
+        "trainer": run.cfg.trainer,
+        "profile": run.cfg.profile,
+        "seed": run.cfg.seed,
+        "episodes": len(episodes),
+        "wall_seconds": round(wall_seconds, 2),
+        "metrics": metrics,
+        "aggregates": table.to_dict(orient="records"),
+    }
+    run.finish(summary)
+    return summary
+
+
+def summary_frame(summary: dict[str, Any]) -> pd.DataFrame:
+    """A printable frame: one row per (dataset, split, difficulty), metrics as 'mean [CI]'."""
+    rows = []
+    for agg in summary["aggregates"]:
+        row = {k: agg[k] for k in ("dataset", "split", "difficulty", "episodes") if k in agg}
+        for m in summary["metrics"]:
+            row[m.upper()] = stats.format_ci(agg[m], agg[f"{m}_lo"], agg[f"{m}_hi"])
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summary_table(run: Run) -> str:
+    summary = run.read_json("summary.json")
+    head = (
+        f"{summary['task']} / {summary['agent']} / trainer {summary['trainer']} / "
+        f"profile {summary['profile']} / seed {summary['seed']}: {summary['episodes']} episodes "
+        f"in {summary['wall_seconds']:.1f} s (ours; % with 95% bootstrap CI)"
+    )
+    return head + "\n" + summary_frame(summary).to_markdown(index=False)

@@ -1,0 +1,219 @@
+"""Run records under ``results/runs/<run id>/``.
+
+A run is (task, agent[:variant], trainer, profile, seed). Its directory holds:
+
+``config.json``     the resolved config (profile + ``--set`` applied)
+``meta.json``       git commit, package versions, python, platform, command line, times
+``curve.csv``       the training curve, one row per log interval
+``episodes.parquet`` one row per evaluation episode
+``summary.json``    aggregates; written last, so its presence means "finished"
+``checkpoint.pt``   trainer state for ``--resume`` (git-ignored, like other large files)
+
+Every file is written atomically (temp file + ``os.replace``), so an interrupted run
+never leaves a half-written record. A finished run is never replaced unless the caller
+asks (``overwrite=True``), and even then the old record is moved aside, not deleted.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import importlib.metadata
+import io
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from benchmark import config as config_mod
+from benchmark.errors import UsageError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = (
+    "torch", "numpy", "gymnasium", "miniworld", "mani-skill", "sapien", "lerobot",
+    "pandas", "opencv-python", "kornia", "mcap", "rliable",
+)  # fmt: skip
+
+
+def results_root() -> Path:
+    """``results/`` of the checkout; ``FGBENCH_RESULTS`` overrides (tests use a tmp dir)."""
+    return Path(os.environ.get("FGBENCH_RESULTS", REPO_ROOT / "results"))
+
+
+def run_id(cfg: config_mod.RunConfig) -> str:
+    agent = cfg.agent.replace(":", "-")
+    return f"{cfg.task}__{agent}__{cfg.trainer}__{cfg.profile}__seed{cfg.seed}"
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    atomic_write_bytes(
+        path, (json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n").encode()
+    )
+
+
+def git_commit() -> dict[str, Any]:
+    def git(*args: str) -> str:
+        out = subprocess.run(
+            ["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, check=False
+        )
+        return out.stdout.strip() if out.returncode == 0 else ""
+
+    commit = git("rev-parse", "HEAD")
+    return {"commit": commit or None, "dirty": bool(git("status", "--porcelain", "-uno"))}
+
+
+def package_versions() -> dict[str, str | None]:
+    versions: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
+@dataclass
+class Run:
+    """An open run directory. Create with :meth:`open`."""
+
+    path: Path
+    cfg: config_mod.RunConfig
+
+    @property
+    def id(self) -> str:
+        return self.path.name
+
+    @property
+    def finished(self) -> bool:
+        return (self.path / "summary.json").exists()
+
+    @classmethod
+    def open(
+        cls,
+        cfg: config_mod.RunConfig,
+        *,
+        resume: bool = False,
+        overwrite: bool = False,
+        root: Path | None = None,
+    ) -> Run:
+        """Start, resume or (explicitly) replace the record of ``cfg``'s run."""
+        if resume and overwrite:
+            raise UsageError("--resume and --overwrite exclude each other")
+        path = (root or results_root() / "runs") / run_id(cfg)
+        run = cls(path, cfg)
+        if path.exists():
+            if overwrite:
+                stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+                aside = path.parent / ".replaced" / f"{path.name}.{stamp}"
+                aside.parent.mkdir(parents=True, exist_ok=True)
+                shutil.move(str(path), str(aside))
+            elif run.finished:
+                raise UsageError(
+                    f"run {path.name} is already recorded at {path}; "
+                    "pass --overwrite to replace it (the old record is moved to runs/.replaced/)"
+                )
+            elif not resume:
+                raise UsageError(
+                    f"an unfinished run {path.name} exists at {path}; pass --resume to continue "
+                    "it or --overwrite to start over"
+                )
+            else:
+                run._check_config_matches()
+        elif resume:
+            raise UsageError(f"nothing to resume: no run {path.name} at {path}")
+        path.mkdir(parents=True, exist_ok=True)
+        if not (path / "config.json").exists():
+            atomic_write_json(path / "config.json", config_mod.to_dict(cfg))
+        meta = run.read_json("meta.json") if (path / "meta.json").exists() else {}
+        meta.setdefault("started", _now())
+        meta.setdefault("sessions", []).append(
+            {"started": _now(), "argv": sys.argv, "resume": resume, **git_commit()}
+        )
+        meta.update(
+            python=platform.python_version(),
+            platform=platform.platform(),
+            packages=package_versions(),
+        )
+        atomic_write_json(path / "meta.json", meta)
+        return run
+
+    def _check_config_matches(self) -> None:
+        stored_path = self.path / "config.json"
+        try:
+            stored = json.loads(stored_path.read_text())
+        except (OSError, ValueError) as err:
+            raise UsageError(
+                f"cannot resume {self.id}: {stored_path} is unreadable ({err})"
+            ) from None
+        now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
+        diff = sorted(
+            k
+            for k in set(_flat(stored)) | set(_flat(now))
+            if _flat(stored).get(k) != _flat(now).get(k)
+        )
+        if diff:
+            raise UsageError(
+                f"cannot resume {self.id}: its recorded config differs in {', '.join(diff)}; "
+                "use the same --profile/--set, or --overwrite"
+            )
+
+    # --- files -----------------------------------------------------------------------
+    def read_json(self, name: str) -> Any:
+        return json.loads((self.path / name).read_text())
+
+    def write_json(self, name: str, obj: Any) -> None:
+        atomic_write_json(self.path / name, obj)
+
+    def write_episodes(self, episodes: pd.DataFrame) -> Path:
+        buf = io.BytesIO()
+        episodes.to_parquet(buf, index=False)
+        atomic_write_bytes(self.path / "episodes.parquet", buf.getvalue())
+        return self.path / "episodes.parquet"
+
+    def append_curve(self, row: dict[str, Any]) -> None:
+        """Append a training-curve row (rewrites the small CSV atomically)."""
+        path = self.path / "curve.csv"
+        old = pd.read_csv(path) if path.exists() else pd.DataFrame()
+        new = pd.concat([old, pd.DataFrame([row])], ignore_index=True)
+        atomic_write_bytes(path, new.to_csv(index=False).encode())
+
+    def finish(self, summary: dict[str, Any]) -> None:
+        meta = self.read_json("meta.json")
+        meta["finished"] = _now()
+        self.write_json("meta.json", meta)
+        self.write_json("summary.json", {"run": self.id, **summary})
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, prefix + k + "."))
+        else:
+            out[prefix + k] = v
+    return out

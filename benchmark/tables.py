@@ -1,0 +1,146 @@
+"""Regenerate results tables from recorded runs, with the paper's numbers beside ours.
+
+A :class:`TableDef` says which paper table (``results/paper/<file>.csv``, long format:
+method, setting, metric, value, unit, notes) it mirrors, which of our runs fill each row,
+and which of the paper's claims it tests. ``build_all`` writes Markdown, LaTeX and CSV
+under ``results/tables/``. Our cells are means over seeds of the runs' overall rows with a
+95% bootstrap CI over their pooled episodes; a row without a recorded run says so.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from benchmark import stats
+from benchmark.runs import atomic_write_bytes, results_root
+
+
+@dataclass(frozen=True)
+class Row:
+    label: str
+    """Our row label."""
+    paper_method: str | None
+    """The paper's row label (``method`` column), or None for rows the paper lacks."""
+    task: str
+    agent: str
+
+
+@dataclass(frozen=True)
+class Claim:
+    text: str
+    better: str
+    """Row label that should be better..."""
+    worse: str
+    """...than this one,"""
+    metric: str
+    """on this metric (lower_is_better flips it)."""
+    lower_is_better: bool = False
+
+
+@dataclass(frozen=True)
+class TableDef:
+    name: str
+    title: str
+    paper_file: str
+    rows: tuple[Row, ...]
+    metrics: tuple[tuple[str, str], ...]
+    """(paper metric name, our episode column) pairs."""
+    splits: tuple[str, ...] = ("houses/val",)
+    claims: tuple[Claim, ...] = ()
+    paper_label: str = "paper (Gibson)"
+    scale: dict[str, float] = field(default_factory=dict)
+    """Our column -> factor to the paper's unit (default 100: fractions to %)."""
+
+
+def load_runs(root: Path | None = None) -> pd.DataFrame:
+    """All finished runs' episodes, one row per episode, with run identity columns."""
+    runs_dir = (root or results_root()) / "runs"
+    frames = []
+    for summary_path in sorted(runs_dir.glob("*/summary.json")):
+        summary = json.loads(summary_path.read_text())
+        episodes_path = summary_path.parent / "episodes.parquet"
+        if not episodes_path.exists():
+            continue
+        df = pd.read_parquet(episodes_path)
+        for key in ("agent", "trainer", "profile", "seed"):
+            df[f"run_{key}"] = summary[key]
+        df["run_task"] = summary["task"]
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def build_table(
+    table: TableDef, episodes: pd.DataFrame, paper_dir: Path, profile: str | None = None
+) -> tuple[pd.DataFrame, list[str]]:
+    """The table as a frame (one row per Row) and one verdict line per claim."""
+    paper = pd.read_csv(paper_dir / table.paper_file)
+    out_rows, means = [], {}
+    for row in table.rows:
+        out = {"method": row.label}
+        sel = _select(episodes, row, table.splits, profile)
+        seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
+        out["seeds"] = len(seeds)
+        for paper_metric, column in table.metrics:
+            scale = table.scale.get(column, 100.0)
+            p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)]
+            out[f"{paper_metric} ({table.paper_label})"] = (
+                f"{p['value'].iloc[0]:g}" if len(p) else "-"
+            )
+            if len(sel) and column in sel:
+                mean, lo, hi = stats.bootstrap_ci(sel[column].to_numpy(float))
+                means[(row.label, paper_metric)] = mean
+                out[f"{paper_metric} (ours)"] = stats.format_ci(mean, lo, hi, scale=scale)
+            else:
+                out[f"{paper_metric} (ours)"] = "not run"
+        out_rows.append(out)
+    verdicts = [_verdict(c, means) for c in table.claims]
+    return pd.DataFrame(out_rows), verdicts
+
+
+def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: str | None):
+    if episodes.empty:
+        return episodes
+    mask = (episodes["run_task"] == row.task) & (episodes["run_agent"] == row.agent)
+    mask &= (episodes["dataset"] + "/" + episodes["split"]).isin(splits)
+    if profile:
+        mask &= episodes["run_profile"] == profile
+    return episodes[mask]
+
+
+def _verdict(claim: Claim, means: dict[tuple[str, str], float]) -> str:
+    a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
+    if a is None or b is None:
+        return f"- {claim.text}: untested (missing runs)"
+    holds = a < b if claim.lower_is_better else a > b
+    word = "agrees" if holds else "disagrees"
+    return f"- {claim.text}: ours {word} ({claim.metric} {a * 100:.1f} vs {b * 100:.1f})"
+
+
+def write_table(table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path) -> None:
+    md = [f"# {table.title}", "", frame.to_markdown(index=False), "", "Claims:", *verdicts, ""]
+    atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
+    atomic_write_bytes(out_dir / f"{table.name}.csv", frame.to_csv(index=False).encode())
+    tex = frame.to_latex(index=False, escape=True, caption=table.title, label=f"tab:{table.name}")
+    atomic_write_bytes(out_dir / f"{table.name}.tex", tex.encode())
+
+
+def build_all(
+    tables: tuple[TableDef, ...],
+    root: Path | None = None,
+    profile: str | None = None,
+    echo: Callable[[str], None] = print,
+) -> list[Path]:
+    root = root or results_root()
+    episodes = load_runs(root)
+    written = []
+    for table in tables:
+        frame, verdicts = build_table(table, episodes, root / "paper", profile)
+        write_table(table, frame, verdicts, root / "tables")
+        echo(f"## {table.title}\n{frame.to_markdown(index=False)}\n" + "\n".join(verdicts))
+        written.append(root / "tables" / f"{table.name}.md")
+    return written

@@ -1,0 +1,125 @@
+"""nox sessions of the suite: tests, smoke, demo, ablations, tables, bench, lint.
+
+All sessions share the one environment in ``.venv`` that ``scripts/bootstrap.sh``
+creates (torch and its CUDA libraries are ~9 GB; installing them per session would cost
+minutes and disk each time). Each session first re-runs the bootstrap, which returns at
+once when ``pyproject.toml`` has not changed. Use ``nox -s NAME`` or, without nox on
+PATH, ``.venv/bin/python -m nox -s NAME``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import nox
+
+ROOT = Path(__file__).resolve().parent
+PY = str(ROOT / ".venv" / "bin" / "python")
+nox.options.default_venv_backend = "none"
+nox.options.sessions = ["lint", "tests"]
+
+
+def _env(session: nox.Session) -> None:
+    session.run("bash", str(ROOT / "scripts" / "bootstrap.sh"), external=True)
+
+
+def _bench(session: nox.Session, *args: str) -> None:
+    session.run(PY, "-m", "benchmark", *args, external=True)
+
+
+@nox.session
+def tests(session: nox.Session) -> None:
+    """The default test suite (not slow, not gpu): the README's test command runs this."""
+    _env(session)
+    session.run(PY, "-m", "pytest", "-p", "no:cacheprovider", *session.posargs, external=True)
+
+
+@nox.session
+def lint(session: nox.Session) -> None:
+    """ruff check and ruff format --check."""
+    _env(session)
+    session.run(PY, "-m", "ruff", "check", ".", external=True)
+    session.run(PY, "-m", "ruff", "format", "--check", ".", external=True)
+
+
+@nox.session
+def bench(session: nox.Session) -> None:
+    """pytest-benchmark figures (env steps/s, agent forward/backward, matchers, ...)."""
+    _env(session)
+    session.run(
+        PY, "-m", "pytest", "tests/benchmarks", "--benchmark-only", "-m", "not gpu",
+        "-p", "no:cacheprovider", "--benchmark-columns=mean,stddev,ops,rounds",
+        *session.posargs, external=True,
+    )  # fmt: skip
+
+
+def _available_runs() -> tuple[list[tuple[str, str]], list[str]]:
+    """Every (task, agent) pair whose implementation exists, and what was skipped."""
+    sys.path.insert(0, str(ROOT))
+    from benchmark.registry import AGENTS, TASKS, TRAINERS, load_builtins
+
+    load_builtins()
+    pairs, skipped = [], []
+    for task in TASKS:
+        for agent in AGENTS:
+            missing = [
+                n
+                for n, ok in (
+                    (f"task {task.name}", TASKS.available(task.name)),
+                    (f"agent {agent.name}", AGENTS.available(agent.name)),
+                    ("trainer ppo", not agent.trainable or TRAINERS.available("ppo")),
+                )
+                if not ok
+            ]
+            if missing:
+                skipped.append(f"{task.name} x {agent.name} ({', '.join(missing)} not implemented)")
+            else:
+                pairs.append((task.name, agent.name))
+    return pairs, skipped
+
+
+@nox.session
+def smoke(session: nox.Session) -> None:
+    """Every implemented task x agent end-to-end on the smoke profile (CI-sized)."""
+    _env(session)
+    pairs, skipped = _available_runs()
+    for line in skipped:
+        session.log(f"skip {line}")
+    for task, agent in pairs:
+        _bench(session, "run", "--task", task, "--agent", agent, "--profile", "smoke",
+               "--overwrite", "--no-progress")  # fmt: skip
+
+
+@nox.session
+def demo(session: nox.Session) -> None:
+    """The README's main job: short real runs on the smoke profile, then their table."""
+    _env(session)
+    for agent in ("oracle", "blind"):
+        _bench(session, "run", "--task", "imagenav", "--agent", agent, "--profile", "smoke",
+               "--overwrite", *session.posargs)  # fmt: skip
+
+
+@nox.session
+def ablations(session: nox.Session) -> None:
+    """The runs behind the paper's tables, then the tables: ``nox -s ablations -- mini``."""
+    _env(session)
+    profile = session.posargs[0] if session.posargs else "smoke"
+    sys.path.insert(0, str(ROOT))
+    from benchmark.table_defs import TABLES
+
+    for table in TABLES:
+        for row in table.rows:
+            # Smoke runs are cheap and git-ignored: redo them. Real runs are kept: a finished
+            # one is reused, an interrupted one resumed.
+            flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
+            _bench(session, "run", "--task", row.task, "--agent", row.agent,
+                   "--profile", profile, flag)  # fmt: skip
+    _bench(session, "tables", "--profile", profile)
+
+
+@nox.session
+def tables(session: nox.Session) -> None:
+    """Rebuild results/tables/ from recorded runs."""
+    _env(session)
+    _bench(session, "tables", *session.posargs)

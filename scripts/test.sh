@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# The README's test command: system set-up, the shared .venv, then the default test suite
+# (everything not marked slow or gpu). Extra arguments go to pytest, e.g. -m slow.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup-system.sh
+bash scripts/bootstrap.sh
+exec .venv/bin/python -m nox --no-venv -s tests -- "$@"

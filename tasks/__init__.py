@@ -1,0 +1,46 @@
+"""Environments of the suite, registered in one place.
+
+Every task is registered twice: in the suite's registry (short name used by
+``benchmark run --task``) and with gymnasium (``gymnasium.make("fgbench/ImageNav-v0")``).
+Entry points are lazy strings, so importing this package imports no simulator.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from benchmark.registry import register_task
+
+_NAV_SPLITS = (("houses", "val"), ("houses-large", "val"), ("houses-novel", "val"))
+
+_TASKS = (
+    dict(
+        name="imagenav",
+        gym_id="fgbench/ImageNav-v0",
+        entry_point="tasks.imagenav:ImageNavEnv",
+        description="ImageNav on procedural MiniWorld houses: 1 RGB camera, goal at the goal pose",
+        renderer="egl",
+        eval_splits=_NAV_SPLITS,
+    ),
+    dict(
+        name="imagenav-pano",
+        gym_id="fgbench/ImageNavPano-v0",
+        entry_point="tasks.imagenav:ImageNavPanoEnv",
+        description="panoramic ImageNav: front/left/right/back cameras, goal = front view",
+        renderer="egl",
+        eval_splits=_NAV_SPLITS,
+    ),
+    dict(
+        name="imagenav-perturbed",
+        gym_id="fgbench/ImageNavPerturbed-v0",
+        entry_point="tasks.imagenav:ImageNavPerturbedEnv",
+        description="ImageNav, perturbed goal camera: height U(0.8,1.5) m, pitch +-5, HFOV 60-120",
+        renderer="egl",
+        eval_splits=(("houses", "val"),),
+    ),
+)
+
+for _task in _TASKS:
+    _spec = register_task(**_task)
+    if _spec.gym_id not in gymnasium.registry:
+        gymnasium.register(id=_spec.gym_id, entry_point=_spec.entry_point)

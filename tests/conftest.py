@@ -1,0 +1,30 @@
+"""Shared fixtures: an isolated results directory, and a CLI runner in-process."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture
+def results_dir(tmp_path, monkeypatch):
+    """Point the run store at a temporary results/ so tests never touch the real one."""
+    root = tmp_path / "results"
+    (root / "runs").mkdir(parents=True)
+    monkeypatch.setenv("FGBENCH_RESULTS", str(root))
+    return root
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run ``python -m benchmark ARGS`` in-process; returns (exit code, stdout, stderr)."""
+    from benchmark.cli import main
+
+    def run(*args: str):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse exits for --help and bad options
+            code = exc.code
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

@@ -1,0 +1,87 @@
+"""The command line: listing, and every user error as one line with exit code 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from benchmark import graphics
+from benchmark.registry import AGENTS, PROFILES, TASKS, TRAINERS, load_builtins
+
+
+def assert_one_line_error(code, out, err, *needles):
+    assert code == 2, (code, out, err)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: ")
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def test_list_prints_every_registered_name(cli):
+    code, out, _ = cli("list", "--no-params")
+    assert code == 0
+    load_builtins()
+    for name in [*TASKS.names(), *TRAINERS.names(), *PROFILES.names()]:
+        assert f"  {name} " in out
+    for agent in AGENTS:
+        for variant in agent.variants:
+            label = agent.name if variant == "default" else f"{agent.name}:{variant}"
+            assert f"  {label} " in out
+
+
+def test_unknown_task_as_a_subprocess(results_dir):
+    # The exact command of the issue, as a user would type it.
+    proc = subprocess.run(
+        [sys.executable, "-m", "benchmark", "run", "--task", "nope", "--agent", "ef"],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+    )
+    assert_one_line_error(proc.returncode, proc.stdout, proc.stderr, "'nope'", "imagenav")
+    assert proc.stderr.strip() == (
+        "error: unknown task 'nope'; valid tasks: imagenav, imagenav-pano, imagenav-perturbed"
+    )
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["--task", "imagenav", "--agent", "eff"], ["unknown agent 'eff'", "did you mean 'ef'"]),
+        (["--task", "imagenav", "--agent", "mf:deep"], ["variant 'deep'", "depth2"]),
+        (["--task", "imagenav", "--agent", "ef", "--profile", "huge"], ["'huge'", "smoke"]),
+        (["--task", "imagenav", "--agent", "ef", "--trainer", "sgd"], ["trainer 'sgd'", "ppo"]),
+        (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lrr=1"], ["'ppo.lrr'", "ppo.lr"]),
+        (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lr=abc"], ["'abc'", "float"]),
+        (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lr"], ["key=value"]),
+        (["--task", "imagenav", "--agent", "oracle", "--trainer", "ppo"], ["not trained"]),
+        (["--task", "imagenav", "--agent", "ef", "--bogus"], ["--bogus"]),
+        (["--task", "imagenav"], ["--agent"]),
+    ],
+)
+def test_run_bad_input_is_one_line_exit_2(cli, results_dir, args, needles):
+    code, out, err = cli("run", *args)
+    assert_one_line_error(code, out, err, *needles)
+    assert list((results_dir / "runs").iterdir()) == []  # nothing was created
+
+
+def test_unknown_subcommand(cli):
+    code, out, err = cli("frobnicate")
+    assert_one_line_error(code, out, err, "frobnicate")
+
+
+def test_tables_unknown_profile(cli):
+    assert_one_line_error(*cli("tables", "--profile", "nope"), "'nope'", "mini")
+
+
+def test_missing_egl_names_setup_script(cli, results_dir, monkeypatch):
+    monkeypatch.setenv("FGBENCH_LIBEGL", "libEGL-does-not-exist.so.1")
+    graphics.require_egl.cache_clear()
+    try:
+        code, out, err = cli("run", "--task", "imagenav", "--agent", "oracle", "--profile", "smoke")
+    finally:
+        graphics.require_egl.cache_clear()
+    assert_one_line_error(code, out, err, "EGL", "scripts/setup-system.sh")
+    assert list((results_dir / "runs").iterdir()) == []

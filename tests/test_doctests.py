@@ -1,0 +1,18 @@
+"""Run the docstring examples of the core modules."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+
+import pytest
+
+
+@pytest.mark.parametrize(
+    "module", ["benchmark.registry", "benchmark.config", "benchmark.seeding", "benchmark.stats"]
+)
+def test_doctests(module):
+    result = doctest.testmod(
+        importlib.import_module(module), optionflags=doctest.ELLIPSIS, verbose=False
+    )
+    assert result.attempted > 0 and result.failed == 0

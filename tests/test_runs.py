@@ -1,0 +1,100 @@
+"""Run records: atomic files, no silent overwrite, resume checks the config."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from benchmark import config as c
+from benchmark import reporting
+from benchmark.errors import UsageError
+from benchmark.runs import Run, atomic_write_bytes, run_id
+
+
+def cfg(**over):
+    return c.apply_overrides(c.RunConfig(task="imagenav", agent="ef:edge", profile="smoke"), over)
+
+
+def episodes(n=6):
+    return pd.DataFrame(
+        {
+            "task": ["imagenav"] * n,
+            "dataset": ["houses"] * n,
+            "split": ["val"] * n,
+            "difficulty": (["easy", "medium", "hard"] * n)[:n],
+            "episode_id": [str(i) for i in range(n)],
+            "success": [1.0, 0.0] * (n // 2),
+            "spl": [0.5, 0.0] * (n // 2),
+            "soft_spl": [0.7, 0.2] * (n // 2),
+        }
+    )
+
+
+def test_run_id_is_filesystem_safe():
+    assert run_id(cfg()) == "imagenav__ef-edge__ppo__smoke__seed0"
+
+
+def test_record_then_refuse_overwrite(results_dir):
+    run = Run.open(cfg())
+    assert json.loads((run.path / "config.json").read_text())["agent"] == "ef:edge"
+    meta = run.read_json("meta.json")
+    assert "torch" in meta["packages"] and meta["sessions"][0]["resume"] is False
+    summary = reporting.record_evaluation(run, episodes(), wall_seconds=1.5)
+    assert run.finished and summary["episodes"] == 6
+    overall = next(a for a in summary["aggregates"] if a["difficulty"] == "all")
+    assert overall["success"] == 0.5
+    before = (run.path / "summary.json").read_bytes()
+    with pytest.raises(UsageError, match=r"already recorded.*--overwrite"):
+        Run.open(cfg())
+    assert (run.path / "summary.json").read_bytes() == before
+    table = reporting.summary_table(run)
+    assert "SUCCESS" in table and "50.0 [" in table
+
+
+def test_overwrite_moves_old_record_aside(results_dir):
+    run = Run.open(cfg())
+    reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    again = Run.open(cfg(), overwrite=True)
+    assert not again.finished
+    kept = list((results_dir / "runs" / ".replaced").iterdir())
+    assert len(kept) == 1 and (kept[0] / "summary.json").exists()
+
+
+def test_unfinished_run_needs_resume_and_same_config(results_dir):
+    Run.open(cfg())
+    with pytest.raises(UsageError, match=r"unfinished run.*--resume"):
+        Run.open(cfg())
+    resumed = Run.open(cfg(), resume=True)
+    assert len(resumed.read_json("meta.json")["sessions"]) == 2
+    with pytest.raises(UsageError, match=r"differs in ppo.lr"):
+        Run.open(cfg(**{"ppo.lr": "0.1"}), resume=True)
+    with pytest.raises(UsageError, match="nothing to resume"):
+        Run.open(c.RunConfig(task="x", agent="y"), resume=True)
+    with pytest.raises(UsageError, match="exclude"):
+        Run.open(cfg(), resume=True, overwrite=True)
+
+
+def test_corrupt_config_on_resume_is_clear(results_dir):
+    run = Run.open(cfg())
+    (run.path / "config.json").write_text("{not json")
+    with pytest.raises(UsageError, match="unreadable"):
+        Run.open(cfg(), resume=True)
+
+
+def test_curve_appends(results_dir):
+    run = Run.open(cfg())
+    run.append_curve({"step": 1, "reward": 0.5})
+    run.append_curve({"step": 2, "reward": 0.7})
+    assert pd.read_csv(run.path / "curve.csv")["step"].tolist() == [1, 2]
+
+
+def test_atomic_write_leaves_no_partial_file(tmp_path):
+    target = tmp_path / "x.json"
+    atomic_write_bytes(target, b"old")
+
+    with pytest.raises(TypeError):
+        atomic_write_bytes(target, object())  # type: ignore[arg-type]
+    assert target.read_bytes() == b"old"
+    assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
