@@ -78,7 +78,8 @@ def build_table(
     table: TableDef, episodes: pd.DataFrame, paper_dir: Path, profile: str | None = None
 ) -> tuple[pd.DataFrame, list[str]]:
     """The table as a frame (one row per Row) and one verdict line per claim."""
-    paper = pd.read_csv(paper_dir / table.paper_file)
+    # Values as printed in the paper (13.0 stays "13.0").
+    paper = pd.read_csv(paper_dir / table.paper_file, dtype={"value": str})
     out_rows, means = [], {}
     for row in table.rows:
         out = {"method": row.label}
@@ -88,9 +89,7 @@ def build_table(
         for paper_metric, column in table.metrics:
             scale = table.scale.get(column, 100.0)
             p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)]
-            out[f"{paper_metric} ({table.paper_label})"] = (
-                f"{p['value'].iloc[0]:g}" if len(p) else "-"
-            )
+            out[f"{paper_metric} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
             if len(sel) and column in sel:
                 mean, lo, hi = stats.bootstrap_ci(sel[column].to_numpy(float))
                 means[(row.label, paper_metric)] = mean
@@ -122,7 +121,7 @@ def _verdict(claim: Claim, means: dict[tuple[str, str], float]) -> str:
 
 
 def write_table(table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path) -> None:
-    md = [f"# {table.title}", "", frame.to_markdown(index=False), "", "Claims:", *verdicts, ""]
+    md = [f"# {table.title}", "", _markdown(frame), "", "Claims:", *verdicts, ""]
     atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
     atomic_write_bytes(out_dir / f"{table.name}.csv", frame.to_csv(index=False).encode())
     tex = frame.to_latex(index=False, escape=True, caption=table.title, label=f"tab:{table.name}")
@@ -141,6 +140,11 @@ def build_all(
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
         write_table(table, frame, verdicts, root / "tables")
-        echo(f"## {table.title}\n{frame.to_markdown(index=False)}\n" + "\n".join(verdicts))
+        echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
         written.append(root / "tables" / f"{table.name}.md")
     return written
+
+
+def _markdown(frame: pd.DataFrame) -> str:
+    # disable_numparse keeps the paper's numbers as printed ("13.0", not "13").
+    return frame.to_markdown(index=False, disable_numparse=True)
