@@ -68,10 +68,10 @@ register_agent(
     description="FGPrompt-MF mid fusion: FiLM of observation stages by goal activations",
     variants=_ro(
         {
-            "default": "fine-grained/high-resolution FiLM (1x1 convs) at all 4 stages (paper)",
-            "depth1": "FiLM on the first stage only",
+            "default": "fine-grained/high-res. FiLM (1x1 convs) on stage 1 (paper's MF)",
+            "depth1": "FiLM on the first stage only (= default)",
             "depth2": "FiLM on the first 2 stages",
-            "depth4": "FiLM on all 4 stages (= default)",
+            "depth4": "FiLM on all 4 stages (the released code's film_layers)",
             "layer1": "a single FiLM layer at stage 1",
             "layer2": "a single FiLM layer at stage 2",
             "layer3": "a single FiLM layer at stage 3",

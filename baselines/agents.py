@@ -1,0 +1,198 @@
+"""Build the learned agents (baseline, tied, ef, mf, sf) and their ablation variants.
+
+Each variant is a fixed set of fusion-block arguments taken from the paper's tables; the
+registry entry in ``baselines/__init__.py`` holds the one-line descriptions and
+``benchmark list`` shows :func:`parameter_count` next to them.
+
+Example:
+    >>> import gymnasium
+    >>> policy = build("mf", "depth2", nav_observation_space(64), gymnasium.spaces.Discrete(4))
+    >>> policy.fusion.layers
+    (0, 1)
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+
+from baselines.fusion import Fusion
+from baselines.fusion.early import EarlyFusion
+from baselines.fusion.late import LateFusion
+from baselines.fusion.mid import MidFusion
+from baselines.fusion.skip import SkipFusion
+from baselines.policy import Obs, Policy
+from benchmark.errors import UnknownNameError
+from benchmark.seeding import rng
+
+_ALL = (0, 1, 2, 3)
+# family -> variant -> fusion arguments (paper table in the comment).
+VARIANTS: MappingProxyType[str, MappingProxyType[str, dict[str, Any]]] = MappingProxyType(
+    {
+        # Tables "Comparison of goal prompting methods", "Does joint modeling work?".
+        "baseline": MappingProxyType(
+            {
+                "default": {"backbone": "resnet9"},
+                "r18": {"backbone": "resnet18"},
+                "r50": {"backbone": "resnet50"},
+            }
+        ),
+        "tied": MappingProxyType({"default": {"backbone": "resnet9", "tied": True}}),
+        # Table "How to perform early fusion?"; EF-R50 is the released 94.2% SR checkpoint.
+        "ef": MappingProxyType(
+            {
+                "default": {"mode": "channel", "backbone": "resnet9"},
+                "edge": {"mode": "edge", "backbone": "resnet9"},
+                "stack3d": {"mode": "stack3d", "backbone": "resnet9"},
+                "r18": {"mode": "channel", "backbone": "resnet18"},
+                "r50": {"mode": "channel", "backbone": "resnet50"},
+            }
+        ),
+        # Tables "How to map activation into affine factors?", "How deep should the Mid
+        # Fusion perform?", supp. Tables 3 (fusion layer), 4 (semantic), 5 (attention).
+        "mf": MappingProxyType(
+            {
+                # The paper's MF ("Ours" in its MF tables, 77.3 SR = depth 1 = layer 1)
+                # fuses the first stage; the released config's film_layers [0,1,2,3] is depth4.
+                "default": {"layers": (0,), "mapping": "fghr"},
+                "depth1": {"layers": (0,), "mapping": "fghr"},
+                "depth2": {"layers": (0, 1), "mapping": "fghr"},
+                "depth4": {"layers": _ALL, "mapping": "fghr"},
+                "layer1": {"layers": (0,), "mapping": "fghr"},
+                "layer2": {"layers": (1,), "mapping": "fghr"},
+                "layer3": {"layers": (2,), "mapping": "fghr"},
+                "layer4": {"layers": (3,), "mapping": "fghr"},
+                "semantic": {"layers": _ALL, "mapping": "semantic"},
+                "semantic-last": {"layers": _ALL, "mapping": "semantic-last"},
+                # supp. D: queries from "the first layer of the goal encoder".
+                "attention": {"layers": (0,), "mapping": "attention"},
+            }
+        ),
+        # Table "Comparison of goal prompting methods" and supp. Table 2.
+        "sf": MappingProxyType(
+            {
+                "default": {"representation": "position", "matcher": "opencv"},
+                "descriptors": {"representation": "descriptors", "matcher": "opencv"},
+                "both": {"representation": "both", "matcher": "opencv"},
+                "torch": {"representation": "position", "matcher": "torch"},
+            }
+        ),
+    }
+)
+
+_FUSION: dict[str, type[Fusion]] = {
+    "baseline": LateFusion,
+    "tied": LateFusion,
+    "ef": EarlyFusion,
+    "mf": MidFusion,
+    "sf": SkipFusion,
+}
+# Overrides each family accepts besides prev_action and device.
+_FUSION_OVERRIDES = {
+    "baseline": ("backbone",),
+    "tied": ("backbone",),
+    "ef": ("backbone",),
+    "mf": ("backbone", "layers"),
+    "sf": ("backbone", "matcher", "representation"),
+}
+
+#: Paper sec. 4.1: 128x128 RGB; four actions (STOP, FORWARD, LEFT, RIGHT).
+NAV_IMAGE_SIZE = 128
+NAV_NUM_ACTIONS = 4
+
+
+def nav_observation_space(size: int = NAV_IMAGE_SIZE, views: int = 1) -> gymnasium.spaces.Dict:
+    """The navigation observation space: ``rgb`` (H, W, 3) or (V, H, W, 3), ``imagegoal``."""
+    rgb_shape = (size, size, 3) if views == 1 else (views, size, size, 3)
+    return gymnasium.spaces.Dict(
+        {
+            "rgb": gymnasium.spaces.Box(0, 255, rgb_shape, np.uint8),
+            "imagegoal": gymnasium.spaces.Box(0, 255, (size, size, 3), np.uint8),
+        }
+    )
+
+
+def default_device() -> torch.device:
+    """CUDA when present, else CPU; nothing in the suite requires a GPU."""
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _image_geometry(obs_space: gymnasium.spaces.Dict) -> tuple[tuple[int, int], int]:
+    shape = tuple(obs_space["rgb"].shape)
+    if len(shape) == 3:
+        views, (h, w, c) = 1, shape
+    elif len(shape) == 4:
+        views, h, w, c = shape
+    else:
+        raise ValueError(f"rgb space must be (H, W, 3) or (V, H, W, 3), got {shape}")
+    goal = tuple(obs_space["imagegoal"].shape)
+    if c != 3 or goal != (h, w, 3):
+        raise ValueError(f"rgb views {shape} and imagegoal {goal} must be RGB of one size")
+    return (h, w), views
+
+
+def build(
+    name: str,
+    variant: str,
+    obs_space: gymnasium.spaces.Dict,
+    action_space: gymnasium.spaces.Discrete,
+    **overrides: Any,
+) -> Policy:
+    """Build agent ``name`` (baseline/tied/ef/mf/sf) in ``variant`` for the given spaces.
+
+    Args:
+        name: agent family.
+        variant: a key of the family's variants (``default``, ``r50``, ``depth2``, ...).
+        obs_space: ``rgb`` (H, W, 3) or (V, H, W, 3) and ``imagegoal`` (H, W, 3).
+        action_space: ``Discrete(n)``; n sets the actor's width.
+        **overrides: ``prev_action`` (bool, default True), ``device`` (default: CUDA when
+            present), and per family ``backbone``, ``layers`` (mf), ``matcher`` and
+            ``representation`` (sf).
+
+    Raises:
+        UnknownNameError: unknown family, variant or override.
+    """
+    if name not in VARIANTS:
+        raise UnknownNameError("learned agent", name, VARIANTS)
+    if variant not in VARIANTS[name]:
+        raise UnknownNameError(f"variant of agent '{name}'", variant, VARIANTS[name])
+    allowed = {"prev_action", "device", *_FUSION_OVERRIDES[name]}
+    for key in overrides:
+        if key not in allowed:
+            raise UnknownNameError(f"override of agent '{name}'", key, allowed)
+    prev_action = bool(overrides.pop("prev_action", True))
+    device = overrides.pop("device", None)
+    image_hw, views = _image_geometry(obs_space)
+    kwargs = {**VARIANTS[name][variant], **overrides}
+    fusion = _FUSION[name](image_hw=image_hw, num_views=views, **kwargs)
+    policy = Policy(fusion, int(action_space.n), prev_action=prev_action)
+    return policy.to(default_device() if device is None else torch.device(device))
+
+
+def parameter_count(name: str, variant: str = "default") -> int:
+    """Trainable parameters of ``name:variant`` for one 128x128 view and 4 actions."""
+    policy = build(
+        name,
+        variant,
+        nav_observation_space(),
+        gymnasium.spaces.Discrete(NAV_NUM_ACTIONS),
+        device="cpu",
+    )
+    return sum(p.numel() for p in policy.parameters() if p.requires_grad)
+
+
+def sample_observation(obs_space: gymnasium.spaces.Dict, batch_size: int, *seed: object) -> Obs:
+    """A batch of uniformly random uint8 observations for ``obs_space`` (tests, benchmarks).
+
+    The numbers come from :func:`benchmark.seeding.rng` of ``seed``, so they are the same in
+    every process.
+    """
+    gen = rng("sample_observation", *seed)
+    return {
+        key: torch.from_numpy(gen.integers(0, 256, (batch_size, *space.shape), dtype=np.uint8))
+        for key, space in obs_space.items()
+    }

@@ -1,0 +1,79 @@
+"""Fusion blocks: FiLM identity, fused-layer selection, early-fusion modes."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from baselines.fusion.early import EarlyFusion
+from baselines.fusion.mid import MidFusion, identity_film_cache
+
+SIZE = 64
+
+
+def _images(n, seed):
+    gen = torch.Generator().manual_seed(seed)
+    return torch.randint(0, 256, (n, SIZE, SIZE, 3), generator=gen, dtype=torch.uint8)
+
+
+@pytest.mark.parametrize("layers", [(0,), (0, 1), (0, 1, 2, 3), (3,)])
+@pytest.mark.parametrize("mapping", ["fghr", "semantic", "semantic-last"])
+def test_film_with_unit_gamma_zero_beta_is_the_plain_encoder(layers, mapping):
+    mf = MidFusion((SIZE, SIZE), 1, layers=layers, mapping=mapping).eval()
+    obs, goal = _images(2, 0), _images(2, 1)
+    with torch.no_grad():
+        cache = identity_film_cache(mf, goal)
+        x = mf.obs_norm(obs)
+        assert torch.allclose(mf.observation_features(x, cache), mf.observation_features(x, None))
+        # and a real goal does modulate the observation features
+        real = mf.observation_features(x, mf.encode_goal(goal))
+        assert not torch.allclose(real, mf.observation_features(x, None))
+
+
+def test_fghr_factors_are_per_pixel_and_semantic_per_channel():
+    goal = _images(2, 2)
+    fghr = MidFusion((SIZE, SIZE), 1, layers=(0, 1), mapping="fghr").eval()
+    sem = MidFusion((SIZE, SIZE), 1, layers=(0, 1), mapping="semantic").eval()
+    with torch.no_grad():
+        shapes_fghr = [tuple(t.shape) for t in fghr.encode_goal(goal)]
+        shapes_sem = [tuple(t.shape) for t in sem.encode_goal(goal)]
+    # stage 1: 32 channels at 16x16 for 64 px; stage 2: 64 at 8x8
+    assert shapes_fghr == [(2, 32, 16, 16)] * 2 + [(2, 64, 8, 8)] * 2
+    assert shapes_sem == [(2, 32, 1, 1)] * 2 + [(2, 64, 1, 1)] * 2
+
+
+def test_mid_fusion_builds_only_the_goal_stages_it_reads():
+    assert len(MidFusion((SIZE, SIZE), layers=(0,)).goal_net.layers) == 1
+    assert len(MidFusion((SIZE, SIZE), layers=(1, 2)).goal_net.layers) == 3
+    assert len(MidFusion((SIZE, SIZE), layers=(0,), mapping="semantic-last").goal_net.layers) == 4
+    with pytest.raises(ValueError):
+        MidFusion((SIZE, SIZE), layers=(4,))
+
+
+def test_attention_queries_come_from_the_goal():
+    mf = MidFusion((SIZE, SIZE), 1, layers=(0,), mapping="attention").eval()
+    with torch.no_grad():
+        (query,) = mf.encode_goal(_images(2, 3))
+    assert query.shape == (2, 16 * 16, 32)
+
+
+@pytest.mark.parametrize("mode", ["channel", "edge", "stack3d"])
+def test_early_fusion_modes_see_the_goal(mode):
+    ef = EarlyFusion((SIZE, SIZE), 1, mode=mode).eval()
+    obs = _images(2, 4)[:, None]
+    with torch.no_grad():
+        a = ef(obs, ef.encode_goal(_images(2, 5)))
+        b = ef(obs, ef.encode_goal(_images(2, 6)))
+    assert a.shape == (2, 128)
+    assert not torch.allclose(a, b)
+
+
+def test_panoramic_views_are_fused_with_their_own_sample_goal():
+    ef = EarlyFusion((SIZE, SIZE), 4).eval()
+    views, goal = _images(8, 7).reshape(2, 4, SIZE, SIZE, 3), _images(2, 8)
+    with torch.no_grad():
+        batched = ef(views, ef.encode_goal(goal))
+        alone = [ef(views[i : i + 1], ef.encode_goal(goal[i : i + 1])) for i in range(2)]
+    assert torch.allclose(batched, torch.cat(alone), atol=1e-5)
+    with pytest.raises(ValueError, match="expected views"):
+        ef(views[:, :1], ef.encode_goal(goal))

@@ -1,0 +1,61 @@
+"""Registry and build of the learned agents (baselines/agents.py, baselines/__init__.py)."""
+
+from __future__ import annotations
+
+import gymnasium
+import pytest
+
+from baselines.agents import VARIANTS, build, nav_observation_space, parameter_count
+from benchmark.errors import UnknownNameError
+from benchmark.registry import AGENTS, load_builtins
+
+ACTIONS = gymnasium.spaces.Discrete(4)
+
+
+def test_registered_variants_are_the_built_ones():
+    load_builtins()
+    for name, variants in VARIANTS.items():
+        spec = AGENTS.get(name)
+        assert set(spec.variants) == set(variants), name
+        assert spec.entry_point == "baselines.agents:build"
+        assert spec.param_counter == "baselines.agents:parameter_count"
+
+
+def test_unknown_names_raise_with_the_valid_ones():
+    space = nav_observation_space(64)
+    with pytest.raises(UnknownNameError, match="depth2"):
+        build("mf", "depth3", space, ACTIONS, device="cpu")
+    with pytest.raises(UnknownNameError):
+        build("vit", "default", space, ACTIONS, device="cpu")
+    with pytest.raises(UnknownNameError, match="matcher"):
+        build("ef", "default", space, ACTIONS, device="cpu", matcher="opencv")
+
+
+def test_overrides_reach_the_fusion_block():
+    space = nav_observation_space(64)
+    sf = build("sf", "default", space, ACTIONS, device="cpu", matcher="torch")
+    assert type(sf.fusion.matcher).__name__ == "TorchSIFTMatcher"
+    mf = build("mf", "default", space, ACTIONS, device="cpu", backbone="resnet18", layers=(1,))
+    assert mf.fusion.layers == (1,) and len(mf.fusion.obs_net.layers[0]) == 2
+
+
+def test_parameter_counts_follow_the_architecture():
+    counts = {n: parameter_count(n) for n in VARIANTS}
+    # one shared trunk: fewer parameters than two separate ones
+    assert counts["tied"] < counts["baseline"]
+    # the paper's headline: EF-R9 is the smallest, ~1/50 of OVRL-V2's ViT-Base (~86M)
+    assert counts["ef"] == min(counts.values())
+    assert 1.0e6 < counts["ef"] < 86e6 / 40
+    assert parameter_count("mf", "depth1") < parameter_count("mf", "depth4")
+    assert parameter_count("baseline", "r50") > parameter_count("baseline", "r18")
+
+
+def test_mismatched_goal_space_is_rejected():
+    space = gymnasium.spaces.Dict(
+        {
+            "rgb": gymnasium.spaces.Box(0, 255, (64, 64, 3), "uint8"),
+            "imagegoal": gymnasium.spaces.Box(0, 255, (128, 128, 3), "uint8"),
+        }
+    )
+    with pytest.raises(ValueError, match="one size"):
+        build("ef", "default", space, ACTIONS, device="cpu")
