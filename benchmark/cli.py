@@ -18,6 +18,10 @@ COMMANDS = (
     "benchmark.commands.list_cmd",
     "benchmark.commands.run",
     "benchmark.commands.tables",
+    "benchmark.commands.demos",
+    "benchmark.commands.episodes",
+    "benchmark.commands.record",
+    "benchmark.commands.contact_sheet",
 )
 
 

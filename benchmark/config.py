@@ -38,6 +38,8 @@ class EnvConfig:
     """Step cap while evaluating (FGPrompt eval config: 500)."""
     train_dataset: str = "houses"
     """Procedural scene dataset for training (the Gibson analog)."""
+    train_episodes_per_scene: int = 9000
+    """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
 
 
 @dataclass

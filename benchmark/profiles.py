@@ -27,6 +27,7 @@ PROFILES.register(
                 "env.resolution": 64,
                 "env.max_episode_steps": 200,
                 "env.eval_max_episode_steps": 200,
+                "env.train_episodes_per_scene": 500,
                 "ppo.num_envs": 2,
                 "train.total_steps": 1_000_000,
                 "train.checkpoint_interval": 100_000,
@@ -45,7 +46,9 @@ PROFILES.register(
             {
                 "env.resolution": 64,
                 "env.max_episode_steps": 40,
-                "env.eval_max_episode_steps": 40,
+                # hard episodes need ~55 oracle steps: a lower cap would fail them
+                "env.eval_max_episode_steps": 100,
+                "env.train_episodes_per_scene": 20,
                 "ppo.num_envs": 2,
                 "ppo.num_steps": 16,
                 "train.total_steps": 64,

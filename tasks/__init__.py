@@ -38,6 +38,14 @@ _TASKS = (
         renderer="egl",
         eval_splits=(("houses", "val"),),
     ),
+    dict(
+        name="rearrange",
+        gym_id="fgbench/Rearrange-v0",
+        entry_point="tasks.rearrange:RearrangeEnv",
+        description="ManiSkill3 tabletop rearrangement: Panda restores the goal image's layout",
+        renderer="vulkan",
+        eval_splits=(("tabletop", "val"),),
+    ),
 )
 
 for _task in _TASKS:

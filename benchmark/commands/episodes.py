@@ -1,0 +1,55 @@
+"""``benchmark episodes``: generate ImageNav episode files (deterministic; json.gz).
+
+Example: ``python -m benchmark episodes --dataset houses --split train --per-scene 9000``
+writes ``<data>/episodes/.../houses/train/NNN.json.gz`` for the 72 training scenes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+NAME = "episodes"
+HELP = "generate ImageNav episodes for a dataset split (json.gz, habitat ImageNav fields)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--dataset", default="houses", help="houses, houses-large, houses-novel")
+    parser.add_argument("--split", default="train", help="train, val or val-b")
+    parser.add_argument(
+        "--per-scene",
+        type=int,
+        default=None,
+        help="episodes per scene, a third per difficulty (default: train "
+        "9000, paper; eval splits: 1000 per difficulty over the split)",
+    )
+    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
+    parser.add_argument("--scenes", type=int, default=None, help="only the first N scenes")
+    parser.add_argument("--root", default=None, help="data directory (default $FGBENCH_DATA)")
+
+
+def main(args: argparse.Namespace) -> int:
+    import math
+
+    from benchmark.errors import UsageError
+    from tasks import episodes as E
+    from tasks.houses import dataset
+
+    scene_split, _ = E.resolve_split(args.dataset, args.split)
+    n_scenes = dataset(args.dataset).splits[scene_split]
+    if args.per_scene is not None and args.per_scene < 3:
+        raise UsageError("--per-scene must be at least 3 (one episode per difficulty)")
+    if args.per_scene is None:
+        per = 3000 if scene_split == "train" else math.ceil(1000 / n_scenes)
+    else:
+        per = args.per_scene // 3
+    scenes = range(min(n_scenes, args.scenes or n_scenes))
+    start = time.perf_counter()
+    E.ensure_episodes(args.dataset, args.split, per, scenes, workers=args.workers, root=args.root)
+    wall = time.perf_counter() - start
+    total = 3 * per * len(scenes)
+    print(
+        f"{total} episodes ({len(scenes)} scenes x {3 * per}) for {args.dataset}/{args.split} "
+        f"in {wall:.1f} s ({total / max(wall, 1e-9):.0f} episodes/s, {args.workers} workers)"
+    )
+    return 0

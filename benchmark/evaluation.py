@@ -1,0 +1,190 @@
+"""Evaluate an agent on a task's evaluation splits: one row per episode.
+
+Episodes come from ``tasks.episodes.eval_episodes`` (generated, deterministically, if
+missing), ``cfg.eval.episodes_per_difficulty`` per difficulty and split. Each episode is
+reset with the seed ``stable_seed(cfg.seed, task, dataset, split, episode_id)``, so rows do
+not depend on the order episodes run in or on the number of workers: episodes are run
+grouped by scene (a scene switch rebuilds the MiniWorld world) and put back in order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import pandas as pd
+
+from benchmark.config import RunConfig
+from benchmark.registry import TaskSpec, load_entry_point
+from benchmark.seeding import stable_seed
+
+COLUMNS = (
+    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "success", "spl",
+    "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
+    "collisions", "return", "geodesic_distance", "path_length", "seed",
+)  # fmt: skip
+
+
+def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
+    """(dataset, split) pairs: ``cfg.eval.splits`` ("dataset/split") or the task's."""
+    if cfg.eval.splits:
+        out = []
+        for item in cfg.eval.splits:
+            name, sep, split = item.partition("/")
+            if not sep:
+                from benchmark.errors import UsageError
+
+                raise UsageError(f"eval.splits entries look like 'dataset/split', got '{item}'")
+            out.append((name, split))
+        return out
+    return list(task_spec.eval_splits)
+
+
+def run_episode(env: Any, agent: Any, index: int, seed: int) -> dict[str, Any]:
+    """Roll out episode ``index`` of ``env``; returns the end-of-episode info plus return."""
+    obs, info = env.reset(seed=seed, options={"episode_index": index})
+    agent.reset(env.unwrapped, seed)
+    total, done = 0.0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, info))
+        total += reward
+        done = terminated or truncated
+    return {**info, "return": total}
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _make_env(cfg: RunConfig, task: tuple, dataset: str, split: str, episodes):
+    _, entry_point, task_kwargs = task
+    cls = load_entry_point(entry_point)
+    kwargs = {**task_kwargs, "dataset": dataset, "split": split, "episodes": episodes,
+              "resolution": cfg.env.resolution,
+              "max_episode_steps": cfg.env.eval_max_episode_steps}  # fmt: skip
+    return cls(**kwargs)
+
+
+def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
+    """Run (dataset, split, index, seed) jobs, keeping one env per split in ``state``."""
+    from tasks.episodes import eval_episodes
+
+    rows = []
+    for dataset, split, index, seed in jobs:
+        key = (dataset, split)
+        if key not in state:
+            for old in [k for k in state if isinstance(k, tuple)]:
+                state.pop(old).close()
+            eps = eval_episodes(dataset, split, cfg.eval.episodes_per_difficulty, progress=False)
+            state[key] = _make_env(cfg, task, dataset, split, eps)
+        if "agent" not in state:
+            state["agent"] = make_agent()
+        info = run_episode(state[key], state["agent"], index, seed)
+        rows.append({**info, "_key": (dataset, split, index), "seed": seed})
+    return rows
+
+
+def _worker_init(cfg, task: tuple, make_agent) -> None:
+    _WORKER.update(cfg=cfg, task=task, make_agent=make_agent, state={})
+
+
+def _worker_run(jobs) -> list[dict]:
+    w = _WORKER
+    return _run_jobs(w["state"], w["cfg"], w["task"], w["make_agent"], jobs)
+
+
+def evaluate(
+    cfg: RunConfig,
+    task_spec: TaskSpec,
+    make_agent: Callable[[], Any],
+    *,
+    progress: bool = True,
+) -> pd.DataFrame:
+    """Evaluate agents from ``make_agent`` on the task's evaluation splits.
+
+    Args:
+        cfg: the run config (``env.resolution``, ``env.eval_max_episode_steps``,
+            ``eval.episodes_per_difficulty``, ``eval.workers``, ``eval.splits``, ``seed``).
+        task_spec: the task (its entry point is built with dataset/split/episodes kwargs).
+        make_agent: builds one agent (``baselines.reference.Agent`` protocol) per worker;
+            it must be picklable (a top-level function or ``functools.partial``) when
+            ``cfg.eval.workers > 1``, else evaluation falls back to one process.
+        progress: show a tqdm bar with rate, ETA and the running success rate.
+
+    Returns:
+        One row per episode (columns :data:`COLUMNS`), ordered by split, difficulty and
+        episode; identical for the same ``cfg`` whatever the number of workers.
+    """
+    from tqdm import tqdm
+
+    from tasks.episodes import eval_episodes
+
+    # A plain tuple: TaskSpec.kwargs is a mappingproxy, which cannot be pickled to workers.
+    task = (task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
+    jobs, meta = [], {}
+    for dataset, split in eval_splits(cfg, task_spec):
+        eps = eval_episodes(dataset, split, cfg.eval.episodes_per_difficulty, progress=progress,
+                            workers=max(1, cfg.eval.workers))  # fmt: skip
+        for index, ep in enumerate(eps):
+            seed = stable_seed(cfg.seed, task_spec.name, dataset, split, ep["episode_id"])
+            jobs.append((dataset, split, index, seed))
+            meta[(dataset, split, index)] = (ep, len(jobs) - 1)
+    # Group by scene: a scene switch rebuilds the world (~0.2-1 s).
+    order = sorted(jobs, key=lambda j: (j[0], j[1], meta[j[:3]][0]["scene_id"], j[2]))
+    chunks = [order[i : i + 4] for i in range(0, len(order), 4)]
+    workers = max(1, int(cfg.eval.workers))
+    if workers > 1:
+        try:
+            pickle.dumps(make_agent)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            warnings.warn("make_agent is not picklable: evaluating in one process", stacklevel=2)
+            workers = 1
+    bar = tqdm(total=len(jobs), desc=f"eval {task_spec.name}", unit="ep", disable=not progress)
+    rows, successes = [], 0.0
+
+    def _collect(batch):
+        nonlocal successes
+        rows.extend(batch)
+        successes += sum(r["success"] for r in batch)
+        bar.update(len(batch))
+        bar.set_postfix(SR=f"{successes / len(rows):.3f}")
+
+    if workers == 1:
+        state: dict = {}
+        try:
+            for chunk in chunks:
+                _collect(_run_jobs(state, cfg, task, make_agent, chunk))
+        finally:
+            for key in [k for k in state if isinstance(k, tuple)]:
+                state[key].close()
+    else:
+        # Split contiguously (by scene) so that each worker switches scenes rarely.
+        per = -(-len(chunks) // workers)
+        parts = [[j for c in chunks[i : i + per] for j in c] for i in range(0, len(chunks), per)]
+        small = [[p[i : i + 4] for i in range(0, len(p), 4)] for p in parts]
+        interleaved = [c for group in zip(*small, strict=False) for c in group]
+        interleaved += [c for p in small for c in p[len(min(small, key=len)) :]]
+        ctx = mp.get_context("forkserver")  # fork hangs after rendering (REFERENCE.md 7)
+        with ctx.Pool(workers, _worker_init, (cfg, task, make_agent)) as pool:
+            for batch in pool.imap_unordered(_worker_run, interleaved):
+                _collect(batch)
+    bar.close()
+    by_key = {r["_key"]: r for r in rows}
+    out = []
+    for dataset, split, index, seed in jobs:
+        ep, _ = meta[(dataset, split, index)]
+        r = by_key[(dataset, split, index)]
+        out.append({
+            "task": task_spec.name, "dataset": dataset, "split": split,
+            "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
+            "scene_id": ep["scene_id"], "success": float(r["success"]), "spl": float(r["spl"]),
+            "soft_spl": float(r["soft_spl"]), "distance_to_goal": float(r["distance_to_goal"]),
+            "angle_to_goal": float(r["angle_to_goal"]),
+            "angle_success": float(r["angle_success"]), "num_steps": int(r["num_steps"]),
+            "collisions": int(r["collisions"]), "return": float(r["return"]),
+            "geodesic_distance": float(ep["info"]["geodesic_distance"]),
+            "path_length": float(r["path_length"]), "seed": int(seed),
+        })  # fmt: skip
+    return pd.DataFrame(out, columns=list(COLUMNS))

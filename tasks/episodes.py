@@ -1,0 +1,263 @@
+"""ImageNav episodes: samplers, geodesic difficulty bins and ``json.gz`` files.
+
+Episodes use habitat's ImageNav/PointNav field layout (REFERENCE.md 2): ``episode_id``,
+``scene_id``, ``start_position`` [x, y, z], ``start_rotation`` and ``goals[0].rotation``
+as quaternions [x, y, z, w] of a yaw about +y (MiniWorld's heading ``dir``; positions in
+MiniWorld coordinates, y up, floor at 0), ``goals[0].position``/``radius`` and
+``info.geodesic_distance``/``info.difficulty``.
+
+Difficulty bins (supp. "Dataset details"): easy 1.5-3 m, medium 3-5 m, hard 5-10 m of
+geodesic distance. Sampler ``a`` (split A, Mem-Aug's style) rejects near-straight
+episodes as habitat's generator does: when geodesic/euclidean < 1.1 an episode is kept
+with probability ``20 (ratio - 0.98)^2`` (``habitat/datasets/pointnav``). Sampler ``b``
+(split B, NRNS's style) draws half "straight" (ratio < 1.1) and half "curved" episodes
+with another seed. Episode split names: ``train``, ``val`` (sampler a) and ``val-b``.
+
+Every episode depends only on its own (dataset, split, scene, difficulty, group) seed, where
+a group is :data:`GROUP` consecutive episodes that share one goal position (one geodesic
+field), so a file of ``n`` episodes is a prefix of a file of ``m > n``. Files are per scene:
+``<data>/episodes/v<VERSION>/<dataset>/<split>/<scene>.json.gz``.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import math
+import multiprocessing as mp
+import os
+from collections.abc import Iterable
+
+import numpy as np
+
+from benchmark.errors import UnknownNameError, UsageError
+from benchmark.seeding import rng
+from tasks.geometry import OccupancyGrid
+from tasks.houses import GENERATOR_VERSION, data_dir, dataset, generate_house, scene_id
+
+VERSION = 1
+"""Episode format/sampler version (with the house generator's version in the path)."""
+DIFFICULTIES = {"easy": (1.5, 3.0), "medium": (3.0, 5.0), "hard": (5.0, 10.0)}
+GROUP = 10
+"""Episodes that share one goal position (and so one Dijkstra)."""
+RATIO_THRESHOLD = 1.1
+SUCCESS_RADIUS = 1.0
+REQUIRED_KEYS = ("episode_id", "scene_id", "start_position", "start_rotation", "goals", "info")
+
+
+def resolve_split(dataset_name: str, split: str) -> tuple[str, str]:
+    """Episode split -> (scene split, sampler); ``val-b`` is the val scenes, sampler b."""
+    spec = dataset(dataset_name)
+    valid = [*spec.splits, *(f"{s}-b" for s in spec.splits if s != "train")]
+    if split not in valid:
+        raise UnknownNameError(f"split of dataset '{dataset_name}'", split, valid)
+    return (split[:-2], "b") if split.endswith("-b") else (split, "a")
+
+
+def yaw_quaternion(yaw: float) -> list[float]:
+    """[x, y, z, w] of a rotation by ``yaw`` radians about +y."""
+    return [0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2)]
+
+
+def quaternion_yaw(q) -> float:
+    """Inverse of :func:`yaw_quaternion`."""
+    return 2.0 * math.atan2(q[1], q[3])
+
+
+def _pick_starts(g, field_vals, pts, goal, lo, hi, sampler, count):
+    """Indices into ``pts`` of ``count`` starts in [lo, hi], or None if too few fit."""
+    cand = np.nonzero((field_vals >= lo) & (field_vals <= hi))[0]
+    if len(cand) < count:
+        return None
+    euclid = np.hypot(pts[cand, 0] - goal[0], pts[cand, 1] - goal[1])
+    ratio = field_vals[cand] / np.maximum(euclid, 1e-6)
+    if sampler == "a":
+        # Weighted choice == habitat's accept/reject with these accept probabilities.
+        weight = np.where(ratio < RATIO_THRESHOLD, 20 * (ratio - 0.98) ** 2, 1.0)
+        if np.count_nonzero(weight > 1e-9) < count:
+            return None
+        chosen = g.choice(cand, size=count, replace=False, p=weight / weight.sum())
+        return [int(c) for c in chosen]
+    straight, curved = cand[ratio < RATIO_THRESHOLD], cand[ratio >= RATIO_THRESHOLD]
+    need_s, need_c = (count + 1) // 2, count // 2
+    if len(straight) < need_s or len(curved) < need_c:
+        return None
+    s = g.choice(straight, size=need_s, replace=False)
+    c = g.choice(curved, size=need_c, replace=False)
+    return [int(v) for pair in zip(s, [*c, None], strict=False) for v in pair if v is not None]
+
+
+def _xyz(p) -> list[float]:
+    """[x, 0, z] (habitat's 3D layout, floor at y = 0) from an (x, z) point."""
+    return [round(float(p[0]), 4), 0.0, round(float(p[1]), 4)]
+
+
+def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: int) -> list[dict]:
+    """The first ``per_difficulty`` episodes of each difficulty in one scene."""
+    scene_split, sampler = resolve_split(dataset_name, split)
+    house = generate_house(dataset_name, scene_split, index)
+    grid = OccupancyGrid.build(house)
+    pts = grid.navigable_points()
+    rows, cols = np.nonzero(grid.navigable)
+    out = []
+    for difficulty, (lo, hi) in DIFFICULTIES.items():
+        for group in range(math.ceil(per_difficulty / GROUP)):
+            g = rng("episodes", VERSION, dataset_name, split, index, difficulty, group)
+            starts = None
+            for _attempt in range(200):
+                goal = pts[int(g.integers(len(pts)))]
+                vals = grid.field(goal, limit=hi + 0.5)[rows, cols]
+                starts = _pick_starts(g, vals, pts, goal, lo, hi, sampler, GROUP)
+                if starts is not None:
+                    break
+            if starts is None:
+                raise RuntimeError(f"no {difficulty} episodes fit in scene {house.scene_id}")
+            yaws = g.uniform(-math.pi, math.pi, size=(GROUP, 2))
+            for k, s in enumerate(starts):
+                j = group * GROUP + k
+                if j >= per_difficulty:
+                    break
+                euclid = float(math.hypot(pts[s, 0] - goal[0], pts[s, 1] - goal[1]))
+                info = {
+                    "geodesic_distance": round(float(vals[s]), 4),
+                    "euclidean_distance": round(euclid, 4),
+                    "difficulty": difficulty,
+                    "sampler": sampler,
+                }
+                if sampler == "b":
+                    info["path_type"] = (
+                        "straight" if vals[s] / euclid < RATIO_THRESHOLD else "curved"
+                    )
+                out.append(
+                    {
+                        "episode_id": f"{index:03d}-{difficulty}-{j:05d}",
+                        "scene_id": scene_id(dataset_name, scene_split, index),
+                        "start_position": _xyz(pts[s]),
+                        "start_rotation": yaw_quaternion(float(yaws[k, 0])),
+                        "goals": [
+                            {
+                                "position": _xyz(goal),
+                                "rotation": yaw_quaternion(float(yaws[k, 1])),
+                                "radius": SUCCESS_RADIUS,
+                            }
+                        ],
+                        "info": info,
+                    }
+                )  # fmt: skip
+    return out
+
+
+def episode_path(dataset_name: str, split: str, index: int, root: str | None = None) -> str:
+    folder = os.path.join(root or data_dir(), "episodes", f"v{GENERATOR_VERSION}.{VERSION}")
+    return os.path.join(folder, dataset_name, split, f"{index:03d}.json.gz")
+
+
+def write_episodes(path: str, episodes: list[dict], per_difficulty: int) -> None:
+    """Write atomically (a temporary file, then rename)."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with gzip.open(tmp, "wt", encoding="utf-8") as f:
+        json.dump({"per_difficulty": per_difficulty, "episodes": episodes}, f)
+    os.replace(tmp, path)
+
+
+def read_episodes(path: str) -> tuple[int, list[dict]]:
+    """(per_difficulty, episodes) of a file; a corrupt file raises a :class:`UsageError`."""
+    hint = "delete it to have it regenerated, or run 'python -m benchmark episodes'"
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as f:
+            data = json.load(f)
+        per, episodes = int(data["per_difficulty"]), data["episodes"]
+        for ep in episodes:
+            missing = [k for k in REQUIRED_KEYS if k not in ep]
+            if missing:
+                raise KeyError(", ".join(missing))
+            if ep["info"].get("difficulty") not in DIFFICULTIES or not ep["goals"]:
+                raise ValueError(f"episode {ep.get('episode_id')}: bad difficulty or goals")
+    except (OSError, EOFError, ValueError, KeyError, TypeError) as err:
+        raise UsageError(
+            f"corrupt episode file {path} ({type(err).__name__}: {err}); {hint}"
+        ) from None
+    return per, episodes
+
+
+def _generate_one(job: tuple[str, str, int, int, str]) -> int:
+    dataset_name, split, index, per, root = job
+    write_episodes(episode_path(dataset_name, split, index, root), scene_episodes(
+        dataset_name, split, index, per), per)  # fmt: skip
+    return 3 * per
+
+
+def ensure_episodes(
+    dataset_name: str,
+    split: str,
+    per_difficulty: int,
+    scenes: Iterable[int] | None = None,
+    *,
+    workers: int = 1,
+    progress: bool = True,
+    root: str | None = None,
+) -> None:
+    """Generate the per-scene files that are missing or hold fewer episodes than needed."""
+    scene_split, _ = resolve_split(dataset_name, split)
+    scenes = range(dataset(dataset_name).splits[scene_split]) if scenes is None else scenes
+    jobs = []
+    for index in scenes:
+        path = episode_path(dataset_name, split, index, root)
+        if not os.path.exists(path) or read_episodes(path)[0] < per_difficulty:
+            jobs.append((dataset_name, split, index, per_difficulty, root or data_dir()))
+    if not jobs:
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc=f"episodes {dataset_name}/{split}", unit="scene",
+               disable=not progress)  # fmt: skip
+    if workers > 1 and len(jobs) > 1:
+        # spawn/forkserver, never fork: fork hangs once a process has rendered (REFERENCE 7).
+        with mp.get_context("forkserver").Pool(min(workers, len(jobs))) as pool:
+            for n in pool.imap_unordered(_generate_one, jobs):
+                bar.update(1)
+                bar.set_postfix(episodes=n)
+    else:
+        for job in jobs:
+            bar.set_postfix(episodes=_generate_one(job))
+            bar.update(1)
+    bar.close()
+
+
+def load_scene(dataset_name: str, split: str, index: int, per_difficulty: int, **kw) -> list[dict]:
+    """The first ``per_difficulty`` episodes per difficulty of one scene (generated if missing)."""
+    ensure_episodes(dataset_name, split, per_difficulty, [index], **kw)
+    _, episodes = read_episodes(episode_path(dataset_name, split, index, kw.get("root")))
+    by = {d: [e for e in episodes if e["info"]["difficulty"] == d] for d in DIFFICULTIES}
+    return [e for d in DIFFICULTIES for e in by[d][:per_difficulty]]
+
+
+def eval_episodes(dataset_name: str, split: str, per_difficulty: int, **kw) -> list[dict]:
+    """``per_difficulty`` episodes per difficulty over the whole split, scenes round-robin.
+
+    Episode ``k`` of a difficulty comes from scene ``k % num_scenes`` (its ``k //
+    num_scenes``-th episode there), so a smaller evaluation is a prefix of a larger one.
+    """
+    scene_split, _ = resolve_split(dataset_name, split)
+    n_scenes = dataset(dataset_name).splits[scene_split]
+    need = math.ceil(per_difficulty / n_scenes)
+    used = range(min(n_scenes, per_difficulty))
+    ensure_episodes(dataset_name, split, need, used, **kw)
+    per_scene = {s: load_scene(dataset_name, split, s, need, progress=False,
+                               root=kw.get("root")) for s in used}  # fmt: skip
+    out = []
+    for difficulty in DIFFICULTIES:
+        for k in range(per_difficulty):
+            scene = per_scene[k % n_scenes]
+            out.append([e for e in scene if e["info"]["difficulty"] == difficulty][k // n_scenes])
+    return out
+
+
+def train_episodes(dataset_name: str, per_scene: int, **kw) -> list[dict]:
+    """``per_scene`` episodes (a third per difficulty) of every training scene."""
+    per = max(1, per_scene // 3)
+    ensure_episodes(dataset_name, "train", per, **kw)
+    n = dataset(dataset_name).splits["train"]
+    return [e for s in range(n) for e in load_scene(dataset_name, "train", s, per, progress=False,
+                                                     root=kw.get("root"))]  # fmt: skip

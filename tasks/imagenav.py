@@ -1,0 +1,326 @@
+"""ImageNav, panoramic ImageNav and camera-perturbed ImageNav on procedural houses.
+
+Registered in ``tasks/__init__.py`` as ``imagenav`` / ``fgbench/ImageNav-v0``,
+``imagenav-pano`` / ``fgbench/ImageNavPano-v0`` and ``imagenav-perturbed`` /
+``fgbench/ImageNavPerturbed-v0``. Reward: ZER's (REFERENCE.md 2); measures: habitat's
+(REFERENCE.md 3), with distances geodesic on the occupancy grid (``tasks/geometry.py``).
+
+Example:
+    >>> env = ImageNavEnv(dataset="houses", split="val", per_difficulty=1, resolution=32)
+    >>> obs, info = env.reset(seed=0, options={"episode_index": 0})  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from benchmark.errors import UsageError
+from benchmark.seeding import rng
+from tasks import episodes as E
+from tasks.geometry import GeodesicCache, OccupancyGrid
+from tasks.houses import generate_house, parse_scene_id
+from tasks.world import CAMERA_HEIGHT, FORWARD_STEP, HFOV, TURN_STEP, make_world
+
+STOP, FORWARD, LEFT, RIGHT = 0, 1, 2, 3
+SUCCESS_DISTANCE = 1.0
+"""Success radius in m (ZER / habitat ImageNav, REFERENCE.md 1-3)."""
+ANGLE_SUCCESS = math.radians(25.0)
+"""ZER's view-match angle threshold."""
+SLACK = -0.01
+SUCCESS_REWARD = 10.0
+TRAIN_EPISODES_PER_SCENE = 9000
+"""Paper supp. "Dataset details": 9k episodes per training scene."""
+EVAL_PER_DIFFICULTY = 1000
+"""Paper: 1k episodes per level per evaluation split."""
+
+
+def wrap_angle(a: float) -> float:
+    """Angle in (-pi, pi]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def zer_potential(geodesic: float, angle: float) -> float:
+    """ZER's D: geodesic distance plus the view angle near the goal, else plus pi."""
+    return geodesic + (angle if geodesic <= SUCCESS_DISTANCE else math.pi)
+
+
+def spl(success: bool, d_start: float, path_length: float) -> float:
+    """habitat SPL: success * d_start / max(d_start, path length)."""
+    return float(success) * d_start / max(d_start, path_length) if d_start > 0 else float(success)
+
+
+def soft_spl(d_end: float, d_start: float, path_length: float) -> float:
+    """habitat SoftSPL: max(0, 1 - d_end / d_start) * d_start / max(d_start, path)."""
+    if d_start <= 0:
+        return 1.0
+    return max(0.0, 1.0 - d_end / d_start) * d_start / max(d_start, path_length)
+
+
+class ImageNavEnv(gymnasium.Env):
+    """Image-goal navigation in a procedural house, one forward RGB camera.
+
+    **Task Description:** the agent starts at a random pose in a house and gets an image
+    taken at the goal pose (same camera: 1.25 m high, HFOV 90, no pitch). It must reach the
+    goal and call STOP. Actions: 0 STOP, 1 FORWARD 0.25 m, 2 TURN LEFT 30 deg, 3 TURN
+    RIGHT 30 deg; collisions block the move (no sliding). Observations: ``rgb`` (H, W, 3)
+    and ``imagegoal`` (H, W, 3), uint8. The pose and metrics are in ``info`` only.
+
+    **Randomizations:** the episode (scene, start position and yaw, goal position and
+    view yaw) from the episode file of ``dataset``/``split``, chosen by ``reset``'s seed
+    or ``options["episode_index"]``; scenes are deterministic per (dataset, split, index).
+
+    **Success Conditions:** STOP called with geodesic distance to the goal < 1.0 m
+    (``success``); ``angle_success`` additionally needs the heading within 25 deg of the
+    goal view. Episodes end on STOP or after ``max_episode_steps`` (truncation).
+
+    Args:
+        dataset: ``houses``, ``houses-large`` or ``houses-novel``.
+        split: ``train``, ``val`` or ``val-b`` (see ``tasks/episodes.py``).
+        resolution: square image side (paper: 128).
+        max_episode_steps: step cap (paper: 500 in evaluation, 1000 in training).
+        episodes: an explicit list of episode dicts; default: the split's episodes.
+        per_difficulty: evaluation splits: episodes per difficulty (paper: 1000).
+        episodes_per_scene: train split: episodes per scene (paper: 9000).
+        render_mode: ``rgb_array`` (the current ``rgb`` view) or None.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
+    num_views = 1
+
+    def __init__(
+        self,
+        dataset: str = "houses",
+        split: str = "val",
+        resolution: int = 128,
+        max_episode_steps: int = 500,
+        episodes: Sequence[dict] | None = None,
+        per_difficulty: int | None = None,
+        episodes_per_scene: int | None = None,
+        render_mode: str | None = None,
+    ):
+        E.resolve_split(dataset, split)  # unknown dataset or split -> UnknownNameError
+        if render_mode not in (None, "rgb_array"):
+            raise UsageError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.dataset, self.split, self.resolution = dataset, split, int(resolution)
+        self.max_episode_steps, self.render_mode = int(max_episode_steps), render_mode
+        self._episodes = list(episodes) if episodes is not None else None
+        self._per_difficulty = per_difficulty or EVAL_PER_DIFFICULTY
+        self._per_scene = episodes_per_scene or TRAIN_EPISODES_PER_SCENE
+        r = self.resolution
+        view = (r, r, 3) if self.num_views == 1 else (self.num_views, r, r, 3)
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": spaces.Box(0, 255, view, np.uint8),
+                "imagegoal": spaces.Box(0, 255, (r, r, 3), np.uint8),
+            }
+        )
+        self.action_space = spaces.Discrete(4)
+        self._world = None
+        self._scenes: OrderedDict[str, tuple[Any, OccupancyGrid]] = OrderedDict()
+        self._fields = GeodesicCache()
+        self.episode: dict | None = None
+
+    # --- episodes and scenes --------------------------------------------------------
+    @property
+    def episodes(self) -> list[dict]:
+        """The episode list (loaded, and generated if missing, on first use)."""
+        if self._episodes is None:
+            if self.split == "train":
+                self._episodes = E.train_episodes(self.dataset, self._per_scene)
+            else:
+                self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty)
+        return self._episodes
+
+    def _scene(self, sid: str):
+        if sid not in self._scenes:
+            house = generate_house(*parse_scene_id(sid))
+            self._scenes[sid] = (house, OccupancyGrid.build(house))
+            if len(self._scenes) > 4:
+                self._scenes.popitem(last=False)
+        self._scenes.move_to_end(sid)
+        return self._scenes[sid]
+
+    def goal_camera(self, episode: dict) -> dict[str, float]:
+        """Camera of the goal image: height (m), pitch (deg), hfov (deg)."""
+        del episode
+        return {"height": CAMERA_HEIGHT, "pitch": 0.0, "hfov": HFOV}
+
+    # --- privileged state (reference agents, tests) -----------------------------------
+    def agent_pose(self) -> tuple[float, float, float]:
+        """(x, z, yaw) of the agent; yaw in (-pi, pi], MiniWorld's heading convention."""
+        a = self._world.agent
+        return float(a.pos[0]), float(a.pos[2]), wrap_angle(float(a.dir))
+
+    def goal_pose(self) -> tuple[float, float, float]:
+        """(x, z, yaw) of the goal view."""
+        g = self.episode["goals"][0]
+        return g["position"][0], g["position"][2], wrap_angle(E.quaternion_yaw(g["rotation"]))
+
+    def geodesic_distance(self, point: Sequence[float]) -> float:
+        """Geodesic distance (m) from (x, z) to the goal (inf if unreachable)."""
+        return self._grid.distance(self._field, point)
+
+    def is_free(self, point: Sequence[float]) -> bool:
+        """Whether the agent may stand at (x, z), by MiniWorld's own collision test."""
+        return not self._world.collides(point)
+
+    def angle_to_goal(self) -> float:
+        """Absolute heading difference (rad) between agent and goal view, in [0, pi]."""
+        return abs(wrap_angle(self.agent_pose()[2] - self.goal_pose()[2]))
+
+    # --- gymnasium API ----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        if "episode" in options:
+            episode = options["episode"]
+        else:
+            n = len(self.episodes)
+            index = options.get("episode_index")
+            index = int(self.np_random.integers(n)) if index is None else int(index)
+            if not 0 <= index < n:
+                raise UsageError(f"episode_index {index} out of range 0..{n - 1}")
+            episode = self.episodes[index]
+        if self._world is None:
+            self._world = make_world(self.resolution)
+        self.episode = episode
+        house, self._grid = self._scene(episode["scene_id"])
+        goal = episode["goals"][0]["position"]
+        self._field = self._fields.field(episode["scene_id"], self._grid, (goal[0], goal[2]))
+        start = episode["start_position"]
+        self._world.load(house, (start[0], start[2]), E.quaternion_yaw(episode["start_rotation"]))
+        gx, gz, gyaw = self.goal_pose()
+        cam = self.goal_camera(episode)
+        self._goal_image = self._world.render_view((gx, gz), gyaw, **cam)
+        self._steps, self._collisions, self._path = 0, 0, 0.0
+        self._d_start = self.geodesic_distance((start[0], start[2]))
+        self._potential = zer_potential(self._d_start, self.angle_to_goal())
+        self._done = False
+        return self._obs(), self._info(collided=False)
+
+    def _views(self) -> np.ndarray:
+        return self._world.render_view()
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {"rgb": self._views(), "imagegoal": self._goal_image.copy()}
+
+    def _info(self, collided: bool) -> dict[str, Any]:
+        x, z, yaw = self.agent_pose()
+        info = {
+            "episode_id": self.episode["episode_id"],
+            "scene_id": self.episode["scene_id"],
+            "difficulty": self.episode["info"]["difficulty"],
+            "pose": (x, z, yaw),
+            "collided": collided,
+            "distance_to_goal": self.geodesic_distance((x, z)),
+            "angle_to_goal": self.angle_to_goal(),
+            "num_steps": self._steps,
+            "goal_camera": self.goal_camera(self.episode),
+        }
+        return info
+
+    def step(self, action):
+        if self.episode is None or self._done:
+            raise UsageError("step() called before reset() or after the episode ended")
+        try:
+            valid = int(action) == action and 0 <= int(action) <= 3
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
+            raise UsageError(
+                f"invalid action {action!r}: expected 0 STOP, 1 FORWARD, 2 LEFT, 3 RIGHT"
+            )
+        action = int(action)
+        self._steps += 1
+        collided = False
+        if action == FORWARD:
+            before = self._world.agent.pos.copy()
+            collided = not self._world.move_agent(FORWARD_STEP, 0.0)
+            self._collisions += int(collided)
+            self._path += float(np.linalg.norm(self._world.agent.pos - before))
+        elif action in (LEFT, RIGHT):
+            self._world.turn_agent(TURN_STEP if action == LEFT else -TURN_STEP)
+        info = self._info(collided)
+        d, angle = info["distance_to_goal"], info["angle_to_goal"]
+        potential = zer_potential(d, angle)
+        reward = SLACK + (self._potential - potential)
+        self._potential = potential
+        terminated = action == STOP
+        success = terminated and d < SUCCESS_DISTANCE
+        if success:
+            reward += SUCCESS_REWARD * (0.5 + 0.5 * (angle <= ANGLE_SUCCESS))
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        if terminated or truncated:
+            self._done = True
+            info.update(
+                success=float(success),
+                spl=spl(success, self._d_start, self._path),
+                soft_spl=soft_spl(d, self._d_start, self._path),
+                angle_success=float(success and angle <= ANGLE_SUCCESS),
+                collisions=self._collisions,
+                path_length=self._path,
+                geodesic_start=self._d_start,
+            )
+        return self._obs(), float(reward), terminated, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self._world is not None:
+            views = self._views()
+            return views if views.ndim == 3 else np.concatenate(list(views), axis=1)
+        return None
+
+    def close(self):
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+
+class ImageNavPanoEnv(ImageNavEnv):
+    """Panoramic ImageNav: four RGB cameras, the goal image is the front view.
+
+    **Task Description:** as :class:`ImageNavEnv`, but ``rgb`` is (4, H, W, 3): the
+    front, left, right and back cameras of the agent (paper "4 RGB setting"; Mem-Aug,
+    OVRL); ``imagegoal`` is the goal's front view only (paper supp.).
+
+    **Randomizations:** as :class:`ImageNavEnv`.
+
+    **Success Conditions:** as :class:`ImageNavEnv`.
+    """
+
+    num_views = 4
+    _OFFSETS = (0.0, math.pi / 2, -math.pi / 2, math.pi)  # front, left, right, back
+
+    def _views(self) -> np.ndarray:
+        yaw = float(self._world.agent.dir)
+        return np.stack([self._world.render_view(None, yaw + o) for o in self._OFFSETS])
+
+
+class ImageNavPerturbedEnv(ImageNavEnv):
+    """ImageNav whose goal images come from perturbed cameras (paper, robustness study).
+
+    **Task Description:** as :class:`ImageNavEnv`; only the goal camera differs from the
+    agent's camera (agents are trained on ``imagenav`` and evaluated here).
+
+    **Randomizations:** per episode, seeded by its id (``benchmark.seeding``): goal camera
+    height ~ U(0.8, 1.5) m, pitch ~ U(-5, 5) deg, HFOV ~ U(60, 120) deg (FGPrompt
+    ``sensors.yaml``: height 1.25 -0.45/+0.25, pitch +-5, HFOV 60-120; rendered directly at
+    that HFOV instead of FGPrompt's 120-deg render and centre crop, the same pinhole image).
+    ``info["goal_camera"]`` holds the values.
+
+    **Success Conditions:** as :class:`ImageNavEnv`.
+    """
+
+    def goal_camera(self, episode: dict) -> dict[str, float]:
+        g = rng("goal-camera", episode["scene_id"], episode["episode_id"])
+        return {
+            "height": float(g.uniform(0.8, 1.5)),
+            "pitch": float(g.uniform(-5.0, 5.0)),
+            "hfov": float(g.uniform(60.0, 120.0)),
+        }

@@ -1,0 +1,47 @@
+"""Vectorised navigation envs: one subprocess (and one OpenGL context) per env.
+
+Workers start with ``forkserver`` (``spawn`` where it is missing), never ``fork``: a forked
+child of a process that has rendered hangs in OpenGL (REFERENCE.md 7). ``num_envs=1``
+with ``asynchronous=False`` gives an in-process ``SyncVectorEnv`` for debugging.
+
+Example:
+    >>> envs = make_vector_env("imagenav", 2, per_difficulty=2)  # doctest: +SKIP
+    >>> obs, infos = envs.reset(seed=0)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import functools
+import multiprocessing as mp
+from typing import Any
+
+import gymnasium
+
+
+def _make(gym_id: str, kwargs: dict[str, Any]) -> gymnasium.Env:
+    import tasks  # noqa: F401 - registers the gymnasium ids in the worker process
+
+    return gymnasium.make(gym_id, disable_env_checker=True, **kwargs)
+
+
+def make_vector_env(
+    task: str, num_envs: int, *, asynchronous: bool = True, **kwargs: Any
+) -> gymnasium.vector.VectorEnv:
+    """``num_envs`` copies of a suite task (``imagenav``) or gymnasium id.
+
+    Args:
+        task: suite task name or gymnasium id.
+        num_envs: number of environments (= worker processes when asynchronous).
+        asynchronous: subprocess workers (True) or all in this process.
+        **kwargs: constructor arguments of the env (dataset, split, resolution, ...).
+    """
+    from benchmark.registry import TASKS, load_builtins
+
+    load_builtins()
+    gym_id = TASKS.get(task).gym_id if task in TASKS else task
+    fns = [functools.partial(_make, gym_id, dict(kwargs)) for _ in range(num_envs)]
+    if not asynchronous:
+        return gymnasium.vector.SyncVectorEnv(fns)
+    methods = mp.get_all_start_methods()
+    context = "forkserver" if "forkserver" in methods else "spawn"
+    return gymnasium.vector.AsyncVectorEnv(fns, context=context, shared_memory=True)

@@ -1,0 +1,300 @@
+"""MiniWorld rendering of a :class:`tasks.houses.HouseSpec`.
+
+Importing this module opens no window; :class:`HouseWorld` does (one hidden pyglet
+window, i.e. one OpenGL context on an EGL device, per instance). It checks for EGL first
+(``benchmark.graphics.require_egl``) so a machine without it gets one line naming
+``scripts/setup-system.sh``. Every texture is registered under an explicit file path
+(``Texture.tex_paths``, REFERENCE.md 7): MiniWorld's own lookup picks a file by name
+pattern only, and cannot load the portraits or our generated textures.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+from benchmark.graphics import require_egl
+from benchmark.seeding import rng
+from tasks.geometry import AGENT_RADIUS
+from tasks.houses import HouseSpec, data_dir, miniworld_dir
+
+CAMERA_HEIGHT = 1.25
+"""Camera height (m): habitat's default sensor position, used by ZER/FGPrompt (REFERENCE.md 2)."""
+HFOV = 90.0
+"""Horizontal field of view (deg) of a square image (REFERENCE.md 1)."""
+FORWARD_STEP = 0.25
+TURN_STEP = 30.0
+
+_mw = None  # the miniworld modules, imported on first use (they need the headless flag)
+
+
+def _miniworld():
+    global _mw
+    if _mw is None:
+        require_egl()
+        import pyglet
+
+        pyglet.options["headless"] = True  # before miniworld imports pyglet.gl (REFERENCE 7)
+        from miniworld import entity, miniworld, opengl, params
+
+        # pyglet 1.5 converts RGB(A) rows to the requested layout with a per-pixel regular
+        # expression (~0.25 s per 256 px texture, ~10 s for a furnished house); decode
+        # with PIL and upload the bytes directly instead, same GL calls as MiniWorld's.
+        opengl.Texture.load = classmethod(_fast_texture_load)
+        _mw = (entity, miniworld, opengl, params)
+    return _mw
+
+
+def _fast_texture_load(cls, tex_path: str):
+    """Drop-in for ``miniworld.opengl.Texture.load`` (same texture, faster decoding)."""
+    import pyglet
+    from PIL import Image
+    from pyglet import gl
+
+    img = Image.open(tex_path).convert("RGBA").transpose(Image.Transpose.FLIP_TOP_BOTTOM)
+    data = img.tobytes()
+    tex = pyglet.image.ImageData(img.width, img.height, "RGBA", data, pitch=img.width * 4)
+    tex = tex.get_texture()
+    gl.glEnable(tex.target)
+    gl.glBindTexture(tex.target, tex.id)
+    buf = (gl.GLubyte * len(data)).from_buffer_copy(data)
+    gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGB, img.width, img.height, 0, gl.GL_RGBA,
+                    gl.GL_UNSIGNED_BYTE, buf)  # fmt: skip
+    gl.glHint(gl.GL_GENERATE_MIPMAP_HINT, gl.GL_NICEST)
+    gl.glGenerateMipmap(gl.GL_TEXTURE_2D)
+    gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MAG_FILTER, gl.GL_LINEAR)
+    gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MIN_FILTER, gl.GL_LINEAR_MIPMAP_LINEAR)
+    gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+    return tex
+
+
+def texture_path(name: str, max_side: int = 256) -> str:
+    """File of a bank texture: a MiniWorld stem, ``portraits/<name>`` or ``gen:<name>``.
+
+    Returns a cached RGBA copy at most ``max_side`` pixels wide: pyglet converts RGB to
+    RGBA with a per-pixel regular expression (~0.25 s per portrait), RGBA loads directly.
+    """
+    if name.startswith("gen:"):
+        return generated_texture(name[4:])
+    from PIL import Image
+
+    path = os.path.join(data_dir(), "cache", "textures", name.replace("/", "_") + ".png")
+    if not os.path.exists(path):
+        img = Image.open(os.path.join(miniworld_dir(), "textures", f"{name}.png")).convert("RGBA")
+        img.thumbnail((max_side, max_side))
+        _save_atomic(img, path)
+    return path
+
+
+def _save_atomic(img, path: str) -> None:
+    """Write a PIL image via a temporary file: parallel workers may write the same one."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    img.save(tmp, format="PNG")
+    os.replace(tmp, path)
+
+
+def generated_texture(name: str, size: int = 128) -> str:
+    """A procedural texture (stripes, checks or blobs in a random palette), cached as PNG."""
+    from PIL import Image
+
+    folder = os.path.join(data_dir(), "cache", "textures")
+    path = os.path.join(folder, f"gen_{name}.png")
+    if os.path.exists(path):
+        return path
+    g = rng("texture", name)
+    palette = g.integers(30, 230, size=(3, 3))
+    yy, xx = np.mgrid[0:size, 0:size] / size
+    kind = int(g.integers(3))
+    if kind == 0:
+        freq, angle = g.uniform(3, 9), g.uniform(0, math.pi)
+        idx = np.sin(2 * math.pi * freq * (xx * math.cos(angle) + yy * math.sin(angle))) > 0
+        idx = idx.astype(int) + (np.sin(2 * math.pi * 2 * freq * yy) > 0.7)
+    elif kind == 1:
+        n = int(g.integers(3, 9))
+        idx = ((xx * n).astype(int) + (yy * n).astype(int)) % 2 + (
+            (xx * 2 * n).astype(int) % 3 == 0
+        )
+    else:
+        centers = g.uniform(0, 1, size=(12, 2))
+        d = np.min(np.hypot(xx[..., None] - centers[:, 0], yy[..., None] - centers[:, 1]), -1)
+        idx = np.digitize(d, [0.08, 0.16])
+    img = palette[np.clip(idx, 0, 2)].astype(np.uint8)
+    img = np.clip(img + g.normal(0, 6, size=img.shape), 0, 255).astype(np.uint8)
+    _save_atomic(Image.fromarray(img).convert("RGBA"), path)
+    return path
+
+
+def _tex(name: str) -> str:
+    """Register ``name`` with MiniWorld under a unique key and return the key."""
+    opengl = _miniworld()[2]
+    key = "fgb_" + name.replace("/", "_").replace(":", "_")
+    if key not in opengl.Texture.tex_paths:
+        opengl.Texture.tex_paths[key] = [texture_path(name)]
+    return key
+
+
+def _textured_box_class():
+    entity, _, opengl, _ = _miniworld()
+    from pyglet import gl
+
+    class TexturedBox(entity.Entity):
+        """A static box whose six faces carry a texture (MiniWorld has only plain boxes)."""
+
+        def __init__(self, tex_name: str, size: Sequence[float]):
+            super().__init__()
+            self.tex = opengl.Texture.get(tex_name)
+            self.size = np.asarray(size, dtype=float)
+            self.radius = math.hypot(self.size[0], self.size[2]) / 2
+            self.height = self.size[1]
+
+        @property
+        def is_static(self) -> bool:
+            return True
+
+        def render(self) -> None:
+            sx, sy, sz = self.size / 2
+            gl.glPushMatrix()
+            gl.glTranslatef(*self.pos)
+            gl.glRotatef(self.dir * 180 / math.pi, 0, 1, 0)
+            gl.glColor3f(1, 1, 1)
+            gl.glEnable(gl.GL_TEXTURE_2D)
+            self.tex.bind()
+            gl.glBegin(gl.GL_QUADS)
+            h = 2 * sy
+            for normal, quad in (
+                ((0, 0, 1), ((sx, h, sz), (-sx, h, sz), (-sx, 0, sz), (sx, 0, sz))),
+                ((0, 0, -1), ((-sx, h, -sz), (sx, h, -sz), (sx, 0, -sz), (-sx, 0, -sz))),
+                ((-1, 0, 0), ((-sx, h, sz), (-sx, h, -sz), (-sx, 0, -sz), (-sx, 0, sz))),
+                ((1, 0, 0), ((sx, h, -sz), (sx, h, sz), (sx, 0, sz), (sx, 0, -sz))),
+                ((0, 1, 0), ((sx, h, sz), (sx, h, -sz), (-sx, h, -sz), (-sx, h, sz))),
+            ):
+                gl.glNormal3f(*normal)
+                for (u, v), vert in zip(((1, 1), (0, 1), (0, 0), (1, 0)), quad, strict=True):
+                    gl.glTexCoord2f(u, v)
+                    gl.glVertex3f(*vert)
+            gl.glEnd()
+            gl.glPopMatrix()
+
+    return TexturedBox
+
+
+def make_world(resolution: int):
+    """A :class:`HouseWorld` rendering ``resolution`` x ``resolution`` images."""
+    _, miniworld, _, params = _miniworld()
+    entity = _mw[0]
+    textured_box = _textured_box_class()
+
+    class HouseWorld(miniworld.MiniWorldEnv):
+        """MiniWorld env whose world is a HouseSpec; used as a renderer + collision model.
+
+        The suite's task classes drive it through :meth:`load`, ``move_agent``,
+        ``turn_agent`` and :meth:`render_view`, not through MiniWorld's own ``step``.
+        """
+
+        def __init__(self) -> None:
+            self._spec: HouseSpec | None = None
+            self._start = ((0.5, 0.5), 0.0)
+            self._params = copy.deepcopy(params.DEFAULT_PARAMS)
+            # No domain randomisation: all values are the defaults set here.
+            self._params.set("forward_step", FORWARD_STEP)
+            self._params.set("forward_drift", 0.0)
+            self._params.set("turn_step", TURN_STEP)
+            self._params.set("sky_color", [0.0, 0.0, 0.0])
+            self._params.set("light_ambient", [0.45, 0.45, 0.45])
+            super().__init__(
+                max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
+                window_width=64, window_height=64, params=self._params,
+            )  # fmt: skip
+
+        def load(self, spec: HouseSpec, pos: Sequence[float], direction: float) -> None:
+            """Build ``spec`` (if not already built) and put the agent at (x, z), dir."""
+            if spec is not self._spec and spec != self._spec:
+                self._spec, self._start = spec, ((pos[0], pos[1]), direction)
+                self.reset()
+            self.set_pose(pos, direction)
+
+        def set_pose(self, pos: Sequence[float], direction: float) -> None:
+            self.agent.pos = np.array([pos[0], 0.0, pos[1]])
+            self.agent.dir = float(direction)
+
+        def _gen_world(self) -> None:
+            spec = self._spec
+            if spec is None:  # MiniWorldEnv.__init__ resets once before any house is set
+                self.add_rect_room(0, 1, 0, 1)
+                self.place_agent(pos=np.array([0.5, 0, 0.5]), dir=0.0)
+                return
+            min_x, max_x, min_z, max_z = spec.bounds
+            self._params.set("light_pos", [(min_x + max_x) / 2, 5.0, (min_z + max_z) / 2])
+            rooms = [
+                self.add_rect_room(
+                    r.min_x,
+                    r.max_x,
+                    r.min_z,
+                    r.max_z,
+                    wall_height=spec.wall_height,
+                    wall_tex=_tex(r.wall_tex),
+                    floor_tex=_tex(r.floor_tex),
+                    ceil_tex=_tex(r.ceil_tex),
+                )
+                for r in spec.rooms
+            ]
+            for d in spec.doors:
+                span = {"min_z": d.lo, "max_z": d.hi} if d.axis == "x" else {
+                    "min_x": d.lo, "max_x": d.hi}  # fmt: skip
+                self.connect_rooms(rooms[d.a], rooms[d.b], max_y=d.height, **span)
+            for o in spec.objects:
+                if o.kind == "mesh":
+                    ent = entity.MeshEnt(mesh_name=o.name, height=o.size[1], static=True)
+                elif o.kind == "box":
+                    ent = entity.Box(color=o.name, size=list(o.size))
+                else:
+                    ent = textured_box(_tex(o.name), o.size)
+                self.place_entity(ent, pos=np.array([o.x, 0.0, o.z]), dir=o.dir)
+            for p in spec.pictures:
+                frame = entity.ImageFrame(
+                    pos=[p.x, p.y, p.z], dir=p.dir, tex_name=_tex(p.tex), width=p.width
+                )
+                self.entities.append(frame)
+            (x, z), direction = self._start
+            self.place_agent(pos=np.array([x, 0.0, z]), dir=direction)
+            self.agent.radius = AGENT_RADIUS
+            self.agent.cam_height = CAMERA_HEIGHT
+            self.agent.cam_fov_y = HFOV
+
+        def render_view(
+            self,
+            pos: Sequence[float] | None = None,
+            direction: float | None = None,
+            *,
+            height: float = CAMERA_HEIGHT,
+            pitch: float = 0.0,
+            hfov: float = HFOV,
+        ) -> np.ndarray:
+            """An RGB image (H, W, 3) from a camera at (x, z) and yaw; agent pose unchanged.
+
+            For a square image the vertical FOV equals the horizontal one, so MiniWorld's
+            ``cam_fov_y`` is the HFOV (REFERENCE.md 7).
+            """
+            agent = self.agent
+            saved = (agent.pos, agent.dir, agent.cam_height, agent.cam_pitch, agent.cam_fov_y)
+            if pos is not None:
+                agent.pos = np.array([pos[0], 0.0, pos[1]])
+            if direction is not None:
+                agent.dir = float(direction)
+            agent.cam_height, agent.cam_pitch, agent.cam_fov_y = height, pitch, hfov
+            try:
+                img = np.array(self.render_obs(), dtype=np.uint8, copy=True)
+            finally:
+                agent.pos, agent.dir, agent.cam_height, agent.cam_pitch, agent.cam_fov_y = saved
+            return img
+
+        def collides(self, pos: Sequence[float]) -> bool:
+            """MiniWorld's own collision test for the agent's circle at (x, z)."""
+            return bool(self.intersect(self.agent, np.array([pos[0], 0.0, pos[1]]), AGENT_RADIUS))
+
+    return HouseWorld()

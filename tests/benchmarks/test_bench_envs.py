@@ -1,0 +1,55 @@
+"""Env throughput at 128x128: steps/s with 1 and 2 subprocess workers, and reset time.
+
+Run with ``pytest tests/benchmarks/test_bench_envs.py --benchmark-only``; the steps/s are
+in ``extra_info`` (and ``benchmark.stats``: one round = ``STEPS`` vector steps).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tasks import episodes as E
+from tasks.imagenav import ImageNavEnv
+from tasks.vector import make_vector_env
+
+STEPS = 100
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    return E.eval_episodes("houses", "val", 4, progress=False)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_vector_env_steps_per_second(benchmark, workers, episodes):
+    envs = make_vector_env("imagenav", workers, resolution=128, episodes=episodes,
+                           max_episode_steps=50)  # fmt: skip
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+
+    def run():
+        for _ in range(STEPS):
+            # FORWARD/LEFT/RIGHT only: STOP would make this a reset benchmark.
+            envs.step(rng.integers(1, 4, size=workers))
+
+    benchmark.pedantic(run, rounds=3, warmup_rounds=1)
+    envs.close()
+    rate = STEPS * workers / benchmark.stats.stats.mean
+    benchmark.extra_info["env_steps_per_s"] = rate
+    print(f"\n{workers} worker(s): {rate:.0f} env steps/s at 128x128")
+    assert rate > 5
+
+
+def test_reset_time(benchmark, episodes):
+    env = ImageNavEnv("houses", "val", 128, episodes=episodes)
+    env.reset(seed=0, options={"episode_index": 0})
+    counter = iter(range(10**6))
+
+    def reset():
+        # Cycles over episodes of several scenes, so the mean includes scene switches.
+        env.reset(seed=0, options={"episode_index": next(counter) % len(episodes)})
+
+    benchmark.pedantic(reset, rounds=12, warmup_rounds=0)
+    env.close()
+    print(f"\nreset: {benchmark.stats.stats.mean * 1e3:.0f} ms mean")

@@ -1,0 +1,34 @@
+"""benchmark.evaluation.evaluate: one row per episode, deterministic, oracle solves."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from baselines.reference import OracleAgent, RandomAgent
+from benchmark.config import RunConfig
+from benchmark.evaluation import COLUMNS, evaluate
+from benchmark.registry import TASKS, load_builtins
+
+
+def _cfg(agent: str) -> RunConfig:
+    cfg = RunConfig(task="imagenav", agent=agent, profile="smoke")
+    cfg.env.resolution, cfg.env.eval_max_episode_steps = 32, 200
+    cfg.eval.episodes_per_difficulty, cfg.eval.splits = 1, ("houses/val",)
+    return cfg
+
+
+def test_oracle_rows_and_determinism():
+    load_builtins()
+    spec = TASKS.get("imagenav")
+    df = evaluate(_cfg("oracle"), spec, OracleAgent, progress=False)
+    assert list(df.columns) == list(COLUMNS) and len(df) == 3
+    assert sorted(df["difficulty"]) == ["easy", "hard", "medium"]
+    assert df["success"].min() == 1.0 and df["spl"].min() > 0.8 and df["collisions"].sum() == 0
+    again = evaluate(_cfg("oracle"), spec, OracleAgent, progress=False)
+    pd.testing.assert_frame_equal(df, again)
+
+
+def test_random_agent_rarely_succeeds():
+    load_builtins()
+    df = evaluate(_cfg("random"), TASKS.get("imagenav"), RandomAgent, progress=False)
+    assert df["success"].sum() == 0 and (df["num_steps"] >= 1).all()
