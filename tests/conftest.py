@@ -28,3 +28,15 @@ def cli(capsys):
         return code, out, err
 
     return run
+
+
+@pytest.fixture
+def toy_task():
+    """The test-only toy task, registered for one test and removed afterwards."""
+    from benchmark.registry import TASKS, load_builtins
+    from tests.toy_tasks import register_toy
+
+    load_builtins()
+    spec = register_toy()
+    yield spec
+    TASKS._specs.pop("toy", None)

@@ -41,9 +41,9 @@ def test_unknown_task_as_a_subprocess(results_dir):
         stdin=subprocess.DEVNULL,
     )
     assert_one_line_error(proc.returncode, proc.stdout, proc.stderr, "'nope'", "imagenav")
-    assert proc.stderr.strip() == (
-        "error: unknown task 'nope'; valid tasks: imagenav, imagenav-pano, imagenav-perturbed"
-    )
+    load_builtins()
+    valid = ", ".join(sorted(t.name for t in TASKS if not t.name.startswith("toy")))
+    assert proc.stderr.strip() == f"error: unknown task 'nope'; valid tasks: {valid}"
 
 
 @pytest.mark.parametrize(

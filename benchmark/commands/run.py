@@ -8,6 +8,7 @@ whether a run with this identity is already recorded.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from benchmark import config as config_mod
@@ -92,6 +93,11 @@ def main(args: argparse.Namespace) -> int:
 
     from benchmark import evaluation, reporting
     from benchmark.runs import Run, results_root, run_id
+
+    if cfg.trainer == "ddppo" and int(os.environ.get("RANK", "0")) != 0:
+        # DD-PPO workers other than rank 0 train but record nothing and do not evaluate.
+        trainer_fn(cfg, None, progress=False)
+        return 0
 
     resume = args.resume
     if args.skip_recorded:

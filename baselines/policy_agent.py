@@ -1,0 +1,76 @@
+"""Learned policies behind the evaluation ``Agent`` protocol (``reset`` / ``act``).
+
+The evaluator talks to every agent the same way (see ``baselines/reference.py``). This
+adapter keeps the recurrent state, the previous action and the goal cache of one
+episode, so that a trained policy is evaluated exactly as it acts in a rollout: the goal
+is encoded once per episode. Greedy by default (the suite's documented evaluation
+protocol); ``deterministic=False`` samples from a generator seeded per episode.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines import checkpoint as ckpt
+from benchmark.seeding import stable_seed
+
+
+def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
+    """A (possibly batched) numpy observation dict -> uint8 tensors on ``device``."""
+    return {k: torch.as_tensor(np.asarray(v)).to(device) for k, v in obs.items()}
+
+
+class PolicyAgent:
+    """Wraps a :class:`baselines.policy.Policy` for the evaluator."""
+
+    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0):
+        self.policy = policy.eval()
+        self.deterministic = deterministic
+        self.seed = seed
+        self._hidden = self._prev = self._goal = None
+        self._mask = torch.zeros(1)
+        self._gen = torch.Generator()
+
+    def reset(self, env: Any, seed: int) -> None:
+        self._hidden = self.policy.initial_hidden(1)
+        self._prev = torch.zeros(1, dtype=torch.long, device=self.policy.device)
+        self._mask = torch.zeros(1, device=self.policy.device)
+        self._goal = None
+        self._gen.manual_seed(stable_seed("policy-agent", self.seed, seed))
+
+    @torch.no_grad()
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
+        batch = {k: v[None] for k, v in obs_to_tensors(obs, self.policy.device).items()}
+        out = self.policy(batch, self._hidden, self._prev, self._mask, self._goal)
+        if self.deterministic:
+            action = out.logits.argmax(-1)
+        else:
+            probs = torch.softmax(out.logits.float().cpu(), -1)
+            action = torch.multinomial(probs, 1, generator=self._gen).squeeze(1)
+        self._hidden, self._goal = out.hidden, out.goal_cache
+        self._prev = action.to(self.policy.device)
+        self._mask = torch.ones(1, device=self.policy.device)
+        return int(action.item())
+
+    def executed(self, action: int) -> None:
+        """Tell the agent which action was really executed (DAgger mixes in the oracle)."""
+        self._prev = torch.full((1,), int(action), dtype=torch.long, device=self.policy.device)
+
+
+def load_agent(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyAgent:
+    """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers)."""
+    from baselines.agents import build
+    from benchmark.registry import load_builtins, resolve_agent
+
+    load_builtins()
+    path = Path(path)
+    payload = ckpt.load(path)
+    spec, variant = resolve_agent(payload["config"]["agent"])
+    obs_space, action_space = payload["spaces"]  # gymnasium spaces pickle
+    policy = build(spec.name, variant, obs_space, action_space, **payload.get("build_kwargs", {}))
+    ckpt.load_policy_state(policy, payload["policy"], path)
+    return PolicyAgent(policy, deterministic=deterministic, seed=seed)

@@ -1,0 +1,135 @@
+"""State shared by the imitation trainers (BC, DAgger): policy, optimizer, data, resume.
+
+Oracle demonstrations are cached by what determines them (task, dataset, resolution,
+episode count, step cap, seed) under ``$FGBENCH_DATA/imitation/demos/``, so that the
+agents of one comparison learn from identical demonstrations and record them once.
+DAgger rounds depend on the policy and live under the run's own data directory. A
+directory is used only once its ``complete.json`` exists (written after ``finalize``), so
+an interrupted recording is redone, never half-read.
+"""
+
+from __future__ import annotations
+
+import functools
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import torch
+
+from baselines import checkpoint as ckpt
+from baselines.policy_agent import load_agent
+from baselines.trainers import demos as demo_io
+from baselines.trainers import imitation
+from baselines.trainers.envs import env_kwargs, pick_device
+from benchmark import config as config_mod
+from benchmark.registry import TASKS, resolve_agent
+from benchmark.runs import atomic_write_json
+from benchmark.seeding import stable_seed
+
+
+def data_root() -> Path:
+    from tasks.houses import data_dir
+
+    return Path(data_dir()) / "imitation"
+
+
+def demo_key(cfg: config_mod.RunConfig) -> str:
+    return (
+        f"{cfg.task}-{cfg.env.train_dataset}-{cfg.env.resolution}px-{cfg.il.demos}ep-"
+        f"{cfg.env.max_episode_steps}steps-seed{cfg.seed}"
+    )
+
+
+class ImitationSession:
+    """``round``: 0 = nothing trained, 1 = BC done, 1 + k = k DAgger rounds done."""
+
+    def __init__(self, cfg: config_mod.RunConfig, run: Any, *, progress: bool = True):
+        from baselines.agents import build
+
+        self.cfg, self.run, self.progress = cfg, run, progress
+        torch.manual_seed(stable_seed("il-init", cfg.seed))
+        task = TASKS.get(cfg.task)
+        env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+        self.spaces = (env.observation_space, env.action_space)
+        env.close()
+        spec, variant = resolve_agent(cfg.agent)
+        self.build_kwargs = {"prev_action": cfg.il.prev_action_input}
+        self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
+        self.policy.to(pick_device(cfg.device))
+        self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.il.lr)
+        self.round = 0
+        self.config_dict = config_mod.to_dict(cfg)
+        self.ckpt_path = run.path / "checkpoint.pt" if run is not None else None
+        self.own_dir = data_root() / "runs" / (run.id if run is not None else "unrecorded")
+        if self.ckpt_path is not None and self.ckpt_path.exists():
+            payload = ckpt.load(self.ckpt_path, expect=self.config_dict)
+            ckpt.load_policy_state(self.policy, payload["policy"], self.ckpt_path)
+            self.optimizer.load_state_dict(payload["optimizer"])
+            self.round = payload["round"]
+
+    # --- data -------------------------------------------------------------------------
+    def _recorded(self, root: Path, episodes: int, tag: str, **kwargs: Any) -> demo_io.DemoTensors:
+        repo_id = f"fgbench/{self.cfg.task}-{tag}"
+        if not (root / "complete.json").exists():
+            if root.exists():
+                shutil.rmtree(root)  # an interrupted recording: redo it
+            stats = imitation.record(
+                self.cfg, root, episodes, tag=tag, progress=self.progress, **kwargs
+            )
+            atomic_write_json(root / "complete.json", stats)
+            if self.run is not None:
+                self.run.append_curve({"stage": f"record-{tag}", **stats})
+        return demo_io.load(root, repo_id)
+
+    def demos(self) -> demo_io.DemoTensors:
+        """The oracle demos plus every DAgger round already finished (on resume)."""
+        parts = [self._recorded(data_root() / "demos" / demo_key(self.cfg), self.cfg.il.demos,
+                                "demos")]  # fmt: skip
+        for it in range(max(self.round - 1, 0)):  # DAgger rounds already aggregated
+            root = self.own_dir / f"dagger{it + 1}"
+            if (root / "complete.json").exists():
+                parts.append(demo_io.load(root, f"fgbench/{self.cfg.task}-dagger{it + 1}"))
+        return demo_io.DemoTensors.cat(parts) if len(parts) > 1 else parts[0]
+
+    def rollouts(self, it: int, beta: float) -> demo_io.DemoTensors:
+        return self._recorded(
+            self.own_dir / f"dagger{it + 1}",
+            self.cfg.il.dagger_episodes,
+            f"dagger{it + 1}",
+            policy=self.policy,
+            beta=beta,
+        )
+
+    # --- training ---------------------------------------------------------------------
+    def fit(self, data, *, epochs: int, stage: str, next_round: int | None = None) -> None:
+        imitation.fit(self.policy, data, self.cfg.il, seed=self.cfg.seed, epochs=epochs,
+                      run=self.run, stage=stage, progress=self.progress,
+                      optimizer=self.optimizer)  # fmt: skip
+        if next_round is not None:
+            self.round = next_round
+        self.save()
+
+    def save(self) -> None:
+        if self.ckpt_path is None:
+            return
+        ckpt.save(
+            self.ckpt_path,
+            config=self.config_dict,
+            policy=self.policy,
+            optimizer=self.optimizer.state_dict(),
+            round=self.round,
+            spaces=self.spaces,
+            build_kwargs=self.build_kwargs,
+        )
+
+    def finish(self) -> Callable[[], Any]:
+        self.save()
+        if self.ckpt_path is None:
+            return lambda: None
+        if self.run is not None:
+            self.run.write_json("imitation.json", {"demo_key": demo_key(self.cfg)})
+        return functools.partial(load_agent, str(self.ckpt_path), self.cfg.eval.deterministic,
+                                 self.cfg.seed)  # fmt: skip

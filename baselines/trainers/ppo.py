@@ -1,0 +1,210 @@
+"""PPO (and, with a process group, DD-PPO) for the suite's recurrent policies.
+
+Reads top to bottom like CleanRL's ``ppo_atari.py``: build envs and policy, resume if a
+checkpoint exists, then loop {collect a rollout, compute GAE, run ``ppo_epoch`` epochs
+over environment-wise mini-batches, log, checkpoint}. The arithmetic lives in
+:mod:`baselines.trainers.ppo_math`; hyper-parameters are FGPrompt's (REFERENCE.md 1,
+``benchmark/config.py``). Returns a picklable factory of the trained agent for evaluation.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines import checkpoint as ckpt
+from baselines.policy_agent import load_agent, obs_to_tensors
+from baselines.trainers import ppo_math as pm
+from baselines.trainers.distributed import (
+    DistContext,
+    Preemption,
+    average_gradients,
+    sync_running_stats,
+)
+from baselines.trainers.envs import episode_infos, make_vector_env, pick_device
+from benchmark import config as config_mod
+from benchmark.progress import Progress
+from benchmark.registry import TASKS, resolve_agent
+from benchmark.seeding import stable_seed
+
+
+def train(
+    cfg: config_mod.RunConfig,
+    run: Any,
+    *,
+    progress: bool = True,
+    dist_ctx: DistContext | None = None,
+) -> Callable[[], Any]:
+    """Train ``cfg.agent`` on ``cfg.task``; checkpoints into ``run``; returns an agent factory
+    (picklable, so evaluation workers can rebuild the agent from the checkpoint)."""
+    train_policy(cfg, run, progress=progress, dist_ctx=dist_ctx)
+    if run is None:
+        return lambda: None
+    return functools.partial(load_agent, str(run.path / "checkpoint.pt"), cfg.eval.deterministic,
+                             cfg.seed)  # fmt: skip
+
+
+def train_policy(
+    cfg: config_mod.RunConfig,
+    run: Any,
+    *,
+    progress: bool = True,
+    dist_ctx: DistContext | None = None,
+) -> torch.nn.Module:
+    """The training loop; returns the trained policy (``run`` may be None: no record)."""
+    from baselines.agents import build
+
+    rank, world = (dist_ctx.rank, dist_ctx.world_size) if dist_ctx else (0, 1)
+    p = cfg.ppo
+    torch.manual_seed(stable_seed("ppo-init", cfg.seed))  # identical init on every rank
+    device = pick_device(cfg.device, dist_ctx)
+    task = TASKS.get(cfg.task)
+    envs = make_vector_env(task, cfg, split="train", num_envs=p.num_envs, rank=rank)
+    spec, variant = resolve_agent(cfg.agent)
+    build_kwargs: dict[str, Any] = {}
+    policy = build(
+        spec.name, variant, envs.single_observation_space, envs.single_action_space, **build_kwargs
+    ).to(device)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
+    config_dict = config_mod.to_dict(cfg)
+    path = run.path / "checkpoint.pt" if run is not None else None
+
+    step, update = 0, 0
+    if path is not None and path.exists():
+        payload = ckpt.load(path, expect=config_dict)
+        ckpt.load_policy_state(policy, payload["policy"], path)
+        optimizer.load_state_dict(payload["optimizer"])
+        step, update = payload["step"], payload["update"]
+    if dist_ctx is not None:
+        from baselines.trainers.distributed import broadcast_parameters
+
+        broadcast_parameters(policy)
+    preempt = Preemption(dist_ctx, p.sync_frac) if dist_ctx and world > 1 else None
+    gen = torch.Generator().manual_seed(stable_seed("ppo-minibatch", cfg.seed, rank, update))
+
+    def save() -> None:
+        if path is None or rank != 0:
+            return
+        ckpt.save(
+            path,
+            config=config_dict,
+            policy=policy,
+            optimizer=optimizer.state_dict(),
+            step=step,
+            update=update,
+            spaces=(envs.single_observation_space, envs.single_action_space),
+            build_kwargs=build_kwargs,
+        )
+
+    n = p.num_envs
+    obs, _ = envs.reset(seed=stable_seed("ppo-envs", cfg.seed, rank, update))
+    hidden = policy.initial_hidden(n)
+    prev = torch.zeros(n, dtype=torch.long, device=device)
+    masks = torch.zeros(n, device=device)
+    goal = None
+    recent: deque[dict[str, float]] = deque(maxlen=100)
+    bar = Progress(cfg.train.total_steps, "ppo", enabled=progress and rank == 0, initial=step)
+    next_checkpoint = (step // cfg.train.checkpoint_interval + 1) * cfg.train.checkpoint_interval
+    started, step0 = time.perf_counter(), step
+    try:
+        while step < cfg.train.total_steps:
+            policy.eval()
+            buf: dict[str, list] = {
+                k: [] for k in ("obs", "prev", "masks", "act", "logp", "v", "r")
+            }
+            hidden0 = hidden.clone()
+            for t in range(p.num_steps):
+                if preempt is not None and preempt.should_stop(update, t, p.num_steps):
+                    break
+                obs_t = obs_to_tensors(obs, device)
+                with torch.no_grad():
+                    actions, logp, value, hidden, goal = policy.act(
+                        obs_t, hidden, prev, masks, goal_cache=goal
+                    )
+                obs, reward, term, trunc, infos = envs.step(actions.cpu().numpy())
+                done = np.logical_or(term, trunc)
+                for k, v in zip(buf, (obs_t, prev, masks, actions, logp, value), strict=False):
+                    buf[k].append(v)
+                buf["r"].append(torch.as_tensor(reward, dtype=torch.float32, device=device))
+                recent.extend(episode_infos(infos, done))
+                masks = torch.as_tensor(~done, dtype=torch.float32, device=device)
+                prev = actions
+            if preempt is not None:
+                preempt.finished(update)
+            T = len(buf["r"])
+            seq_obs = {k: torch.stack([o[k] for o in buf["obs"]]) for k in buf["obs"][0]}
+            seq = {k: torch.stack(buf[k]) for k in ("prev", "masks", "act", "logp", "v", "r")}
+            with torch.no_grad():
+                next_value = policy(obs_to_tensors(obs, device), hidden, prev, masks, goal).value
+            returns, adv = pm.gae(
+                seq["r"], seq["v"], seq["masks"], next_value, masks, p.gamma, p.tau
+            )
+            adv = pm.normalize_advantages(adv)
+            losses = _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world)
+            if world > 1:
+                sync_running_stats(policy, world)
+            step += T * n * world
+            update += 1
+            row = _curve_row(step, step0, update, started, recent, losses)
+            bar.update(step, sr=row.get("success_rate", float("nan")))
+            if run is not None and rank == 0 and update % cfg.train.log_interval == 0:
+                run.append_curve(row)
+            if step >= next_checkpoint:
+                save()
+                next_checkpoint += cfg.train.checkpoint_interval
+    finally:
+        bar.close()
+        envs.close()
+    save()
+    return policy
+
+
+_BUFFERS = ("obs", "prev", "masks", "act", "logp", "v", "r")
+
+
+def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world):
+    """``ppo_epoch`` epochs of environment-wise mini-batches; mean losses over them."""
+    policy.train()
+    totals: dict[str, float] = {}
+    count = 0
+    for _ in range(p.ppo_epoch):
+        for idx in pm.minibatch_env_indices(seq["r"].shape[1], p.num_mini_batch, gen):
+            idx = idx.to(seq["r"].device)
+            log_probs, entropy, values = policy.evaluate_actions(
+                {k: v[:, idx] for k, v in seq_obs.items()},
+                hidden0[:, idx],
+                seq["prev"][:, idx],
+                seq["masks"][:, idx],
+                seq["act"][:, idx],
+            )
+            out = pm.ppo_losses(
+                log_probs, seq["logp"][:, idx], adv[:, idx], values, seq["v"][:, idx],
+                returns[:, idx], entropy, p.clip_param, p.value_loss_coef, p.entropy_coef,
+            )  # fmt: skip
+            optimizer.zero_grad(set_to_none=True)
+            out.total.backward()
+            if world > 1:
+                average_gradients(policy, world)
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), p.max_grad_norm)
+            optimizer.step()
+            for k, v in out._asdict().items():
+                totals[k] = totals.get(k, 0.0) + float(v.detach())
+            count += 1
+    return {f"loss_{k}": v / max(count, 1) for k, v in totals.items()}
+
+
+def _curve_row(step, step0, update, started, recent, losses) -> dict[str, float]:
+    fps = (step - step0) / max(time.perf_counter() - started, 1e-9)
+    row: dict[str, float] = {"step": step, "update": update, "fps": fps, **losses}
+    if recent:
+        for key in ("success", "spl", "return", "num_steps"):
+            vals = [e[key] for e in recent if key in e]
+            if vals:
+                row[f"{key}_rate" if key == "success" else key] = float(np.mean(vals))
+    return row

@@ -1,0 +1,64 @@
+"""``benchmark demos``: record oracle demonstrations of a task as a LeRobotDataset."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from benchmark import config as config_mod
+from benchmark import graphics
+from benchmark.errors import UsageError
+from benchmark.registry import PROFILES, TASKS, load_builtins
+
+NAME = "demos"
+HELP = "record oracle demonstrations of a task's training split as a LeRobotDataset (v3.0)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True)
+    parser.add_argument("--episodes", type=int, required=True)
+    parser.add_argument("--profile", default="paper", help="resolution/step cap come from it")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE")  # fmt: skip
+    parser.add_argument("--out", default=None, help="dataset directory (default: data/imitation)")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def main(args: argparse.Namespace) -> int:
+    load_builtins()
+    task = TASKS.get(args.task)
+    profile = PROFILES.get(args.profile)
+    if args.episodes < 1:
+        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
+    cfg = config_mod.RunConfig(task=task.name, agent="oracle", trainer="none",
+                               profile=profile.name, seed=args.seed)  # fmt: skip
+    cfg = config_mod.apply_overrides(cfg, dict(profile.overrides))
+    cfg = config_mod.apply_overrides(cfg, {**config_mod.parse_set_args(args.overrides),
+                                           "il.demos": args.episodes})  # fmt: skip
+    from baselines.trainers.common import data_root, demo_key
+
+    out = Path(args.out) if args.out else data_root() / "demos" / demo_key(cfg)
+    if out.exists() and not args.overwrite:
+        raise UsageError(f"dataset {out} exists; pass --overwrite to replace it")
+    graphics.require(task.renderer)
+    from baselines.trainers import demos as demo_io
+    from baselines.trainers import imitation
+    from benchmark.runs import atomic_write_json
+
+    if out.exists():
+        import shutil
+
+        shutil.rmtree(out)
+    start = time.perf_counter()
+    stats = imitation.record(cfg, out, args.episodes, tag="demos", progress=not args.no_progress)
+    atomic_write_json(out / "complete.json", stats)
+    data = demo_io.load(out, f"fgbench/{cfg.task}-demos")
+    print(
+        f"wrote {stats['episodes']} episodes / {stats['frames']} frames to {out} in "
+        f"{time.perf_counter() - start:.1f} s ({stats['frames_per_s']:.1f} frames/s, oracle SR "
+        f"{stats['success_rate']:.2f}); read back {len(data.action)} frames"
+    )
+    return 0

@@ -1,0 +1,95 @@
+"""Demonstrations (LeRobotDataset), BC and DAgger end to end on the toy task."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from benchmark import config as c
+from benchmark.errors import UsageError
+from benchmark.runs import Run
+
+
+@pytest.fixture
+def toy(toy_task, monkeypatch, tmp_path):
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+
+
+def toy_cfg(trainer="bc", **over):
+    cfg = c.RunConfig(task="toy", agent="ef", trainer=trainer, profile="smoke")
+    base = {
+        "env.resolution": 64, "env.max_episode_steps": 8, "il.demos": 12, "il.epochs": 2,
+        "il.batch_episodes": 4, "il.bptt": 4, "il.dagger_iterations": 1,
+        "il.dagger_episodes": 4, "il.dagger_beta0": 0.0, "device": "cpu",
+    }  # fmt: skip
+    return c.apply_overrides(cfg, {**base, **over})
+
+
+def test_demos_round_trip(toy, tmp_path):
+    from baselines.trainers import demos, imitation
+
+    cfg = toy_cfg()
+    stats = imitation.record(cfg, tmp_path / "d", 5, tag="demos", progress=False)
+    assert stats["episodes"] == 5 and stats["success_rate"] == 1.0  # the oracle solves toy
+    data = demos.load(tmp_path / "d", "fgbench/toy-demos")
+    assert len(data.starts) == 5 and int(data.lengths.sum()) == stats["frames"]
+    assert data.rgb.dtype == torch.uint8 and data.rgb.shape[1:] == (64, 64, 3)
+    assert torch.equal(data.action, data.executed)  # pure oracle demos
+    # each episode ends with the oracle's STOP, and every frame is a solid colour
+    ends = data.starts + data.lengths - 1
+    assert (data.action[ends] == 0).all()
+    assert (data.rgb.flatten(1, 2).float().std(1) == 0).all()
+    with pytest.raises(UsageError, match="exists"):
+        demos.DemoWriter(tmp_path / "d", "x", (64, 64, 3), (64, 64, 3))
+
+
+def test_missing_and_corrupt_dataset(tmp_path):
+    from baselines.trainers import demos
+
+    with pytest.raises(UsageError, match="no demonstration dataset"):
+        demos.load(tmp_path / "none", "x")
+    (tmp_path / "bad" / "meta").mkdir(parents=True)
+    (tmp_path / "bad" / "meta" / "info.json").write_text("{broken")
+    with pytest.raises(UsageError, match="unreadable"):
+        demos.load(tmp_path / "bad", "x")
+
+
+def test_bc_then_resume_does_not_refit(toy, results_dir):
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import bc
+
+    cfg = toy_cfg()
+    run = Run.open(cfg)
+    make_agent = bc.train(cfg, run, progress=False)
+    curve = (run.path / "curve.csv").read_text()
+    assert "record-demos" in curve and curve.count(",bc,") + curve.count("\nbc,") >= 2
+    payload = ckpt.load(run.path / "checkpoint.pt", expect=c.to_dict(cfg))
+    assert payload["round"] == 1
+    agent = make_agent()
+    assert agent.policy.prev_action_embedding is not None
+    before = payload["policy"]
+    bc.train(cfg, Run.open(cfg, resume=True), progress=False)
+    after = ckpt.load(run.path / "checkpoint.pt")["policy"]
+    assert all(torch.equal(before[k], after[k]) for k in before)
+
+
+def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir):
+    from baselines.trainers import common, dagger, demos
+
+    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})
+    run = Run.open(cfg)
+    dagger.train(cfg, run, progress=False)
+    root = common.data_root() / "runs" / run.id / "dagger1"
+    stats = json.loads((root / "complete.json").read_text())
+    assert stats["episodes"] == 4
+    data = demos.load(root, "fgbench/toy-dagger1")
+    # beta = 0: the policy drove; the labels are still the oracle's, so they differ somewhere
+    # unless the policy already is the oracle (then every label equals the executed action).
+    labels, executed = data.action.numpy(), data.executed.numpy()
+    assert set(np.unique(labels)) <= {0, 1}
+    assert len(labels) == int(data.lengths.sum())
+    assert (labels != executed).any() or stats["success_rate"] == 1.0
+    assert "dagger1" in (run.path / "curve.csv").read_text()

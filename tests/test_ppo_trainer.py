@@ -1,0 +1,105 @@
+"""PPO end to end on a toy task: runs, logs, checkpoints, resumes, refuses bad checkpoints."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from benchmark import config as c
+from benchmark.errors import UsageError
+from benchmark.runs import Run
+
+
+@pytest.fixture
+def toy(toy_task, monkeypatch):
+    monkeypatch.setenv("FGBENCH_SYNC_VECTOR", "1")  # in-process envs: fast and simple
+
+
+def toy_cfg(total=64, agent="ef", **over):
+    cfg = c.RunConfig(task="toy", agent=agent, profile="smoke")
+    base = {
+        "env.resolution": 64,
+        "env.max_episode_steps": 8,
+        "ppo.num_envs": 2,
+        "ppo.num_steps": 8,
+        "ppo.num_mini_batch": 2,
+        "train.total_steps": total,
+        "train.checkpoint_interval": 32,
+        "train.log_interval": 1,
+        "device": "cpu",
+    }
+    return c.apply_overrides(cfg, {**base, **over})
+
+
+def test_train_checkpoint_resume(toy, results_dir):
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import ppo
+
+    cfg = toy_cfg(total=32)
+    run = Run.open(cfg)
+    make_agent = ppo.train(cfg, run, progress=False)
+    payload = ckpt.load(run.path / "checkpoint.pt", expect=c.to_dict(cfg))
+    assert payload["step"] == 32 and payload["update"] == 2
+    curve = (run.path / "curve.csv").read_text().splitlines()
+    assert curve[0].startswith("step,update,fps") and len(curve) == 3
+    agent = make_agent()
+    assert agent.policy.num_actions == 4  # the checkpoint rebuilds the same agent
+
+    # resume: a longer budget continues from step 32, not from scratch
+    longer = toy_cfg(total=64)
+    run.cfg = longer
+    before = {k: v.clone() for k, v in payload["policy"].items()}
+    import json
+
+    (run.path / "config.json").write_text(json.dumps(c.to_dict(longer)))
+    ppo.train(longer, Run.open(longer, resume=True), progress=False)
+    after = ckpt.load(run.path / "checkpoint.pt")
+    assert after["step"] == 64 and after["update"] == 4
+    assert any(not torch.equal(before[k], after["policy"][k]) for k in before)
+
+
+def test_corrupt_and_mismatched_checkpoints(toy, results_dir):
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import ppo
+
+    cfg = toy_cfg(total=16, **{"train.checkpoint_interval": 16})
+    run = Run.open(cfg)
+    ppo.train(cfg, run, progress=False)
+    path = run.path / "checkpoint.pt"
+    other = c.to_dict(toy_cfg(agent="mf"))
+    with pytest.raises(UsageError, match=r"belongs to another run \(agent: 'ef' != 'mf'\)"):
+        ckpt.load(path, expect=other)
+    from baselines.agents import build
+
+    wrong = build("mf", "default", *ckpt.load(path)["spaces"])
+    with pytest.raises(UsageError, match="does not fit this agent"):
+        ckpt.load_policy_state(wrong, ckpt.load(path)["policy"], path)
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(UsageError, match="corrupt or truncated"):
+        ppo.train(cfg, run, progress=False)
+    path.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(UsageError, match="corrupt"):
+        ckpt.load(path)
+    with pytest.raises(UsageError, match="does not exist"):
+        ckpt.load(path.with_name("nope.pt"))
+
+
+def test_same_seed_same_parameters(toy, results_dir, tmp_path):
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import ppo
+
+    states = []
+    for sub in ("a", "b"):
+        cfg = toy_cfg(total=16, **{"train.checkpoint_interval": 16})
+        run = Run.open(cfg, root=tmp_path / sub)
+        ppo.train(cfg, run, progress=False)
+        states.append(ckpt.load(run.path / "checkpoint.pt")["policy"])
+    assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
+
+
+def test_ddppo_refuses_without_torchrun(toy, results_dir, monkeypatch):
+    from baselines.trainers import ddppo
+
+    monkeypatch.delenv("RANK", raising=False)
+    with pytest.raises(UsageError, match="torchrun"):
+        ddppo.train(toy_cfg(), None, progress=False)
