@@ -57,7 +57,8 @@ class BlindAgent:
 
     It reads only ``info["collided"]`` (a bump sensor). ``stop_after`` (default 40 steps,
     about an oracle episode's length here) is when it calls STOP, which succeeds only if the
-    wander happened to end near the goal.
+    wander happened to end near the goal. On decision-level tasks (an env with
+    ``done_action``: rearrange) it makes three seeded pick/place pairs and then says done.
     """
 
     def __init__(self, variant: str = "default", stop_after: int = 40, **_: Any):
@@ -68,9 +69,18 @@ class BlindAgent:
 
     def reset(self, env: Any, seed: int) -> None:
         self._rng, self._queue, self._t = rng("blind-agent", seed), [], 0
+        # Decision-level tasks (rearrange) have their own action space: there the blind
+        # agent alternates seeded picks and places on random cells, then says done.
+        self._done_action = getattr(env, "done_action", None)
 
     def act(self, obs: dict, info: dict) -> int:
         self._t += 1
+        if self._done_action is not None:
+            cells = self._done_action // 2
+            if self._t > 6:
+                return int(self._done_action)
+            offset = 0 if self._t % 2 else cells  # odd: pick, even: place
+            return int(offset + self._rng.integers(cells))
         if self._t >= self.stop_after:
             return STOP
         if info.get("collided") and not self._queue:

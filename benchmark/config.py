@@ -40,6 +40,8 @@ class EnvConfig:
     """Procedural scene dataset for training (the Gibson analog)."""
     train_episodes_per_scene: int = 9000
     """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
+    train_scenes: int = 72
+    """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
 
 
 @dataclass

@@ -1,7 +1,10 @@
 """Evaluate an agent on a task's evaluation splits: one row per episode.
 
-Episodes come from ``tasks.episodes.eval_episodes`` (generated, deterministically, if
-missing), ``cfg.eval.episodes_per_difficulty`` per difficulty and split. Each episode is
+The task's env class says what to evaluate: ``eval_plan(dataset, split, per_level)`` lists
+the episodes (navigation: ``tasks.episodes.eval_episodes``, generated deterministically if
+missing, ``cfg.eval.episodes_per_difficulty`` per difficulty), each with its ``reset``
+options; ``config_kwargs`` builds the env from the run config; ``EVAL_COLUMNS`` are the
+metrics copied from the last ``info`` of an episode into its row. Each episode is
 reset with the seed ``stable_seed(cfg.seed, task, dataset, split, episode_id)``, so rows do
 not depend on the order episodes run in or on the number of workers: episodes are run
 grouped by scene (a scene switch rebuilds the MiniWorld world) and put back in order.
@@ -21,11 +24,13 @@ from benchmark.config import RunConfig
 from benchmark.registry import TaskSpec, load_entry_point
 from benchmark.seeding import stable_seed
 
+#: Navigation's columns (``ImageNavEnv.EVAL_COLUMNS`` plus identity and geodesic start).
 COLUMNS = (
     "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "success", "spl",
     "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
     "collisions", "return", "geodesic_distance", "path_length", "seed",
 )  # fmt: skip
+_IDENTITY = ("task", "dataset", "split", "difficulty", "episode_id", "scene_id")
 
 
 def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
@@ -43,9 +48,9 @@ def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
     return list(task_spec.eval_splits)
 
 
-def run_episode(env: Any, agent: Any, index: int, seed: int) -> dict[str, Any]:
+def run_episode(env: Any, agent: Any, index: int, seed: int, options=None) -> dict[str, Any]:
     """Roll out episode ``index`` of ``env``; returns the end-of-episode info plus return."""
-    obs, info = env.reset(seed=seed, options={"episode_index": index})
+    obs, info = env.reset(seed=seed, options=options or {"episode_index": index})
     agent.reset(env.unwrapped, seed)
     total, done = 0.0, False
     while not done:
@@ -58,30 +63,32 @@ def run_episode(env: Any, agent: Any, index: int, seed: int) -> dict[str, Any]:
 _WORKER: dict[str, Any] = {}
 
 
+def _plan(cfg: RunConfig, entry_point: str, dataset: str, split: str) -> list[dict]:
+    return load_entry_point(entry_point).eval_plan(dataset, split, cfg.eval.episodes_per_difficulty)
+
+
 def _make_env(cfg: RunConfig, task: tuple, dataset: str, split: str, episodes):
     _, entry_point, task_kwargs = task
     cls = load_entry_point(entry_point)
-    kwargs = {**task_kwargs, "dataset": dataset, "split": split, "episodes": episodes,
-              "resolution": cfg.env.resolution,
-              "max_episode_steps": cfg.env.eval_max_episode_steps}  # fmt: skip
-    return cls(**kwargs)
+    extra = cls.config_kwargs(cfg, dataset=dataset, split=split, training=False, plan=episodes)
+    return cls(**{**task_kwargs, **extra})
 
 
 def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
     """Run (dataset, split, index, seed) jobs, keeping one env per split in ``state``."""
-    from tasks.episodes import eval_episodes
-
     rows = []
     for dataset, split, index, seed in jobs:
         key = (dataset, split)
         if key not in state:
             for old in [k for k in state if isinstance(k, tuple)]:
                 state.pop(old).close()
-            eps = eval_episodes(dataset, split, cfg.eval.episodes_per_difficulty, progress=False)
-            state[key] = _make_env(cfg, task, dataset, split, eps)
+            state.pop("plan", None)
+            state["plan"] = _plan(cfg, task[1], dataset, split)
+            state[key] = _make_env(cfg, task, dataset, split, state["plan"])
         if "agent" not in state:
             state["agent"] = make_agent()
-        info = run_episode(state[key], state["agent"], index, seed)
+        options = state["plan"][index].get("reset")
+        info = run_episode(state[key], state["agent"], index, seed, options)
         rows.append({**info, "_key": (dataset, split, index), "seed": seed})
     return rows
 
@@ -119,14 +126,11 @@ def evaluate(
     """
     from tqdm import tqdm
 
-    from tasks.episodes import eval_episodes
-
     # A plain tuple: TaskSpec.kwargs is a mappingproxy, which cannot be pickled to workers.
     task = (task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
     jobs, meta = [], {}
     for dataset, split in eval_splits(cfg, task_spec):
-        eps = eval_episodes(dataset, split, cfg.eval.episodes_per_difficulty, progress=progress,
-                            workers=max(1, cfg.eval.workers))  # fmt: skip
+        eps = _plan(cfg, task_spec.entry_point, dataset, split)
         for index, ep in enumerate(eps):
             seed = stable_seed(cfg.seed, task_spec.name, dataset, split, ep["episode_id"])
             jobs.append((dataset, split, index, seed))
@@ -172,19 +176,24 @@ def evaluate(
                 _collect(batch)
     bar.close()
     by_key = {r["_key"]: r for r in rows}
+    metric_cols = load_entry_point(task_spec.entry_point).EVAL_COLUMNS
     out = []
     for dataset, split, index, seed in jobs:
         ep, _ = meta[(dataset, split, index)]
         r = by_key[(dataset, split, index)]
-        out.append({
-            "task": task_spec.name, "dataset": dataset, "split": split,
-            "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
-            "scene_id": ep["scene_id"], "success": float(r["success"]), "spl": float(r["spl"]),
-            "soft_spl": float(r["soft_spl"]), "distance_to_goal": float(r["distance_to_goal"]),
-            "angle_to_goal": float(r["angle_to_goal"]),
-            "angle_success": float(r["angle_success"]), "num_steps": int(r["num_steps"]),
-            "collisions": int(r["collisions"]), "return": float(r["return"]),
-            "geodesic_distance": float(ep["info"]["geodesic_distance"]),
-            "path_length": float(r["path_length"]), "seed": int(seed),
-        })  # fmt: skip
-    return pd.DataFrame(out, columns=list(COLUMNS))
+        row = {"task": task_spec.name, "dataset": dataset, "split": split,
+               "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
+               "scene_id": ep["scene_id"]}  # fmt: skip
+        for col in metric_cols:
+            v = r.get(col, float("nan"))
+            row[col] = int(v) if col in _INTEGER else float(v)
+        if "geodesic_distance" in ep["info"]:
+            row["geodesic_distance"] = float(ep["info"]["geodesic_distance"])
+        row["seed"] = int(seed)
+        out.append(row)
+    columns = list(COLUMNS) if "spl" in metric_cols else [*_IDENTITY, *metric_cols, "seed"]
+    return pd.DataFrame(out, columns=columns)
+
+
+_INTEGER = ("num_steps", "collisions", "num_decisions", "num_misplaced_start",
+            "num_physics_steps")  # fmt: skip

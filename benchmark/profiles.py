@@ -48,7 +48,8 @@ PROFILES.register(
                 "env.max_episode_steps": 40,
                 # hard episodes need ~55 oracle steps: a lower cap would fail them
                 "env.eval_max_episode_steps": 100,
-                "env.train_episodes_per_scene": 20,
+                "env.train_episodes_per_scene": 30,
+                "env.train_scenes": 4,
                 "ppo.num_envs": 2,
                 "ppo.num_steps": 16,
                 "train.total_steps": 64,

@@ -66,6 +66,9 @@ class TaskSpec:
         renderer: ``"egl"`` (MiniWorld/OpenGL) or ``"vulkan"`` (ManiSkill/SAPIEN).
         eval_splits: ``(dataset, split)`` pairs evaluated by ``benchmark run``.
         kwargs: default constructor arguments.
+        train_dataset: the dataset trained on, when the task fixes it (rearrange:
+            ``tabletop``); None = ``env.train_dataset`` of the run config (navigation).
+        default_trainer: the trainer ``benchmark run`` uses when none is given.
     """
 
     name: str
@@ -75,6 +78,8 @@ class TaskSpec:
     renderer: str = "egl"
     eval_splits: tuple[tuple[str, str], ...] = ()
     kwargs: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    train_dataset: str | None = None
+    default_trainer: str = "ppo"
 
     def __post_init__(self) -> None:
         if self.renderer not in ("egl", "vulkan", "none"):

@@ -9,7 +9,9 @@ import pandas as pd
 from benchmark import stats
 from benchmark.runs import Run
 
-SUMMARY_METRICS = ("success", "spl", "soft_spl")
+SUMMARY_METRICS = ("success", "spl", "soft_spl", "fixed_strict", "energy_remaining")
+#: Metrics shown as ratios, not percentages (rearrangement's E: energy remaining).
+RATIO_METRICS = ("energy_remaining",)
 
 
 def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) -> dict[str, Any]:
@@ -38,7 +40,10 @@ def summary_frame(summary: dict[str, Any]) -> pd.DataFrame:
     for agg in summary["aggregates"]:
         row = {k: agg[k] for k in ("dataset", "split", "difficulty", "episodes") if k in agg}
         for m in summary["metrics"]:
-            row[m.upper()] = stats.format_ci(agg[m], agg[f"{m}_lo"], agg[f"{m}_hi"])
+            scale, digits = (1.0, 2) if m in RATIO_METRICS else (100.0, 1)
+            row[m.upper()] = stats.format_ci(
+                agg[m], agg[f"{m}_lo"], agg[f"{m}_hi"], scale=scale, digits=digits
+            )
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -48,6 +53,6 @@ def summary_table(run: Run) -> str:
     head = (
         f"{summary['task']} / {summary['agent']} / trainer {summary['trainer']} / "
         f"profile {summary['profile']} / seed {summary['seed']}: {summary['episodes']} episodes "
-        f"in {summary['wall_seconds']:.1f} s (ours; % with 95% bootstrap CI)"
+        f"in {summary['wall_seconds']:.1f} s (ours; mean [95% bootstrap CI], rates in %)"
     )
     return head + "\n" + summary_frame(summary).to_markdown(index=False)

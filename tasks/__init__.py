@@ -45,6 +45,9 @@ _TASKS = (
         description="ManiSkill3 tabletop rearrangement: Panda restores the goal image's layout",
         renderer="vulkan",
         eval_splits=(("tabletop", "val"),),
+        train_dataset="tabletop",
+        # The paper's rearrangement baseline is imitation-trained (DAgger; REFERENCE.md 4).
+        default_trainer="dagger",
     ),
 )
 

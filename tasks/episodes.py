@@ -254,10 +254,14 @@ def eval_episodes(dataset_name: str, split: str, per_difficulty: int, **kw) -> l
     return out
 
 
-def train_episodes(dataset_name: str, per_scene: int, **kw) -> list[dict]:
-    """``per_scene`` episodes (a third per difficulty) of every training scene."""
+def train_episodes(
+    dataset_name: str, per_scene: int, scenes: int | None = None, **kw
+) -> list[dict]:
+    """``per_scene`` episodes (a third per difficulty) of the first ``scenes`` training
+    scenes (default: all of them)."""
     per = max(1, per_scene // 3)
-    ensure_episodes(dataset_name, "train", per, **kw)
     n = dataset(dataset_name).splits["train"]
+    n = n if scenes is None else min(int(scenes), n)
+    ensure_episodes(dataset_name, "train", per, range(n), **kw)
     return [e for s in range(n) for e in load_scene(dataset_name, "train", s, per, progress=False,
                                                      root=kw.get("root"))]  # fmt: skip

@@ -88,6 +88,7 @@ class ImageNavEnv(gymnasium.Env):
         episodes: an explicit list of episode dicts; default: the split's episodes.
         per_difficulty: evaluation splits: episodes per difficulty (paper: 1000).
         episodes_per_scene: train split: episodes per scene (paper: 9000).
+        train_scenes: train split: use the first N training scenes (default: all 72).
         render_mode: ``rgb_array`` (the current ``rgb`` view) or None.
     """
 
@@ -103,6 +104,7 @@ class ImageNavEnv(gymnasium.Env):
         episodes: Sequence[dict] | None = None,
         per_difficulty: int | None = None,
         episodes_per_scene: int | None = None,
+        train_scenes: int | None = None,
         render_mode: str | None = None,
     ):
         E.resolve_split(dataset, split)  # unknown dataset or split -> UnknownNameError
@@ -113,6 +115,7 @@ class ImageNavEnv(gymnasium.Env):
         self._episodes = list(episodes) if episodes is not None else None
         self._per_difficulty = per_difficulty or EVAL_PER_DIFFICULTY
         self._per_scene = episodes_per_scene or TRAIN_EPISODES_PER_SCENE
+        self._train_scenes = train_scenes
         r = self.resolution
         view = (r, r, 3) if self.num_views == 1 else (self.num_views, r, r, 3)
         self.observation_space = spaces.Dict(
@@ -127,13 +130,55 @@ class ImageNavEnv(gymnasium.Env):
         self._fields = GeodesicCache()
         self.episode: dict | None = None
 
+    # --- the suite's runner -----------------------------------------------------------
+    SUMMARY_METRICS = ("success", "spl", "soft_spl")
+    EVAL_COLUMNS = (
+        "success", "spl", "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success",
+        "num_steps", "collisions", "return", "path_length",
+    )  # fmt: skip
+
+    @classmethod
+    def config_kwargs(
+        cls, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
+    ) -> dict:
+        """Constructor arguments for a run config (``benchmark/config.py``); ``plan`` (from
+        :meth:`eval_plan`) becomes the env's episode list."""
+        kwargs = {"dataset": dataset, "split": split, "resolution": cfg.env.resolution}
+        if training:
+            kwargs.update(max_episode_steps=cfg.env.max_episode_steps,
+                          episodes_per_scene=cfg.env.train_episodes_per_scene,
+                          train_scenes=cfg.env.train_scenes)  # fmt: skip
+        else:
+            kwargs.update(max_episode_steps=cfg.env.eval_max_episode_steps)
+        if plan is not None:
+            kwargs["episodes"] = [{k: v for k, v in e.items() if k != "reset"} for e in plan]
+        return kwargs
+
+    @classmethod
+    def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict]:
+        """The split's evaluation episodes, ``per_level`` per difficulty (generated if
+        missing); an episode is reset by its index in this list."""
+        episodes = E.eval_episodes(dataset, split, per_level, progress=True)
+        return [{**ep, "reset": {"episode_index": i}} for i, ep in enumerate(episodes)]
+
+    @classmethod
+    def prepare(cls, *, workers: int = 1, **kwargs: Any) -> None:
+        """Generate the episode files an env with ``kwargs`` will read, once, in this
+        process (with a progress bar), before vectorised workers start and would race."""
+        if kwargs.get("split", "val") == "train" and kwargs.get("episodes") is None:
+            per_scene = kwargs.get("episodes_per_scene") or TRAIN_EPISODES_PER_SCENE
+            E.train_episodes(kwargs.get("dataset", "houses"), per_scene,
+                             kwargs.get("train_scenes"), workers=workers)  # fmt: skip
+
     # --- episodes and scenes --------------------------------------------------------
     @property
     def episodes(self) -> list[dict]:
         """The episode list (loaded, and generated if missing, on first use)."""
         if self._episodes is None:
             if self.split == "train":
-                self._episodes = E.train_episodes(self.dataset, self._per_scene)
+                self._episodes = E.train_episodes(
+                    self.dataset, self._per_scene, self._train_scenes, progress=False
+                )
             else:
                 self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty)
         return self._episodes

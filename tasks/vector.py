@@ -25,7 +25,12 @@ def _make(gym_id: str, kwargs: dict[str, Any]) -> gymnasium.Env:
 
 
 def make_vector_env(
-    task: str, num_envs: int, *, asynchronous: bool = True, **kwargs: Any
+    task: str,
+    num_envs: int,
+    *,
+    asynchronous: bool = True,
+    autoreset_mode: str = "NextStep",
+    **kwargs: Any,
 ) -> gymnasium.vector.VectorEnv:
     """``num_envs`` copies of a suite task (``imagenav``) or gymnasium id.
 
@@ -33,6 +38,8 @@ def make_vector_env(
         task: suite task name or gymnasium id.
         num_envs: number of environments (= worker processes when asynchronous).
         asynchronous: subprocess workers (True) or all in this process.
+        autoreset_mode: gymnasium's ``NextStep`` (its default) or ``SameStep`` (the
+            trainers: the observation returned with ``done`` starts the next episode).
         **kwargs: constructor arguments of the env (dataset, split, resolution, ...).
     """
     from benchmark.registry import TASKS, load_builtins
@@ -41,7 +48,9 @@ def make_vector_env(
     gym_id = TASKS.get(task).gym_id if task in TASKS else task
     fns = [functools.partial(_make, gym_id, dict(kwargs)) for _ in range(num_envs)]
     if not asynchronous:
-        return gymnasium.vector.SyncVectorEnv(fns)
+        return gymnasium.vector.SyncVectorEnv(fns, autoreset_mode=autoreset_mode)
     methods = mp.get_all_start_methods()
     context = "forkserver" if "forkserver" in methods else "spawn"
-    return gymnasium.vector.AsyncVectorEnv(fns, context=context, shared_memory=True)
+    return gymnasium.vector.AsyncVectorEnv(
+        fns, context=context, shared_memory=True, autoreset_mode=autoreset_mode
+    )

@@ -32,3 +32,23 @@ def test_random_agent_rarely_succeeds():
     load_builtins()
     df = evaluate(_cfg("random"), TASKS.get("imagenav"), RandomAgent, progress=False)
     assert df["success"].sum() == 0 and (df["num_steps"] >= 1).all()
+
+
+def test_rearrange_through_the_runner():
+    """The generic evaluator drives the ManiSkill task: oracle solves, rows carry its metrics."""
+    from benchmark.config import RunConfig, apply_overrides
+    from benchmark.evaluation import evaluate
+    from benchmark.registry import AGENTS, TASKS, load_builtins
+
+    load_builtins()
+    cfg = apply_overrides(
+        RunConfig(task="rearrange", agent="oracle", trainer="none", profile="smoke"),
+        {"env.resolution": 64, "eval.episodes_per_difficulty": 1},
+    )
+    oracle = AGENTS.load("oracle")
+    df = evaluate(cfg, TASKS.get("rearrange"), oracle, progress=False)
+    assert list(df["difficulty"]) == ["1 moved", "2 moved", "3 moved"]
+    assert df["success"].tolist() == [1.0, 1.0, 1.0]
+    assert df["fixed_strict"].tolist() == [1.0, 1.0, 1.0]
+    assert (df["energy_remaining"] == 0.0).all() and (df["num_decisions"] >= 3).all()
+    assert {"spl", "soft_spl"}.isdisjoint(df.columns)

@@ -28,6 +28,7 @@ import torch
 from benchmark.errors import UsageError
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")  # one bar per command is ours
 FPS = 10  # navigation runs at no fixed rate; lerobot needs one for timestamps
 
 

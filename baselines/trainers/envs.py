@@ -1,7 +1,7 @@
 """Training environments for the trainers: vectorised, seeded, headless; device choice.
 
-Workers are subprocesses started with ``forkserver`` (``fork`` hangs once the parent has
-rendered; REFERENCE.md 7), each with its own GL/Vulkan context. Autoreset is SAME_STEP:
+Workers are subprocesses (``tasks/vector.py``: ``forkserver``, never ``fork``, which hangs
+once the parent has rendered), each with its own GL/Vulkan context. Autoreset is SameStep:
 the observation returned with ``done`` already belongs to the next episode and the
 finished episode's ``info`` arrives under ``final_info``.
 """
@@ -31,36 +31,34 @@ def pick_device(pref: str, dist_ctx: Any = None) -> torch.device:
 
 
 def env_kwargs(task: TaskSpec, cfg: config_mod.RunConfig, split: str) -> dict[str, Any]:
-    """Constructor arguments of ``task``'s env for training on ``split``."""
+    """Constructor arguments of ``task``'s env for training on ``split`` (the env class
+    maps the run config to its own arguments: ``config_kwargs``)."""
+    from benchmark.registry import load_entry_point
+
+    env_cls = load_entry_point(task.entry_point)
     kwargs = dict(task.kwargs)
-    kwargs.update(resolution=cfg.env.resolution, max_episode_steps=cfg.env.max_episode_steps)
-    if task.renderer == "egl":  # navigation: procedural houses
-        kwargs.update(dataset=cfg.env.train_dataset, split=split)
-        if split == "train":
-            kwargs.update(episodes_per_scene=cfg.env.train_episodes_per_scene)
-    else:
-        kwargs.update(split=split)
+    if hasattr(env_cls, "config_kwargs"):
+        dataset = task.train_dataset or cfg.env.train_dataset
+        kwargs.update(env_cls.config_kwargs(cfg, dataset=dataset, split=split, training=True))
+    else:  # plain gymnasium envs (tests)
+        kwargs.update(resolution=cfg.env.resolution, max_episode_steps=cfg.env.max_episode_steps)
     return kwargs
-
-
-def _make(gym_id: str, kwargs: dict[str, Any]) -> gymnasium.Env:
-    return gymnasium.make(gym_id, **kwargs)
 
 
 def make_vector_env(
     task: TaskSpec, cfg: config_mod.RunConfig, *, split: str, num_envs: int, rank: int = 0
 ) -> gymnasium.vector.VectorEnv:
     """``num_envs`` copies of the task in subprocesses (in-process when num_envs == 1)."""
-    import functools
+    from benchmark.registry import load_entry_point
+    from tasks.vector import make_vector_env as make
 
     kwargs = env_kwargs(task, cfg, split)
-    fns = [functools.partial(_make, task.gym_id, kwargs) for _ in range(num_envs)]
-    mode = gymnasium.vector.AutoresetMode.SAME_STEP
+    env_cls = load_entry_point(task.entry_point)
+    if hasattr(env_cls, "prepare"):  # e.g. generate episode files once, not per worker
+        env_cls.prepare(workers=2, **kwargs)
     in_process = num_envs == 1 or os.environ.get("FGBENCH_SYNC_VECTOR") == "1"
-    if in_process:
-        envs = gymnasium.vector.SyncVectorEnv(fns, autoreset_mode=mode)
-    else:
-        envs = gymnasium.vector.AsyncVectorEnv(fns, context="forkserver", autoreset_mode=mode)
+    envs = make(task.gym_id, num_envs, asynchronous=not in_process, autoreset_mode="SameStep",
+                **kwargs)  # fmt: skip
     envs.reset(seed=stable_seed("train-envs", cfg.seed, rank))
     return envs
 
@@ -76,11 +74,13 @@ def episode_infos(infos: dict[str, Any], done: np.ndarray) -> list[dict[str, flo
         for key, values in final.items():
             if key.startswith("_"):
                 continue
+            if not isinstance(values, np.ndarray):  # nested dicts (e.g. goal_camera)
+                continue
             present = final.get(f"_{key}")
             if present is not None and not present[i]:
                 continue
             v = values[i]
-            if np.isscalar(v) or (isinstance(v, np.ndarray) and v.ndim == 0):
+            if isinstance(v, int | float | np.integer | np.floating | np.bool_):
                 row[key] = float(v)
         out.append(row)
     return out

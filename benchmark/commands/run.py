@@ -31,7 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
     parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
     parser.add_argument(
-        "--trainer", default=None, help="ppo, ddppo, bc or dagger (default: ppo for learned agents)"
+        "--trainer",
+        default=None,
+        help="ppo, ddppo, bc or dagger (default: the task's, ppo for navigation, dagger for "
+        "rearrange)",
     )
     parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
     parser.add_argument("--seed", type=int, default=0)
@@ -64,7 +67,7 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     agent_spec, variant = resolve_agent(args.agent)
     profile = PROFILES.get(args.profile)
     if agent_spec.trainable:
-        trainer = args.trainer or "ppo"
+        trainer = args.trainer or task.default_trainer
         TRAINERS.get(trainer)
     else:
         if args.trainer not in (None, "none"):

@@ -1,0 +1,507 @@
+"""Tabletop rearrangement on ManiSkill3: restore the table shown in the goal image.
+
+The paper transfers FGPrompt to AI2-THOR 1-phase rearrangement (ai2thor-rearrangement 2023);
+iTHOR cannot run here, so this is the same task on a ManiSkill3 tabletop (DESIGN.md,
+"rearrange"). Two layers, in this file:
+
+* :class:`FGBenchRearrangeEnv`, a ManiSkill task (``@register_env("FGBench-Rearrange-v0")``):
+  Panda arm, table, a pool of primitive objects, one fixed camera; low-level physics.
+* :class:`RearrangeEnv`, the gymnasium env the suite's agents use (``fgbench/Rearrange-v0``,
+  suite name ``rearrange``): decision-level actions carried out by the scripted
+  controller of :mod:`tasks.rearrange_control`; images are rendered only at decisions.
+
+Action encoding (``Discrete(2 * G + 1)``, ``G = 20`` table cells on a 4 x 5 grid, cell
+``i = row * 5 + col``, row along +x away from the robot, col along +y; pitch 9 cm):
+``a < G`` picks the object in cell ``a``; ``G <= a < 2G`` places the held object at the
+centre of cell ``a - G``; ``a == 2G`` is *done* (ends the episode). A pick with the gripper
+full or on an empty cell, and a place with the gripper empty or on an occupied cell, is a
+no-op: it costs a decision but no physics, as the controller finds nothing to do.
+
+Episodes are fixed by ``(split, episode_index, seed)`` through
+:func:`benchmark.seeding.rng`. Splits ``train`` and ``val`` draw from the same shapes and
+colours (as ai2thor's splits share object types) but from disjoint random streams, so a
+val layout is a new table arrangement, not a new kind of object.
+
+Metrics (Success, % Fixed Strict, E) are ai2thor-rearrangement's, in
+:mod:`tasks.rearrange_metrics`. The reward of a decision is the decrease of the total
+energy it caused (positive when objects were put back, negative when disturbed).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from benchmark.errors import UnknownNameError, UsageError
+from benchmark.graphics import configure_vulkan_icd, require_vulkan
+from benchmark.seeding import rng, stable_seed
+from tasks import rearrange_metrics as metrics
+
+# A missing asset then raises (the download fails offline) instead of waiting on stdin,
+# and SAPIEN's Vulkan loader is pointed at lavapipe before SAPIEN first loads it.
+os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
+configure_vulkan_icd()
+
+import sapien  # noqa: E402  (after the settings above)
+import torch  # noqa: E402
+from mani_skill.envs.sapien_env import BaseEnv  # noqa: E402
+from mani_skill.sensors.camera import CameraConfig  # noqa: E402
+from mani_skill.utils import sapien_utils  # noqa: E402
+from mani_skill.utils.building import actors  # noqa: E402
+from mani_skill.utils.registration import register_env  # noqa: E402
+from mani_skill.utils.scene_builder.table import TableSceneBuilder  # noqa: E402
+from mani_skill.utils.structs.pose import Pose  # noqa: E402
+from mani_skill.utils.structs.types import SceneConfig, SimConfig  # noqa: E402
+
+from tasks.rearrange_control import CartesianController  # noqa: E402
+
+GRID_X = (-0.20, -0.11, -0.02, 0.07)
+GRID_Y = (-0.18, -0.09, 0.0, 0.09, 0.18)
+PITCH = 0.09
+CELLS = np.array([(x, y) for x in GRID_X for y in GRID_Y])
+NUM_CELLS = len(CELLS)
+SHAPES = {
+    "cube": (0.02, 0.02, 0.02),
+    "cylinder": (0.02, 0.018, 0.018),
+    "brick": (0.03, 0.015, 0.02),
+}
+"""Half extents in the object frame; cylinders lie along their x axis and are stood up."""
+PALETTE = (
+    (0.85, 0.10, 0.10), (0.10, 0.65, 0.15), (0.10, 0.25, 0.85), (0.95, 0.80, 0.10),
+    (0.80, 0.15, 0.75), (0.10, 0.75, 0.80), (0.95, 0.95, 0.95), (0.12, 0.12, 0.12),
+)  # fmt: skip
+SPLITS = ("train", "val")
+HOME_TCP = (-0.27, 0.0, 0.18)
+"""Where decisions end: behind the grid, so neither arm nor held object hides a cell (the
+camera looks from the far side), yet the held object is in view."""
+_START_QPOS = (0.0, -0.55, 0.0, -2.55, 0.0, 2.0, np.pi / 4, 0.04, 0.04)  # TCP down, near home
+_UPRIGHT = {"cylinder": (np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0)}  # x axis -> z (w, x, y, z)
+
+
+def rest_height(shape: str) -> float:
+    """Height of an object's centre when it stands on the table."""
+    return SHAPES[shape][0] if shape == "cylinder" else SHAPES[shape][2]
+
+
+def sample_layout(split: str, index: int, seed: int, num_objects: int = 5) -> dict[str, Any]:
+    """The episode's objects, goal ("unshuffled") cells and shuffled start cells.
+
+    Args:
+        split: ``train`` or ``val`` (same shapes and colours, disjoint random streams).
+        index: episode index within the split.
+        seed: the evaluation seed (a third part of the episode's identity).
+        num_objects: objects on the table (at most one per cell and colour).
+
+    Returns:
+        ``shapes``/``colours`` per object, ``goal_cells``, ``start_cells`` (equal to the
+        goal cell for objects in place), ``start_xy`` (jittered centres) and ``misplaced``.
+    """
+    if split not in SPLITS:
+        raise UnknownNameError("split", split, SPLITS, where="for task rearrange")
+    r = rng("rearrange", split, index, seed)
+    shapes = [list(SHAPES)[k] for k in r.integers(0, len(SHAPES), num_objects)]
+    colours = r.choice(len(PALETTE), num_objects, replace=False).tolist()
+    goal_cells = r.choice(NUM_CELLS, num_objects, replace=False).tolist()
+    moved = sorted(r.choice(num_objects, int(r.integers(1, min(3, num_objects) + 1)), False))
+    # Shuffled objects go to cells that are nobody's goal, so that every move is possible
+    # at once (no swap cycles needing a buffer cell).
+    free = [c for c in range(NUM_CELLS) if c not in goal_cells]
+    start_cells = list(goal_cells)
+    for obj, cell in zip(moved, r.choice(free, len(moved), replace=False).tolist(), strict=True):
+        start_cells[obj] = cell
+    jitter = r.uniform(-0.01, 0.01, size=(num_objects, 2))
+    start_xy = [
+        (CELLS[c] + (jitter[k] if k in moved else 0.0)).tolist() for k, c in enumerate(start_cells)
+    ]
+    return dict(
+        shapes=shapes, colours=colours, goal_cells=goal_cells, start_cells=start_cells,
+        start_xy=start_xy, misplaced=[int(k) for k in moved],
+    )  # fmt: skip
+
+
+@register_env("FGBench-Rearrange-v0", max_episode_steps=5000)
+class FGBenchRearrangeEnv(BaseEnv):
+    """**Task Description:**
+    Rearrange objects on a table with a Panda arm so that the table looks as in a goal
+    ("unshuffled") image taken from a fixed camera. A pool of primitive objects (cubes,
+    upright cylinders, bricks; 8 colours) is built once; each episode places
+    ``num_objects`` of them on cells of a 4 x 5 grid in the goal layout, renders the goal
+    image, then moves 1-3 of them to other cells. Decisions (pick/place at a cell) are
+    executed by :class:`tasks.rearrange_control.CartesianController` (see RearrangeEnv).
+
+    **Randomizations:**
+    - the shape (same-shape distractors: 5 objects from 3 shapes) and distinct colours
+    - the goal cells of the objects (all yaw 0; the arm starts at its home pose)
+    - which 1-3 objects are shuffled, to which free non-goal cells, +-1 cm xy jitter
+
+    **Success Conditions:**
+    - every object's energy is 0, i.e. the 3D box IoU with its goal box is >= 0.5
+      (ai2thor-rearrangement's criterion, :mod:`tasks.rearrange_metrics`)
+    """
+
+    SUPPORTED_ROBOTS = ["panda"]  # noqa: RUF012  (ManiSkill's own convention)
+
+    def __init__(self, *args, resolution: int = 128, num_objects: int = 5, **kwargs):
+        self.resolution, self.num_objects = int(resolution), int(num_objects)
+        self.active: list[Any] = []
+        self.layout: dict[str, Any] = {}
+        self._poses: list[tuple[np.ndarray, np.ndarray]] | None = None
+        self.home_tcp = np.array(HOME_TCP)
+        self.home_qpos = _START_QPOS  # replaced by the joint angles reached at HOME_TCP
+        super().__init__(*args, robot_uids="panda", **kwargs)
+
+    @property
+    def _default_sim_config(self):
+        # 10 Hz control (10 physics steps each): a control step's IK and bookkeeping cost
+        # more than its physics, and straight-line moves need no finer control.
+        # Enhanced determinism: PhysX otherwise orders contact pairs by history (which pool
+        # objects were used before), and a replayed episode could drift by a float.
+        return SimConfig(
+            sim_freq=100,
+            control_freq=10,
+            scene_config=SceneConfig(enable_enhanced_determinism=True),
+        )
+
+    @property
+    def _default_sensor_configs(self):
+        pose = sapien_utils.look_at(eye=[0.25, 0.0, 0.45], target=[-0.12, 0.0, 0.0])
+        res = self.resolution
+        return [CameraConfig("table_camera", pose, res, res, np.deg2rad(55), 0.01, 5.0)]
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose(p=[-0.615, 0, 0]))
+
+    def _load_scene(self, options: dict):
+        self.table_scene = TableSceneBuilder(self, robot_init_qpos_noise=0.0)
+        self.table_scene.build()
+        # One actor per (shape, colour), built once: an episode moves the ones it uses
+        # onto the table and parks the rest, which is far cheaper than a reconfigure.
+        self.pool: dict[tuple[str, int], Any] = {}
+        for shape, half in SHAPES.items():
+            for c, rgb in enumerate(PALETTE):
+                common = dict(color=[*rgb, 1.0], name=f"{shape}_{c}",
+                              initial_pose=self._park_pose(len(self.pool)))  # fmt: skip
+                self.pool[(shape, c)] = (
+                    actors.build_cylinder(self.scene, half[1], half[0], **common)
+                    if shape == "cylinder"
+                    else actors.build_box(self.scene, half, **common)
+                )
+
+    def _park_pose(self, k: int) -> sapien.Pose:
+        # Resting on the floor (0.92 m below the table top), out of the camera's view, so
+        # that a parked object does not fall and stays asleep.
+        shape = list(SHAPES)[k // len(PALETTE)]
+        z = -self.table_scene.table_height + rest_height(shape)
+        q = _UPRIGHT.get(shape, (1.0, 0.0, 0.0, 0.0))
+        return sapien.Pose(p=[2.0 + 0.1 * (k % 8), 1.0 + 0.1 * (k // 8), z], q=list(q))
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        self.table_scene.initialize(env_idx)
+        qpos = torch.tensor([self.home_qpos], dtype=torch.float32)
+        self.agent.robot.set_qpos(qpos)
+        self.agent.robot.set_qvel(torch.zeros_like(qpos))
+        layout = options.get("layout") or sample_layout(
+            "train", 0, int(self._episode_seed[0]), self.num_objects
+        )
+        self.layout = layout
+        for k, obj in enumerate(self.pool.values()):
+            if not self.active or any(obj is a for a in self.active):  # on the table; all at first
+                obj.set_pose(Pose.create(self._park_pose(k)))
+        self._poses = None
+        self.active = [
+            self.pool[(s, c)] for s, c in zip(layout["shapes"], layout["colours"], strict=True)
+        ]
+        self.goal_boxes = []
+        for k, shape in enumerate(layout["shapes"]):
+            self.set_object(k, CELLS[layout["goal_cells"][k]])
+            p, rot = self.object_pose(k)
+            self.goal_boxes.append(metrics.box_from_pose(p, rot, SHAPES[shape]))
+
+    def set_object(self, k: int, xy: np.ndarray) -> None:
+        """Teleport object ``k`` to stand at ``xy`` on the table (used at reset only)."""
+        shape = self.layout["shapes"][k]
+        q = _UPRIGHT.get(shape, (1.0, 0.0, 0.0, 0.0))
+        p = [float(xy[0]), float(xy[1]), rest_height(shape)]
+        self.active[k].set_pose(Pose.create(sapien.Pose(p=p, q=list(q))))
+        self.active[k].set_linear_velocity(torch.zeros(3))
+        self.active[k].set_angular_velocity(torch.zeros(3))
+        self._poses = None
+
+    def object_pose(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """World position and 3x3 rotation matrix of object ``k`` (cached per control step)."""
+        if self._poses is None:
+            # One read per control step: the oracle and cell look-ups ask many times.
+            raw = [obj.pose.raw_pose[0].cpu().numpy().astype(float) for obj in self.active]
+            self._poses = [(r[:3], metrics.quaternion_matrix(r[3:])) for r in raw]
+        return self._poses[k]
+
+    def _after_control_step(self):
+        self._poses = None
+
+    def energies(self) -> list[float]:
+        """Per-object energy against the goal layout (0 = in place)."""
+        out = []
+        for k, shape in enumerate(self.layout["shapes"]):
+            p, rot = self.object_pose(k)
+            box = metrics.box_from_pose(p, rot, SHAPES[shape])
+            out.append(metrics.object_energy(box, self.goal_boxes[k]))
+        return out
+
+    def evaluate(self) -> dict:
+        """``success``: all objects in place. Runs once per control step, so kept cheap."""
+        if not self.active:
+            return {"success": torch.zeros(1, dtype=torch.bool)}
+        done = max(self.energies()) <= metrics.ENERGY_EPS
+        return {"success": torch.tensor([done])}
+
+    def render_rgb(self) -> np.ndarray:
+        """The fixed camera's image, uint8 (H, W, 3); the only render of a decision."""
+        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+        camera = self.scene.sensors["table_camera"]
+        camera.capture()
+        rgb = camera.get_obs(rgb=True, depth=False, position=False, segmentation=False)["rgb"]
+        return rgb[0, ..., :3].cpu().numpy().astype(np.uint8)
+
+
+class RearrangeEnv(gymnasium.Env):
+    """Decision-level rearrangement (suite task ``rearrange``, gymnasium ``fgbench/Rearrange-v0``).
+
+    Observations: ``{"rgb": current image, "imagegoal": goal image}``, uint8 (H, W, 3),
+    from the same fixed camera. Actions: see the module docstring (pick / place / done).
+    An episode ends with *done* (terminated) or after ``max_decisions`` (truncated); its
+    last ``info`` holds ``success``, ``fixed_strict``, ``energy_start``, ``energy_end``,
+    ``energy_remaining`` (E), ``num_decisions``, ``num_misplaced_start`` and
+    ``num_physics_steps``.
+
+    Episodes are fixed by ``(split, episode_index, seed)``:
+    ``reset(seed=s, options={"episode_index": i, "split": "val"})``. Without an
+    ``episode_index`` the index is drawn from the env's seeded generator.
+
+    Args:
+        resolution: image side in pixels (128 as in the paper; 64 for smoke/mini profiles).
+        num_objects: objects on the table.
+        max_decisions: decision limit per episode (an oracle needs at most 7).
+        split: default split for ``reset``.
+        dataset: the suite's dataset name; only ``tabletop`` (the eval_splits of the task).
+        render_backend: SAPIEN render device (``"cpu"``: lavapipe; ``"gpu"`` with a GPU).
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012  (gymnasium's convention)
+
+    def __init__(
+        self,
+        resolution: int = 128,
+        num_objects: int = 5,
+        max_decisions: int = 12,
+        split: str = "train",
+        dataset: str = "tabletop",
+        render_backend: str = "cpu",
+    ):
+        if not 1 <= num_objects <= len(PALETTE):
+            raise UsageError(f"num_objects must be in 1..{len(PALETTE)}, got {num_objects}")
+        if resolution < 16 or max_decisions < 1:
+            raise UsageError(f"need resolution >= 16 and max_decisions >= 1, got "
+                             f"{resolution} and {max_decisions}")  # fmt: skip
+        self._check_split(split)
+        if dataset != "tabletop":
+            raise UnknownNameError("dataset", dataset, ("tabletop",), where="for task rearrange")
+        require_vulkan()
+        self.split, self.max_decisions, self.num_objects = split, max_decisions, num_objects
+        self.ms = FGBenchRearrangeEnv(
+            resolution=resolution, num_objects=num_objects, obs_mode="none",
+            reward_mode="none", control_mode="pd_joint_pos", sim_backend="physx_cpu",
+            render_backend=render_backend, num_envs=1,
+        )  # fmt: skip
+        self.controller = CartesianController(self.ms)
+        # Drive the arm to HOME_TCP once and start every episode from the joint angles
+        # reached there, so that a decision that ends at home leaves the arm as at reset.
+        self.ms.reset(seed=0, options={"layout": sample_layout("train", 0, 0, num_objects)})
+        self.controller.move_to(self.ms.home_tcp)
+        self.controller.actuate(1.0, steps=5)
+        self.ms.home_qpos = tuple(self.ms.agent.robot.get_qpos()[0].tolist())
+        image = gymnasium.spaces.Box(0, 255, (resolution, resolution, 3), np.uint8)
+        self.observation_space = gymnasium.spaces.Dict({"rgb": image, "imagegoal": image})
+        self.action_space = gymnasium.spaces.Discrete(2 * NUM_CELLS + 1)
+        self.done_action = 2 * NUM_CELLS
+        self._seed, self._live = 0, False
+
+    # --- the suite's runner ---------------------------------------------------------
+    SUMMARY_METRICS = ("success", "fixed_strict", "energy_remaining")
+    EVAL_COLUMNS = (
+        "success", "fixed_strict", "energy_remaining", "energy_start", "energy_end",
+        "num_decisions", "num_misplaced_start", "num_physics_steps", "return",
+    )  # fmt: skip
+
+    @classmethod
+    def config_kwargs(
+        cls, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
+    ) -> dict:
+        """Constructor arguments for a run config (the decision limit is the task's own)."""
+        del training, plan
+        return {"resolution": cfg.env.resolution, "split": split, "dataset": dataset}
+
+    @classmethod
+    def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict[str, Any]]:
+        """Evaluation episodes: ``per_level`` per number of shuffled objects (1, 2, 3),
+        taken in index order with layout seed 0; ``reset`` holds the reset options."""
+        cls._check_split(split)
+        plan: list[dict[str, Any]] = []
+        counts: dict[int, int] = {}
+        index = 0
+        while min((counts.get(n, 0) for n in (1, 2, 3)), default=0) < per_level:
+            moved = len(sample_layout(split, index, 0)["misplaced"])
+            if counts.get(moved, 0) < per_level:
+                counts[moved] = counts.get(moved, 0) + 1
+                plan.append({"episode_id": f"{split}-{index:05d}", "scene_id": "tabletop",
+                             "info": {"difficulty": f"{moved} moved"},
+                             "reset": {"episode_index": index, "split": split,
+                                       "layout_seed": 0}})  # fmt: skip
+            index += 1
+        return sorted(plan, key=lambda e: (e["info"]["difficulty"], e["episode_id"]))
+
+    @staticmethod
+    def _check_split(split: str) -> None:
+        if split not in SPLITS:
+            raise UnknownNameError("split", split, SPLITS, where="for task rearrange")
+
+    @staticmethod
+    def decode_action(action: int) -> tuple[str, int | None]:
+        """``("pick", cell)``, ``("place", cell)`` or ``("done", None)``."""
+        if action < NUM_CELLS:
+            return "pick", action
+        return ("place", action - NUM_CELLS) if action < 2 * NUM_CELLS else ("done", None)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start episode ``(split, episode_index, seed)``; see the class docstring."""
+        super().reset(seed=seed)
+        options = dict(options or {})
+        split = options.pop("split", self.split)
+        self._check_split(split)
+        unknown = set(options) - {"episode_index", "layout_seed"}
+        if unknown:
+            raise UsageError(
+                f"unknown reset option(s) {sorted(unknown)}; valid: episode_index, layout_seed, "
+                "split"
+            )
+        if seed is not None:
+            self._seed = int(seed)
+        # The evaluator fixes an episode by (split, index, layout_seed) and uses the reset
+        # seed for the agent only; by default the reset seed also picks the layout.
+        layout_seed = int(options.get("layout_seed", self._seed))
+        index = options.get("episode_index")
+        if index is None:
+            index = int(self.np_random.integers(0, 2**31))
+        if not isinstance(index, (int, np.integer)) or index < 0:
+            raise UsageError(f"episode_index must be a non-negative integer, got {index!r}")
+        self.layout = sample_layout(split, int(index), layout_seed, self.num_objects)
+        sim_seed = stable_seed("rearrange-sim", split, int(index), layout_seed, bits=31)
+        self.ms.reset(seed=sim_seed, options={"layout": self.layout})
+        self.controller.reset()
+        self.goal_image = self.ms.render_rgb()
+        for k in self.layout["misplaced"]:
+            self.ms.set_object(k, np.array(self.layout["start_xy"][k]))
+        self.image = self.ms.render_rgb()
+        self.held: int | None = None
+        self.energy_start = self.ms.energies()
+        self._energy = float(sum(self.energy_start))
+        self.num_decisions, self._steps0, self._live = 0, self.controller.control_steps, True
+        info = {"split": split, "episode_index": int(index), "seed": layout_seed,
+                "num_misplaced_start": len(self.layout["misplaced"])}  # fmt: skip
+        return self._obs(), info
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {"rgb": self.image.copy(), "imagegoal": self.goal_image.copy()}
+
+    def step(self, action):
+        """Carry out one decision; returns the gymnasium 5-tuple."""
+        if not self._live:
+            raise UsageError("the episode is over (or never started): call reset() first")
+        value = action.item() if isinstance(action, np.ndarray) and action.ndim == 0 else action
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, np.integer))
+            or not (0 <= value <= self.done_action)
+        ):
+            raise UsageError(
+                f"action must be an int in 0..{self.done_action} (pick 0..{NUM_CELLS - 1}, "
+                f"place {NUM_CELLS}..{2 * NUM_CELLS - 1}, done {self.done_action}), got {action!r}"
+            )
+        kind, cell = self.decode_action(int(value))
+        steps_before = self.controller.control_steps
+        if kind == "pick" and self.held is None:
+            k = self._object_in(cell)
+            if k is not None:
+                self.controller.pick(self.ms.object_pose(k)[0])
+                self.held = k
+        elif kind == "place" and self.held is not None and self._object_in(cell) is None:
+            k = self.held
+            shape = self.layout["shapes"][k]
+            self.controller.place(self.ms.object_pose(k)[0], CELLS[cell], rest_height(shape))
+            self.held = None
+        if self.held is not None and self.ms.object_pose(self.held)[0][2] < 0.06:
+            self.held = None  # the grasp failed or the object slipped out
+        if self.controller.control_steps != steps_before:
+            self.image = self.ms.render_rgb()  # unchanged scene: the last image stands
+        energy = float(sum(self.ms.energies()))
+        reward, self._energy = self._energy - energy, energy
+        self.num_decisions += 1
+        terminated = kind == "done"
+        truncated = not terminated and self.num_decisions >= self.max_decisions
+        info: dict[str, Any] = {"decision": kind, "cell": cell, "holding": self.held is not None}
+        if terminated or truncated:
+            self._live = False
+            info.update(metrics.episode_metrics(self.energy_start, self.ms.energies()))
+            info.update(num_decisions=self.num_decisions, num_physics_steps=self.physics_steps)
+        return self._obs(), reward, terminated, truncated, info
+
+    @property
+    def physics_steps(self) -> int:
+        """Physics (PhysX) steps taken in this episode so far."""
+        per_control = self.ms.sim_freq // self.ms.control_freq
+        return (self.controller.control_steps - self._steps0) * per_control
+
+    def _object_in(self, cell: int) -> int | None:
+        """Index of the object standing in ``cell`` (not held), nearest its centre."""
+        best, best_d = None, PITCH / 2
+        for k in range(self.num_objects):
+            p = self.ms.object_pose(k)[0]
+            d = float(np.max(np.abs(p[:2] - CELLS[cell])))
+            if k != self.held and p[2] < 0.05 and d < best_d:
+                best, best_d = k, d
+        return best
+
+    def _cell_of(self, k: int) -> int | None:
+        p = self.ms.object_pose(k)[0]
+        cell = int(np.argmin(np.max(np.abs(CELLS - p[:2]), axis=1)))
+        return cell if self._object_in(cell) == k else None
+
+    def oracle_action(self) -> int:
+        """The expert's next decision, from privileged state (object poses and goal cells).
+
+        Holding an object: place it at its goal cell (at a free non-goal cell if that is
+        taken). Otherwise pick the first misplaced object that can be picked, preferring
+        ones whose goal cell is free; *done* when none is left.
+        """
+        if self.held is not None:
+            goal = self.layout["goal_cells"][self.held]
+            if self._object_in(goal) is None:
+                return NUM_CELLS + goal
+            free = [c for c in range(NUM_CELLS) if self._object_in(c) is None]
+            spare = [c for c in free if c not in self.layout["goal_cells"]] or free
+            return NUM_CELLS + spare[0]
+        energies = self.ms.energies()
+        movable = []  # (goal cell taken?, current cell, object): free goal cells first
+        for k in range(self.num_objects):
+            cell = self._cell_of(k)
+            if energies[k] > metrics.ENERGY_EPS and cell is not None:
+                taken = self._object_in(self.layout["goal_cells"][k]) is not None
+                movable.append((taken, cell, k))
+        movable.sort()
+        return int(movable[0][1]) if movable else self.done_action
+
+    def close(self) -> None:
+        """Release the simulator."""
+        self.ms.close()
