@@ -35,6 +35,27 @@ PROFILES.register(
                 "eval.workers": 2,
             }
         ),
+        task_overrides=MappingProxyType(
+            {
+                # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
+                # 128x128; episodes are 5-12 decisions, so short chunks and a few hundred
+                # demos are many epochs' worth of data at ~0.2 s a decision.
+                "rearrange": MappingProxyType(
+                    {
+                        "env.resolution": 128,
+                        "il.demos": 300,
+                        "il.epochs": 15,
+                        "il.bptt": 8,
+                        "il.batch_episodes": 16,
+                        "il.dagger_iterations": 4,
+                        "il.dagger_episodes": 50,
+                        "il.dagger_beta0": 0.5,
+                        "eval.episodes_per_difficulty": 30,
+                        "eval.workers": 1,
+                    }
+                )
+            }
+        ),
     )
 )
 

@@ -132,7 +132,14 @@ class ProfileSpec:
     name: str
     description: str
     overrides: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
-    entry_point: str = ""
+    task_overrides: Mapping[str, Mapping[str, Any]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    """Task name -> overrides applied after ``overrides`` (a task's own budget)."""
+
+    def resolved(self, task: str) -> dict[str, Any]:
+        """The overrides of this profile for ``task``."""
+        return {**self.overrides, **self.task_overrides.get(task, {})}
 
 
 S = TypeVar("S", bound=_Spec)

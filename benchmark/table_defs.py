@@ -54,4 +54,42 @@ FUSION = TableDef(
     ),
 )
 
-TABLES = (FUSION,)
+REARRANGEMENT = TableDef(
+    name="rearrangement",
+    title=(
+        "1-phase rearrangement: paper = AI2-THOR (iTHOR) 1-Phase challenge; "
+        "ours = ManiSkill3 tabletop (a different task: compare orderings, not values)"
+    ),
+    paper_file="rearrangement_ai2thor.csv",
+    rows=(
+        Row("ResNet18 + IL (late fusion)", "ResNet18+IL Basline", "rearrange", "baseline:r18"),
+        Row("FGPrompt-EF (ResNet18, 6-channel)", "Ours", "rearrange", "ef:r18"),
+    ),
+    metrics=(("Success", "success"), ("FixedStrict", "fixed_strict"), ("E", "energy_remaining")),
+    splits=("tabletop/val",),
+    claims=(
+        Claim(
+            "EF beats the IL baseline on Success",
+            "FGPrompt-EF (ResNet18, 6-channel)",
+            "ResNet18 + IL (late fusion)",
+            "Success",
+        ),
+        Claim(
+            "EF beats the IL baseline on FixedStrict",
+            "FGPrompt-EF (ResNet18, 6-channel)",
+            "ResNet18 + IL (late fusion)",
+            "FixedStrict",
+        ),
+        Claim(
+            "EF leaves less energy (E) than the IL baseline",
+            "FGPrompt-EF (ResNet18, 6-channel)",
+            "ResNet18 + IL (late fusion)",
+            "E",
+            lower_is_better=True,
+        ),
+    ),
+    paper_label="paper (AI2-THOR)",
+    scale={"energy_remaining": 1.0},
+)
+
+TABLES = (FUSION, REARRANGEMENT)

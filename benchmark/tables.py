@@ -97,7 +97,8 @@ def build_table(
             else:
                 out[f"{paper_metric} (ours)"] = "not run"
         out_rows.append(out)
-    verdicts = [_verdict(c, means) for c in table.claims]
+    columns = dict(table.metrics)
+    verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
     return pd.DataFrame(out_rows), verdicts
 
 
@@ -111,13 +112,17 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     return episodes[mask]
 
 
-def _verdict(claim: Claim, means: dict[tuple[str, str], float]) -> str:
+def _verdict(claim: Claim, means: dict[tuple[str, str], float], scale: float = 100.0) -> str:
     a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
     if a is None or b is None:
         return f"- {claim.text}: untested (missing runs)"
     holds = a < b if claim.lower_is_better else a > b
     word = "agrees" if holds else "disagrees"
-    return f"- {claim.text}: ours {word} ({claim.metric} {a * 100:.1f} vs {b * 100:.1f})"
+    digits = 1 if scale == 100.0 else 2
+    return (
+        f"- {claim.text}: ours {word} "
+        f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f})"
+    )
 
 
 def write_table(table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path) -> None:

@@ -89,7 +89,11 @@ def test_round_trip_dict():
 def test_every_profile_override_is_valid():
     load_builtins()
     for profile in PROFILES:
-        cfg = c.apply_overrides(base(), dict(profile.overrides))
-        assert isinstance(cfg, c.RunConfig)
+        for task in ("imagenav", "rearrange"):
+            cfg = c.apply_overrides(base(), profile.resolved(task))
+            assert isinstance(cfg, c.RunConfig)
+    mini = PROFILES.get("mini")
+    assert mini.resolved("imagenav")["env.resolution"] == 64
+    assert mini.resolved("rearrange")["env.resolution"] == 128  # a task's own budget wins
     smoke = c.apply_overrides(base(), dict(PROFILES.get("smoke").overrides))
     assert smoke.env.resolution == 64 and smoke.train.total_steps < 1000

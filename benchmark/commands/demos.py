@@ -35,7 +35,7 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     cfg = config_mod.RunConfig(task=task.name, agent="oracle", trainer="none",
                                profile=profile.name, seed=args.seed)  # fmt: skip
-    cfg = config_mod.apply_overrides(cfg, dict(profile.overrides))
+    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
     cfg = config_mod.apply_overrides(cfg, {**config_mod.parse_set_args(args.overrides),
                                            "il.demos": args.episodes})  # fmt: skip
     from baselines.trainers.common import data_root, demo_key

@@ -80,7 +80,7 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     cfg = config_mod.RunConfig(
         task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
     )
-    cfg = config_mod.apply_overrides(cfg, dict(profile.overrides))
+    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
     return config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
 
 
