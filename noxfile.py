@@ -93,10 +93,12 @@ def smoke(session: nox.Session) -> None:
 
 @nox.session
 def demo(session: nox.Session) -> None:
-    """The README's main job: short real runs on the smoke profile, then their table."""
+    """The README's main job: the headline command on the smoke profile (FGPrompt-EF on
+    rearrange: demos, BC, DAgger, evaluation), then the oracle on ImageNav; each prints its
+    results table."""
     _env(session)
-    for agent in ("oracle", "blind"):
-        _bench(session, "run", "--task", "imagenav", "--agent", agent, "--profile", "smoke",
+    for task, agent in (("rearrange", "ef"), ("imagenav", "oracle")):
+        _bench(session, "run", "--task", task, "--agent", agent, "--profile", "smoke",
                "--overwrite", *session.posargs)  # fmt: skip
 
 

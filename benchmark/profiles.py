@@ -44,13 +44,13 @@ PROFILES.register(
                     {
                         "env.resolution": 128,
                         "il.demos": 300,
-                        "il.epochs": 15,
+                        "il.epochs": 6,
                         "il.bptt": 8,
                         "il.batch_episodes": 16,
-                        "il.dagger_iterations": 4,
+                        "il.dagger_iterations": 2,
                         "il.dagger_episodes": 50,
                         "il.dagger_beta0": 0.5,
-                        "eval.episodes_per_difficulty": 30,
+                        "eval.episodes_per_difficulty": 20,
                         "eval.workers": 1,
                     }
                 )

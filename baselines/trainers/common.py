@@ -37,9 +37,10 @@ def data_root() -> Path:
 
 
 def demo_key(cfg: config_mod.RunConfig) -> str:
+    task = TASKS.get(cfg.task)
     return (
-        f"{cfg.task}-{cfg.env.train_dataset}-{cfg.env.resolution}px-{cfg.il.demos}ep-"
-        f"{cfg.env.max_episode_steps}steps-seed{cfg.seed}"
+        f"{cfg.task}-{task.train_dataset or cfg.env.train_dataset}-{cfg.env.resolution}px-"
+        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}"
     )
 
 

@@ -1,0 +1,78 @@
+"""End-to-end runs through the command line on the smoke profile (the CI-sized path).
+
+The headline command (FGPrompt-EF on rearrange: demos, BC, DAgger, evaluation), PPO on
+ImageNav killed mid-training and resumed, and the refusal to overwrite a recorded run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+SMOKE = ["--profile", "smoke", "--no-progress"]
+
+
+@pytest.fixture
+def isolated(results_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    return results_dir
+
+
+def test_headline_rearrange_ef(cli, isolated):
+    code, out, err = cli("run", "--task", "rearrange", "--agent", "ef", *SMOKE)
+    assert code == 0, err[-2000:]
+    run = isolated / "runs" / "rearrange__ef__dagger__smoke__seed0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["trainer"] == "dagger" and summary["episodes"] == 6
+    assert summary["metrics"] == ["success", "fixed_strict", "energy_remaining"]
+    assert "| tabletop" in out and "ENERGY_REMAINING" in out
+    curve = pd.read_csv(run / "curve.csv")
+    assert {"record-demos", "bc", "record-dagger1", "dagger1"} <= set(curve["stage"])
+    episodes = pd.read_parquet(run / "episodes.parquet")
+    assert len(episodes) == 6 and episodes["energy_remaining"].notna().all()
+    # a recorded run is never silently replaced
+    before = (run / "summary.json").read_bytes()
+    code, out, err = cli("run", "--task", "rearrange", "--agent", "ef", *SMOKE)
+    assert code == 2 and "already recorded" in err and "--overwrite" in err
+    assert (run / "summary.json").read_bytes() == before
+    code, out, _ = cli("run", "--task", "rearrange", "--agent", "ef", "--skip-recorded", *SMOKE)
+    assert code == 0 and "not rerun" in out
+
+
+def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
+    env = {**os.environ, "FGBENCH_RESULTS": str(isolated), "FGBENCH_DATA": str(tmp_path / "d")}
+    sets = ["train.total_steps=320", "train.checkpoint_interval=32", "eval.splits=houses/val",
+            "eval.episodes_per_difficulty=1"]  # fmt: skip
+    args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "ef",
+            *SMOKE, *[a for s in sets for a in ("--set", s)]]  # fmt: skip
+    run = isolated / "runs" / "imagenav__ef__ppo__smoke__seed0"
+    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+    deadline = time.monotonic() + 240
+    while not (run / "checkpoint.pt").exists() and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole group: the env workers too
+    proc.wait()
+    assert (run / "checkpoint.pt").exists() and not (run / "summary.json").exists()
+    steps_before = pd.read_csv(run / "curve.csv")["step"].max()
+
+    again = subprocess.run(args, env=env, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    assert again.returncode == 2 and "--resume" in again.stderr  # unfinished: not restarted
+
+    done = subprocess.run([*args, "--resume"], env=env, capture_output=True, text=True,
+                          stdin=subprocess.DEVNULL, timeout=600)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    curve = pd.read_csv(run / "curve.csv")
+    assert curve["step"].max() == 320 and curve["step"].is_monotonic_increasing
+    assert curve["step"].iloc[0] <= steps_before < 320
+    meta = json.loads((run / "meta.json").read_text())
+    assert [s["resume"] for s in meta["sessions"]] == [False, True]
+    assert (run / "summary.json").exists()
