@@ -92,8 +92,9 @@ def build_table(
             out[f"{paper_metric} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
             if len(sel) and column in sel:
                 mean, lo, hi = stats.bootstrap_ci(sel[column].to_numpy(float))
-                means[(row.label, paper_metric)] = mean
-                out[f"{paper_metric} (ours)"] = stats.format_ci(mean, lo, hi, scale=scale)
+                means[(row.label, paper_metric)] = (mean, lo, hi)
+                digits = 1 if scale == 100.0 else 2
+                out[f"{paper_metric} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
             else:
                 out[f"{paper_metric} (ours)"] = "not run"
         out_rows.append(out)
@@ -112,21 +113,31 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     return episodes[mask]
 
 
-def _verdict(claim: Claim, means: dict[tuple[str, str], float], scale: float = 100.0) -> str:
+def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
+    """One line: whether our means order the two rows as the paper claims, and whether
+    the 95% CIs separate them (overlapping CIs make the ordering inconclusive)."""
     a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
     if a is None or b is None:
         return f"- {claim.text}: untested (missing runs)"
-    holds = a < b if claim.lower_is_better else a > b
-    word = "agrees" if holds else "disagrees"
     digits = 1 if scale == 100.0 else 2
-    return (
-        f"- {claim.text}: ours {word} "
-        f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f})"
-    )
+    nums = f"({claim.metric} {a[0] * scale:.{digits}f} vs {b[0] * scale:.{digits}f})"
+    if a[0] == b[0]:
+        return f"- {claim.text}: ours disagrees: a tie {nums}"
+    holds = a[0] < b[0] if claim.lower_is_better else a[0] > b[0]
+    overlap = a[1] <= b[2] and b[1] <= a[2]
+    word = "agrees" if holds else "disagrees"
+    caveat = ", but the 95% CIs overlap" if overlap else ""
+    return f"- {claim.text}: ours {word}{caveat} {nums}"
 
 
 def write_table(table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path) -> None:
-    md = [f"# {table.title}", "", _markdown(frame), "", "Claims:", *verdicts, ""]
+    note = (
+        "Columns marked *paper* are the paper's reported numbers (results/paper/"
+        f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
+        "evaluation episodes of the recorded runs in results/runs/ (each run's meta.json "
+        "holds its command line and git commit)."
+    )
+    md = [f"# {table.title}", "", _markdown(frame), "", note, "", "Claims:", *verdicts, ""]
     atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
     atomic_write_bytes(out_dir / f"{table.name}.csv", frame.to_csv(index=False).encode())
     tex = frame.to_latex(index=False, escape=True, caption=table.title, label=f"tab:{table.name}")

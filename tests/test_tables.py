@@ -44,7 +44,9 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     md = written[0].read_text()
     assert "78.9" in md and "13.0" in md  # the paper's, as printed
     assert "75.0 [" in md and "25.0 [" in md  # ours, with a CI
-    assert "EF beats late fusion on SR: ours agrees (SR 75.0 vs 25.0)" in md
+    assert (
+        "EF beats late fusion on SR: ours agrees, but the 95% CIs overlap (SR 75.0 vs 25.0)" in md
+    )
     assert "MF beats late fusion on SR: untested (missing runs)" in md
     frame = pd.read_csv(results_dir / "tables" / "fusion.csv")
     assert frame["method"].iloc[0] == "Late Fusion (baseline)"
