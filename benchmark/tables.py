@@ -150,14 +150,20 @@ def build_all(
     profile: str | None = None,
     echo: Callable[[str], None] = print,
 ) -> list[Path]:
+    """Write every table. Without ``profile``: all runs except smoke runs (pipeline checks,
+    not results) into ``results/tables/``; with one: only that profile's runs into
+    ``results/tables/<profile>/`` (so ``nox -s ablations`` on smoke never replaces them)."""
     root = root or results_root()
     episodes = load_runs(root)
+    if profile is None and not episodes.empty:
+        episodes = episodes[episodes["run_profile"] != "smoke"]
+    out_dir = root / "tables" if profile is None else root / "tables" / profile
     written = []
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
-        write_table(table, frame, verdicts, root / "tables")
+        write_table(table, frame, verdicts, out_dir)
         echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
-        written.append(root / "tables" / f"{table.name}.md")
+        written.append(out_dir / f"{table.name}.md")
     return written
 
 

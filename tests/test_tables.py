@@ -41,6 +41,7 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     fake_run("mf", [1.0, 1.0, 1.0, 1.0], profile="smoke")  # filtered out below
     lines: list[str] = []
     written = build_all((FUSION,), root=results_dir, profile="mini", echo=lines.append)
+    assert written[0] == results_dir / "tables" / "mini" / "fusion.md"
     md = written[0].read_text()
     assert "78.9" in md and "13.0" in md  # the paper's, as printed
     assert "75.0 [" in md and "25.0 [" in md  # ours, with a CI
@@ -48,9 +49,15 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
         "EF beats late fusion on SR: ours agrees, but the 95% CIs overlap (SR 75.0 vs 25.0)" in md
     )
     assert "MF beats late fusion on SR: untested (missing runs)" in md
-    frame = pd.read_csv(results_dir / "tables" / "fusion.csv")
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv")
     assert frame["method"].iloc[0] == "Late Fusion (baseline)"
     assert frame.loc[frame["method"].str.contains("MF"), "SR (ours)"].item() == "not run"
-    assert (results_dir / "tables" / "fusion.tex").read_text().startswith("\\begin{table}")
-    code, out, _ = cli("tables")  # all profiles: now MF's smoke run counts
-    assert code == 0 and "MF beats late fusion on SR: ours agrees" in out
+    tex = results_dir / "tables" / "mini" / "fusion.tex"
+    assert tex.read_text().startswith("\\begin{table}")
+    code, out, _ = cli("tables")  # all runs but smoke ones: MF's smoke run does not count
+    assert code == 0 and "MF beats late fusion on SR: untested" in out
+    assert (results_dir / "tables" / "fusion.md").exists()
+    assert "100.0 [" not in out
+    code, out, _ = cli("tables", "--profile", "smoke")  # ...unless asked for: MF's 4/4
+    assert code == 0 and "100.0 [" in out
+    assert (results_dir / "tables" / "smoke" / "fusion.md").exists()
