@@ -6,10 +6,10 @@ import argparse
 import time
 from pathlib import Path
 
-from benchmark import config as config_mod
 from benchmark import graphics
+from benchmark.commands.run import resolve_config
 from benchmark.errors import UsageError
-from benchmark.registry import PROFILES, TASKS, load_builtins
+from benchmark.registry import TASKS
 
 NAME = "demos"
 HELP = "record oracle demonstrations of a task's training split as a LeRobotDataset (v3.0)"
@@ -28,16 +28,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    load_builtins()
-    task = TASKS.get(args.task)
-    profile = PROFILES.get(args.profile)
     if args.episodes < 1:
         raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
-    cfg = config_mod.RunConfig(task=task.name, agent="oracle", trainer="none",
-                               profile=profile.name, seed=args.seed)  # fmt: skip
-    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
-    cfg = config_mod.apply_overrides(cfg, {**config_mod.parse_set_args(args.overrides),
-                                           "il.demos": args.episodes})  # fmt: skip
+    # The same checks and resolution as `benchmark run`, for the oracle (the demonstrator).
+    spec = argparse.Namespace(task=args.task, agent="oracle", trainer=None,
+                              profile=args.profile, seed=args.seed,
+                              overrides=[*args.overrides, f"il.demos={args.episodes}"])  # fmt: skip
+    cfg = resolve_config(spec)
+    task = TASKS.get(cfg.task)
     from baselines.trainers.common import data_root, demo_key
 
     out = Path(args.out) if args.out else data_root() / "demos" / demo_key(cfg)
