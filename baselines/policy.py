@@ -191,16 +191,17 @@ class Policy(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor]:
         """Logits (T, B, n), values (T, B) and the final hidden over a (T, B) rollout.
 
-        ``obs`` tensors have leading (T, B) axes; ``goal_cache``, if given, is flat (T*B, ...).
+        ``obs`` tensors have leading (T, B) axes; ``goal_cache``, if given, is flat (T*B, ...);
+        otherwise each episode's goal is encoded once (:meth:`sequence_goal_cache`).
         The GRU runs over the spans between episode starts, as habitat's masked GRU.
         """
         t, b = masks.shape[:2]
         dev = self.device
         flat = {k: v.to(dev).flatten(0, 1) for k, v in obs.items()}
-        if goal_cache is None:
-            goal_cache = self.fusion.encode_goal(flat["imagegoal"])
-        features = self.fusion(self._views(flat["rgb"]), goal_cache).reshape(t, b, -1)
         masks = masks.to(dev).float()
+        if goal_cache is None:
+            goal_cache = self.sequence_goal_cache(flat["imagegoal"], masks)
+        features = self.fusion(self._views(flat["rgb"]), goal_cache).reshape(t, b, -1)
         x = self._rnn_input(features, prev_actions.to(dev), masks)
         starts = ((masks[1:] == 0).any(dim=1).nonzero().squeeze(-1) + 1).tolist()
         bounds = [0, *starts, t]
@@ -211,6 +212,27 @@ class Policy(nn.Module):
             outs.append(out)
         logits, value = self._heads(torch.cat(outs, dim=0))
         return logits, value, hidden
+
+    def sequence_goal_cache(self, goals: Tensor, masks: Tensor) -> GoalCache:
+        """The flat (T*B, ...) goal cache of a (T, B) rollout, encoding each goal once.
+
+        The goal is constant between episode starts, so only the frames at t = 0 or with
+        mask 0 are encoded and every other frame reuses its episode's encoding (gradients
+        flow into the shared encoding). ``goals`` is flat (T*B, H, W, 3).
+        """
+        t, b = masks.shape[:2]
+        new = masks == 0
+        new[0] = True
+        steps = torch.arange(t, device=masks.device)[:, None].expand(t, b)
+        last = torch.where(new, steps, torch.zeros_like(steps)).cummax(dim=0).values
+        source = (last * b + torch.arange(b, device=masks.device)[None]).reshape(-1)
+        fresh = new.reshape(-1).nonzero().squeeze(1)
+        if len(fresh) == t * b:
+            return self.fusion.encode_goal(goals)
+        slot = torch.empty(t * b, dtype=torch.long, device=masks.device)
+        slot[fresh] = torch.arange(len(fresh), device=masks.device)
+        encoded = self.fusion.encode_goal(goals[fresh])
+        return tuple(g[slot[source]] for g in encoded)
 
     def evaluate_actions(
         self,

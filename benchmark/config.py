@@ -42,6 +42,13 @@ class EnvConfig:
     """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
     train_scenes: int = 72
     """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
+    train_difficulties: tuple[str, ...] = ()
+    """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
+    the paper. A curriculum of short goals for CPU-scale imitation (REFERENCE.md 8)."""
+    train_scene_repeat_episodes: int = 10
+    """Consecutive training episodes drawn from one scene before switching. habitat's
+    episode iterator groups by scene (``max_scene_repeat_steps: 10000``); a scene switch
+    here costs ~0.4 s against ~25 ms for a same-scene reset."""
 
 
 @dataclass
@@ -79,6 +86,8 @@ class ImitationConfig:
     bptt: int = 16
     """Truncated back-propagation length (steps per chunk)."""
     epochs: int = 10
+    dagger_epochs: int = 0
+    """Epochs of each DAgger refit over the aggregate; 0 = ``epochs``."""
     dagger_iterations: int = 10
     dagger_episodes: int = 150
     dagger_beta0: float = 0.5
@@ -124,6 +133,9 @@ class RunConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
 
 
+#: Keys whose (tuple) values must come from a fixed set.
+CHOICES = {"env.train_difficulties": ("easy", "medium", "hard")}
+
 # Fields fixed by the command line itself, not by --set.
 _IDENTITY = ("task", "agent", "trainer", "profile", "seed")
 
@@ -153,6 +165,9 @@ def parse_value(key: str, raw: Any, hint: Any) -> Any:
         value = tuple(raw) if is_tuple and isinstance(raw, list) else raw
         if hint is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
+    for item in value if key in CHOICES and isinstance(value, tuple) else ():
+        if item not in CHOICES[key]:
+            raise UnknownNameError("bin", item, CHOICES[key], where=f"in --set {key}")
     expected = tuple if is_tuple else hint
     if not isinstance(value, expected) or (hint in (int, float) and isinstance(value, bool)):
         raise UsageError(f"invalid value {raw!r} for --set {key}: expected {expected.__name__}")

@@ -20,20 +20,41 @@ PROFILES.register(
 PROFILES.register(
     ProfileSpec(
         name="mini",
-        description="CPU-scale reproduction on 2 cores (hours): 64x64, short budgets",
+        description=(
+            "CPU-scale reproduction on 2 cores (~2 h per table): DAgger instead of PPO, "
+            "64x64, a curriculum of easy (1.5-3 m) training goals, short budgets"
+        ),
         overrides=MappingProxyType(
             {
                 # Documented deviation (REFERENCE.md 8): 64x64 trains ~12x faster on CPU.
                 "env.resolution": 64,
-                "env.max_episode_steps": 200,
+                "env.max_episode_steps": 60,
                 "env.eval_max_episode_steps": 200,
                 "env.train_episodes_per_scene": 500,
+                # Curriculum of short goals (REFERENCE.md 8); evaluation keeps all three bins.
+                "env.train_difficulties": ("easy",),
+                # PPO, if asked for with --trainer ppo: 1M steps (the paper: 500M).
                 "ppo.num_envs": 2,
                 "train.total_steps": 1_000_000,
                 "train.checkpoint_interval": 100_000,
-                "eval.episodes_per_difficulty": 50,
+                # DAgger (the default trainer of this profile, see ``trainers`` below).
+                # 1,200 oracle episodes = 24k frames (recorded once, shared by every agent),
+                # BC 5 epochs, 2 DAgger rounds of 80 episodes with 2-epoch refits: ~220k
+                # training samples per agent, ~15-25 min each on 2 cores.
+                "il.demos": 1200,
+                "il.lr": 1e-3,
+                "il.batch_episodes": 8,
+                "il.epochs": 5,
+                "il.dagger_epochs": 2,
+                "il.dagger_iterations": 2,
+                "il.dagger_episodes": 80,
+                "il.dagger_beta0": 0.5,
+                "eval.episodes_per_difficulty": 20,
                 "eval.workers": 2,
             }
+        ),
+        trainers=MappingProxyType(
+            {t: "dagger" for t in ("imagenav", "imagenav-pano", "imagenav-perturbed")}
         ),
         task_overrides=MappingProxyType(
             {
@@ -43,10 +64,14 @@ PROFILES.register(
                 "rearrange": MappingProxyType(
                     {
                         "env.resolution": 128,
+                        "env.max_episode_steps": 200,
+                        "env.train_difficulties": (),
                         "il.demos": 300,
-                        "il.epochs": 6,
-                        "il.bptt": 8,
+                        "il.lr": 3e-4,
                         "il.batch_episodes": 16,
+                        "il.epochs": 6,
+                        "il.dagger_epochs": 0,
+                        "il.bptt": 8,
                         "il.dagger_iterations": 2,
                         "il.dagger_episodes": 50,
                         "il.dagger_beta0": 0.5,

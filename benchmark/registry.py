@@ -136,6 +136,9 @@ class ProfileSpec:
         default_factory=lambda: MappingProxyType({})
     )
     """Task name -> overrides applied after ``overrides`` (a task's own budget)."""
+    trainers: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
+    """Task name -> the trainer a run uses under this profile when ``--trainer`` is not
+    given (default: the task's ``default_trainer``)."""
 
     def resolved(self, task: str) -> dict[str, Any]:
         """The overrides of this profile for ``task``."""

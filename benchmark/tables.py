@@ -70,6 +70,7 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
         for key in ("agent", "trainer", "profile", "seed"):
             df[f"run_{key}"] = summary[key]
         df["run_task"] = summary["task"]
+        df["run_dir"] = str(summary_path.parent)
         frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
@@ -162,9 +163,26 @@ def build_all(
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
         write_table(table, frame, verdicts, out_dir)
+        curves = _curve_figure(table, episodes, out_dir, profile)
+        if curves is not None:
+            written.append(curves)
         echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
         written.append(out_dir / f"{table.name}.md")
     return written
+
+
+def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
+    """``<table>_curves.png``: the training curves of the runs behind the table (first seed)."""
+    from benchmark.curves import plot_comparison
+
+    runs = {}
+    for row in table.rows:
+        sel = _select(episodes, row, table.splits, profile)
+        if len(sel):
+            runs[row.label] = Path(sorted(sel["run_dir"].unique())[0])
+    return (
+        plot_comparison(runs, out_dir / f"{table.name}_curves.png", table.title) if runs else None
+    )
 
 
 def _markdown(frame: pd.DataFrame) -> str:

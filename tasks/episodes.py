@@ -255,13 +255,19 @@ def eval_episodes(dataset_name: str, split: str, per_difficulty: int, **kw) -> l
 
 
 def train_episodes(
-    dataset_name: str, per_scene: int, scenes: int | None = None, **kw
+    dataset_name: str,
+    per_scene: int,
+    scenes: int | None = None,
+    difficulties: Iterable[str] = (),
+    **kw,
 ) -> list[dict]:
     """``per_scene`` episodes (a third per difficulty) of the first ``scenes`` training
-    scenes (default: all of them)."""
+    scenes (default: all of them); only those of ``difficulties`` if given (a curriculum)."""
     per = max(1, per_scene // 3)
     n = dataset(dataset_name).splits["train"]
     n = n if scenes is None else min(int(scenes), n)
+    keep = set(difficulties) or set(DIFFICULTIES)
     ensure_episodes(dataset_name, "train", per, range(n), **kw)
     return [e for s in range(n) for e in load_scene(dataset_name, "train", s, per, progress=False,
-                                                     root=kw.get("root"))]  # fmt: skip
+                                                     root=kw.get("root"))
+            if e["info"]["difficulty"] in keep]  # fmt: skip

@@ -21,7 +21,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from benchmark.errors import UsageError
+from benchmark.errors import UnknownNameError, UsageError
 from benchmark.seeding import rng
 from tasks import episodes as E
 from tasks.geometry import GeodesicCache, OccupancyGrid
@@ -89,6 +89,9 @@ class ImageNavEnv(gymnasium.Env):
         per_difficulty: evaluation splits: episodes per difficulty (paper: 1000).
         episodes_per_scene: train split: episodes per scene (paper: 9000).
         train_scenes: train split: use the first N training scenes (default: all 72).
+        train_difficulties: train split: only these difficulty bins (default: all).
+        scene_repeat_episodes: random resets draw this many episodes in a row from one
+            scene (default 1: every episode independent).
         render_mode: ``rgb_array`` (the current ``rgb`` view) or None.
     """
 
@@ -105,6 +108,8 @@ class ImageNavEnv(gymnasium.Env):
         per_difficulty: int | None = None,
         episodes_per_scene: int | None = None,
         train_scenes: int | None = None,
+        train_difficulties: Sequence[str] = (),
+        scene_repeat_episodes: int = 1,
         render_mode: str | None = None,
     ):
         E.resolve_split(dataset, split)  # unknown dataset or split -> UnknownNameError
@@ -116,6 +121,15 @@ class ImageNavEnv(gymnasium.Env):
         self._per_difficulty = per_difficulty or EVAL_PER_DIFFICULTY
         self._per_scene = episodes_per_scene or TRAIN_EPISODES_PER_SCENE
         self._train_scenes = train_scenes
+        self._train_difficulties = tuple(train_difficulties)
+        self._scene_repeat = max(1, int(scene_repeat_episodes))
+        self._scene_left, self._scene_pool = 0, []
+        self._by_scene: dict[str, list[int]] | None = None
+        for d in self._train_difficulties:
+            if d not in E.DIFFICULTIES:
+                raise UnknownNameError(
+                    "bin", d, list(E.DIFFICULTIES), where="in train_difficulties"
+                )
         r = self.resolution
         view = (r, r, 3) if self.num_views == 1 else (self.num_views, r, r, 3)
         self.observation_space = spaces.Dict(
@@ -147,7 +161,9 @@ class ImageNavEnv(gymnasium.Env):
         if training:
             kwargs.update(max_episode_steps=cfg.env.max_episode_steps,
                           episodes_per_scene=cfg.env.train_episodes_per_scene,
-                          train_scenes=cfg.env.train_scenes)  # fmt: skip
+                          train_scenes=cfg.env.train_scenes,
+                          train_difficulties=cfg.env.train_difficulties,
+                          scene_repeat_episodes=cfg.env.train_scene_repeat_episodes)  # fmt: skip
         else:
             kwargs.update(max_episode_steps=cfg.env.eval_max_episode_steps)
         if plan is not None:
@@ -177,7 +193,11 @@ class ImageNavEnv(gymnasium.Env):
         if self._episodes is None:
             if self.split == "train":
                 self._episodes = E.train_episodes(
-                    self.dataset, self._per_scene, self._train_scenes, progress=False
+                    self.dataset,
+                    self._per_scene,
+                    self._train_scenes,
+                    progress=False,
+                    difficulties=self._train_difficulties,
                 )
             else:
                 self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty)
@@ -220,6 +240,23 @@ class ImageNavEnv(gymnasium.Env):
         """Absolute heading difference (rad) between agent and goal view, in [0, pi]."""
         return abs(wrap_angle(self.agent_pose()[2] - self.goal_pose()[2]))
 
+    def _sample_index(self) -> int:
+        """A random episode; with ``scene_repeat_episodes`` k > 1, k in a row from one scene
+        (habitat's iterator groups episodes by scene too): a scene switch costs ~0.4 s of
+        house and grid building, a same-scene reset ~25 ms."""
+        if self._scene_repeat == 1:
+            return int(self.np_random.integers(len(self.episodes)))
+        if self._by_scene is None:
+            self._by_scene = {}
+            for i, ep in enumerate(self.episodes):
+                self._by_scene.setdefault(ep["scene_id"], []).append(i)
+        if self._scene_left <= 0:
+            scenes = sorted(self._by_scene)
+            self._scene_pool = self._by_scene[scenes[int(self.np_random.integers(len(scenes)))]]
+            self._scene_left = self._scene_repeat
+        self._scene_left -= 1
+        return self._scene_pool[int(self.np_random.integers(len(self._scene_pool)))]
+
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -229,7 +266,7 @@ class ImageNavEnv(gymnasium.Env):
         else:
             n = len(self.episodes)
             index = options.get("episode_index")
-            index = int(self.np_random.integers(n)) if index is None else int(index)
+            index = self._sample_index() if index is None else int(index)
             if not 0 <= index < n:
                 raise UsageError(f"episode_index {index} out of range 0..{n - 1}")
             episode = self.episodes[index]

@@ -56,6 +56,10 @@ def test_unknown_task_as_a_subprocess(results_dir):
         (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lrr=1"], ["'ppo.lrr'", "ppo.lr"]),
         (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lr=abc"], ["'abc'", "float"]),
         (["--task", "imagenav", "--agent", "ef", "--set", "ppo.lr"], ["key=value"]),
+        (
+            ["--task", "imagenav", "--agent", "ef", "--set", "env.train_difficulties=easy,hrad"],
+            ["unknown bin 'hrad'", "did you mean 'hard'"],
+        ),
         (["--task", "imagenav", "--agent", "oracle", "--trainer", "ppo"], ["not trained"]),
         (["--task", "imagenav", "--agent", "ef", "--bogus"], ["--bogus"]),
         (["--task", "imagenav"], ["--agent"]),

@@ -59,6 +59,7 @@ def test_overrides_parse_types_and_copy():
         ("train.total_steps", "2.5", "expected int"),
         ("eval.deterministic", "maybe", "expected true or false"),
         ("ppo.num_envs", "-2", "must be >= 0"),
+        ("env.train_difficulties", "easy,eazy", "unknown bin 'eazy'.*valid bins: easy, hard"),
     ],
 )
 def test_bad_values(key, value, message):
@@ -97,3 +98,28 @@ def test_every_profile_override_is_valid():
     assert mini.resolved("rearrange")["env.resolution"] == 128  # a task's own budget wins
     smoke = c.apply_overrides(base(), dict(PROFILES.get("smoke").overrides))
     assert smoke.env.resolution == 64 and smoke.train.total_steps < 1000
+
+
+def test_training_difficulties_parse():
+    new = c.apply_overrides(base(), {"env.train_difficulties": "easy, medium"})
+    assert new.env.train_difficulties == ("easy", "medium")
+    assert base().env.train_difficulties == ()  # the paper trains on every bin
+
+
+def test_profile_trainer_defaults():
+    import argparse
+
+    from benchmark.commands.run import resolve_config
+
+    def resolve(task, profile, trainer=None):
+        ns = argparse.Namespace(task=task, agent="ef", trainer=trainer, profile=profile, seed=0,
+                                overrides=[])  # fmt: skip
+        return resolve_config(ns)
+
+    assert resolve("imagenav", "paper").trainer == "ppo"
+    assert resolve("imagenav", "smoke").trainer == "ppo"
+    mini = resolve("imagenav", "mini")
+    assert mini.trainer == "dagger" and mini.env.train_difficulties == ("easy",)
+    assert resolve("imagenav", "mini", trainer="ppo").trainer == "ppo"  # --trainer wins
+    rearrange = resolve("rearrange", "mini")
+    assert rearrange.trainer == "dagger" and rearrange.env.train_difficulties == ()

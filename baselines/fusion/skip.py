@@ -14,6 +14,8 @@ The goal's keypoints are part of the goal cache, so each step extracts only the 
 
 from __future__ import annotations
 
+import hashlib
+
 import torch
 from torch import Tensor
 
@@ -25,6 +27,8 @@ from baselines.matchers import DESCRIPTOR_SIZE, TOP_K, Features, build_matcher
 REPRESENTATIONS = ("position", "descriptors", "both")
 #: REFERENCE.md 1: FC 512 -> 64 + ReLU on the match vector.
 MATCH_EMBED_SIZE = 64
+#: Memory for memoised match vectors (training mode) before the memo is cleared.
+MEMO_BYTES = 1 << 30
 
 
 class SkipFusion(LateFusion):
@@ -58,13 +62,50 @@ class SkipFusion(LateFusion):
         per_match["both"] = 4 + DESCRIPTOR_SIZE
         self.match_fc = fc_relu(num_views * TOP_K * per_match[representation], MATCH_EMBED_SIZE)
         self.out_features += MATCH_EMBED_SIZE
+        self._memo: dict[bytes, Tensor] = {}
+        self._memo_bytes = 0
 
     def encode_goal(self, goal: Tensor) -> GoalCache:
         (embedding,) = super().encode_goal(goal)
         return (embedding, *self.matcher.extract(goal))
 
     def match_vector(self, views: Tensor, goal_features: Features) -> Tensor:
-        """(B, V * 128 * per-match size): matches of every view with its goal."""
+        """(B, V * 128 * per-match size): matches of every view with its goal.
+
+        In training mode results are memoised by content (the view's pixels and its goal's
+        keypoints): the matcher has no parameters, and BC/DAgger epochs and PPO's update
+        epochs revisit the same frames, whose SIFT extraction dominates SF's cost.
+        """
+        if not self.training:
+            return self._match_vector(views, goal_features)
+        keys = self._memo_keys(views, goal_features)
+        missing = [i for i, k in enumerate(keys) if k not in self._memo]
+        if missing:
+            idx = torch.tensor(missing, device=views.device)
+            sub = Features(*(t[idx] for t in goal_features))  # goal features are (B, ...)
+            fresh = self._match_vector(views[idx], sub).cpu()
+            if self._memo_bytes + fresh.numel() * fresh.element_size() > MEMO_BYTES:
+                self._memo.clear()
+                self._memo_bytes = 0
+            for i, row in zip(missing, fresh, strict=True):
+                self._memo[keys[i]] = row
+            self._memo_bytes += fresh.numel() * fresh.element_size()
+        return torch.stack([self._memo[k] for k in keys]).to(views.device)
+
+    @staticmethod
+    def _memo_keys(views: Tensor, goal_features: Features) -> list[bytes]:
+        # The goal's valid keypoints only: its padding length depends on the batch.
+        xy, desc, valid = (t.detach().cpu() for t in goal_features)
+        pixels = views.detach().cpu().reshape(views.shape[0], -1).numpy()
+        keys = []
+        for i in range(views.shape[0]):
+            h = hashlib.blake2b(pixels[i].tobytes(), digest_size=16)
+            h.update(xy[i][valid[i]].numpy().tobytes())
+            h.update(desc[i][valid[i]].numpy().tobytes())
+            keys.append(h.digest())
+        return keys
+
+    def _match_vector(self, views: Tensor, goal_features: Features) -> Tensor:
         b = views.shape[0]
         obs = self.matcher.extract(views.flatten(0, 1))
         goal = Features(*per_view(tuple(goal_features), self.num_views))

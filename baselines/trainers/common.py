@@ -11,6 +11,8 @@ an interrupted recording is redone, never half-read.
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -37,10 +39,14 @@ def data_root() -> Path:
 
 
 def demo_key(cfg: config_mod.RunConfig) -> str:
+    """Name of the oracle demos a run learns from: readable fields plus a hash of the whole
+    ``env`` section (difficulty bins, scenes, scene grouping all change the demos)."""
     task = TASKS.get(cfg.task)
+    fields = {k: v for k, v in config_mod.to_dict(cfg)["env"].items() if not k.startswith("eval_")}
+    env = hashlib.blake2b(json.dumps(fields, sort_keys=True).encode(), digest_size=4).hexdigest()
     return (
         f"{cfg.task}-{task.train_dataset or cfg.env.train_dataset}-{cfg.env.resolution}px-"
-        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}"
+        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}-env{env}"
     )
 
 

@@ -2,7 +2,8 @@
 oracle, label every visited state with the oracle, aggregate, refit} (Ross et al. 2011).
 
 ``il.dagger_beta0`` is the oracle's share in the first round's rollouts, multiplied by
-``il.dagger_beta_decay`` each round; ``il.dagger_episodes`` episodes are added per round.
+``il.dagger_beta_decay`` each round; ``il.dagger_episodes`` episodes are added per round and each refit runs
+``il.dagger_epochs`` epochs (default: ``il.epochs``).
 Each round's data is its own LeRobotDataset under the run's data directory, so an
 interrupted run resumes from the last finished round.
 """
@@ -24,5 +25,6 @@ def train(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True) -> Call
     for it in range(session.round - 1, cfg.il.dagger_iterations):
         beta = cfg.il.dagger_beta0 * cfg.il.dagger_beta_decay**it
         data = data.cat([data, session.rollouts(it, beta)])
-        session.fit(data, epochs=cfg.il.epochs, stage=f"dagger{it + 1}", next_round=it + 2)
+        epochs = cfg.il.dagger_epochs or cfg.il.epochs
+        session.fit(data, epochs=epochs, stage=f"dagger{it + 1}", next_round=it + 2)
     return session.finish()

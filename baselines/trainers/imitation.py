@@ -144,6 +144,22 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None):
     return total_loss / max(frames, 1), correct / max(frames, 1), frames
 
 
+def _frames(data, chunks: np.ndarray, bptt: int) -> np.ndarray:
+    if not len(chunks):
+        return np.zeros(0, dtype=np.int64)
+    return np.concatenate([np.arange(s, min(s + bptt, e)) for s, _, e in chunks])
+
+
+def _prior_loss(data, train_chunks, val_chunks, bptt: int, num_actions: int) -> float:
+    """Held-out cross-entropy of the training labels' marginal: the loss of a policy that
+    ignores its inputs. A model that learned anything from images goes below it."""
+    labels = data.action.numpy()
+    train = labels[_frames(data, train_chunks, bptt)]
+    val = labels[_frames(data, val_chunks, bptt)] if len(val_chunks) else train
+    freq = (np.bincount(train, minlength=num_actions) + 1.0) / (len(train) + num_actions)
+    return float(-np.log(freq[val]).mean())
+
+
 def fit(
     policy: torch.nn.Module,
     data: demo_io.DemoTensors,
@@ -165,6 +181,7 @@ def fit(
     val_chunks = _chunks(data, perm[:n_val], il.bptt)
     train_chunks = _chunks(data, perm[n_val:], il.bptt)
     optimizer = optimizer or torch.optim.Adam(policy.parameters(), lr=il.lr)
+    prior = _prior_loss(data, train_chunks, val_chunks, il.bptt, policy.num_actions)
     best = (-1.0, copy.deepcopy(policy.state_dict()))
     bar = Progress(epochs, stage, enabled=progress, unit="epoch")
     row: dict[str, float] = {}
@@ -177,7 +194,7 @@ def fit(
             _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)
         )
         row = {"stage": stage, "epoch": epoch + 1, "train_loss": loss, "train_acc": acc,
-               "val_loss": val_loss, "val_acc": val_acc, "frames": frames,
+               "val_loss": val_loss, "val_acc": val_acc, "prior_val_loss": prior, "frames": frames,
                "samples_per_s": frames / _since(t0)}  # fmt: skip
         if run is not None:
             run.append_curve(row)

@@ -33,8 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--trainer",
         default=None,
-        help="ppo, ddppo, bc or dagger (default: the task's, ppo for navigation, dagger for "
-        "rearrange)",
+        help="ppo, ddppo, bc or dagger (default: the profile's for the task, else the task's: "
+        "ppo for navigation, dagger for rearrange; the mini profile uses dagger everywhere)",
     )
     parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
     parser.add_argument("--seed", type=int, default=0)
@@ -67,7 +67,7 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     agent_spec, variant = resolve_agent(args.agent)
     profile = PROFILES.get(args.profile)
     if agent_spec.trainable:
-        trainer = args.trainer or task.default_trainer
+        trainer = args.trainer or profile.trainers.get(task.name) or task.default_trainer
         TRAINERS.get(trainer)
     else:
         if args.trainer not in (None, "none"):
@@ -123,5 +123,8 @@ def main(args: argparse.Namespace) -> int:
     episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
     wall = time.perf_counter() - start
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
+    from benchmark.curves import plot_run
+
+    plot_run(run.path)  # curve.png beside curve.csv, for runs that trained
     print(reporting.summary_table(run))
     return 0

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import gymnasium
 import pytest
 import torch
 
 from baselines.fusion.early import EarlyFusion
 from baselines.fusion.mid import MidFusion, identity_film_cache
+from baselines.matchers import Features
 
 SIZE = 64
 
@@ -77,3 +79,24 @@ def test_panoramic_views_are_fused_with_their_own_sample_goal():
     assert torch.allclose(batched, torch.cat(alone), atol=1e-5)
     with pytest.raises(ValueError, match="expected views"):
         ef(views[:, :1], ef.encode_goal(goal))
+
+
+def test_skip_fusion_memo_equals_fresh_matching_and_skips_the_matcher(monkeypatch):
+    from baselines.agents import build, nav_observation_space, sample_observation
+
+    policy = build("sf", "default", nav_observation_space(64, 1), gymnasium.spaces.Discrete(4))
+    fusion = policy.fusion
+    obs = sample_observation(nav_observation_space(64, 1), 4, "memo")
+    (emb, *goal) = fusion.encode_goal(obs["imagegoal"])
+    views = obs["imagegoal"].roll(2, dims=2)[:, None]  # shifted goals: real matches
+    fresh = fusion.eval().match_vector(views, Features(*goal))
+    assert (fresh != -1).any()  # the sampled images do have matches
+    fusion.train()
+    first = fusion.match_vector(views, Features(*goal))
+    calls = []
+    extract = fusion.matcher.extract
+    monkeypatch.setattr(fusion.matcher, "extract", lambda x: calls.append(len(x)) or extract(x))
+    # the same frames in another order, in a batch padded differently: all memo hits
+    again = fusion.match_vector(views.flip(0), Features(*(t.flip(0) for t in goal)))
+    assert calls == []
+    assert torch.allclose(first, fresh) and torch.allclose(again, fresh.flip(0))

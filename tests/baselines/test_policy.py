@@ -168,3 +168,22 @@ def test_agents_run_on_cuda_and_match_cpu(name):
         a, b = cpu(obs, h, prev, m), gpu(obs, h, prev, m)
     tol = 1e-2 if name == "sf" else 1e-3  # SIFT keypoints may differ slightly across devices
     assert torch.allclose(a.logits, b.logits.cpu(), atol=tol)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_sequence_goal_cache_encodes_each_episode_once(name, monkeypatch):
+    policy = _policy(name, "default").eval()
+    obs, masks, _ = _rollout()
+    goals = obs["imagegoal"].flatten(0, 1)
+    with torch.no_grad():
+        full = policy.fusion.encode_goal(goals)
+        seen = []
+        encode = policy.fusion.encode_goal
+        monkeypatch.setattr(
+            policy.fusion, "encode_goal", lambda g: seen.append(len(g)) or encode(g)
+        )
+        cached = policy.sequence_goal_cache(goals, masks)
+    assert seen == [3]  # two episode starts at t=0 and env 1's new episode at t=2
+    for a, b in zip(cached, full, strict=True):
+        assert a.shape == b.shape
+        assert torch.allclose(a.float(), b.float(), atol=1e-5)

@@ -171,3 +171,25 @@ def test_mesh_radius_table_matches_miniworld(env):
     for name, ratio in MESH_RADIUS_PER_HEIGHT.items():
         assert MeshEnt(name, 1.0).radius == pytest.approx(ratio, abs=1e-5)
     assert math.isfinite(env.geodesic_distance(env.agent_pose()[:2]))
+
+
+def test_training_curriculum_and_scene_grouping():
+    kwargs = dict(episodes_per_scene=6, train_scenes=3, train_difficulties=("easy",))
+    e = ImageNavEnv("houses", "train", RES, scene_repeat_episodes=3, **kwargs)
+    try:
+        assert {ep["info"]["difficulty"] for ep in e.episodes} == {"easy"}
+        assert len(e.episodes) == 3 * 2  # 6 per scene = 2 per bin, only the easy ones kept
+        runs = [e.reset(seed=s)[1] for s in range(9)]
+        assert {r["difficulty"] for r in runs} == {"easy"}
+        scenes = [r["scene_id"] for r in runs]
+        assert all(len(set(scenes[i : i + 3])) == 1 for i in (0, 3, 6))  # 3 in a row
+        # a fresh env with the same seeds draws the same episodes
+        again = ImageNavEnv("houses", "train", RES, scene_repeat_episodes=3, **kwargs)
+        assert [again.reset(seed=s)[1]["episode_id"] for s in range(9)] == [
+            r["episode_id"] for r in runs
+        ]
+        again.close()
+    finally:
+        e.close()
+    with pytest.raises(UnknownNameError, match="unknown bin 'eazy'"):
+        ImageNavEnv("houses", "train", RES, train_difficulties=("eazy",))
