@@ -218,7 +218,9 @@ class Policy(nn.Module):
 
         The goal is constant between episode starts, so only the frames at t = 0 or with
         mask 0 are encoded and every other frame reuses its episode's encoding (gradients
-        flow into the shared encoding). ``goals`` is flat (T*B, H, W, 3).
+        flow into the shared encoding). ``goals`` is flat (T*B, H, W, 3). In train mode
+        the goal normaliser's running statistics therefore see each episode's goal once,
+        not once per frame (the same as in rollouts, which cache the goal).
         """
         t, b = masks.shape[:2]
         new = masks == 0

@@ -47,8 +47,9 @@ class EnvConfig:
     the paper. A curriculum of short goals for CPU-scale imitation (REFERENCE.md 8)."""
     train_scene_repeat_episodes: int = 10
     """Consecutive training episodes drawn from one scene before switching. habitat's
-    episode iterator groups by scene (``max_scene_repeat_steps: 10000``); a scene switch
-    here costs ~0.4 s against ~25 ms for a same-scene reset."""
+    episode iterator also groups episodes by scene (it switches after
+    ``max_scene_repeat_steps: 10000`` steps, i.e. hundreds of episodes); a scene switch here
+    costs ~0.4 s against ~25 ms for a same-scene reset."""
 
 
 @dataclass

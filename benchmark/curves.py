@@ -34,6 +34,8 @@ def _epochs(curve: pd.DataFrame) -> pd.DataFrame:
 def _draw_imitation(axes, curve: pd.DataFrame, label: str = "", color=None) -> None:
     ep = _epochs(curve)
     loss_ax, acc_ax, sr_ax = axes
+    if ep.empty:
+        return
     loss_ax.plot(ep["x"], ep["val_loss"], color=color, label=f"{label} held-out".strip())
     if not label:
         loss_ax.plot(ep["x"], ep["train_loss"], color="grey", alpha=0.6, label="train")
@@ -55,9 +57,11 @@ def _draw_imitation(axes, curve: pd.DataFrame, label: str = "", color=None) -> N
 
 def _draw_ppo(axes, curve: pd.DataFrame, label: str = "", color=None) -> None:
     sr_ax, spl_ax, loss_ax = axes
-    sr_ax.plot(curve["step"], curve["success_rate"], color=color, label=label or "SR")
-    spl_ax.plot(curve["step"], curve["spl"], color=color, label=label or "SPL")
-    loss_ax.plot(curve["step"], curve["loss_entropy"], color=color, label=label or "entropy")
+    # Columns appear only once an episode has finished / an update has run.
+    for ax, column, name in ((sr_ax, "success_rate", "SR"), (spl_ax, "spl", "SPL"),
+                             (loss_ax, "loss_entropy", "entropy")):  # fmt: skip
+        if column in curve:
+            ax.plot(curve["step"], curve[column], color=color, label=label or name)
     sr_ax.set(xlabel="env steps", ylabel="training SR")
     spl_ax.set(xlabel="env steps", ylabel="training SPL")
     loss_ax.set(xlabel="env steps", ylabel="policy entropy")

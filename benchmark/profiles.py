@@ -49,6 +49,9 @@ PROFILES.register(
                 "il.dagger_iterations": 2,
                 "il.dagger_episodes": 80,
                 "il.dagger_beta0": 0.5,
+                # The fusion table's split only (houses-large/novel feed other tables):
+                # an agent at the floor runs every episode to the 200-step cap.
+                "eval.splits": ("houses/val",),
                 "eval.episodes_per_difficulty": 20,
                 "eval.workers": 2,
             }
@@ -75,6 +78,7 @@ PROFILES.register(
                         "il.dagger_iterations": 2,
                         "il.dagger_episodes": 50,
                         "il.dagger_beta0": 0.5,
+                        "eval.splits": (),
                         "eval.episodes_per_difficulty": 20,
                         "eval.workers": 1,
                     }

@@ -172,11 +172,17 @@ class Run:
             for k in set(_flat(stored)) | set(_flat(now))
             if _flat(stored).get(k) != _flat(now).get(k)
         )
-        if diff:
+        # Evaluation settings act after training: a resumed run may change them (it is then
+        # evaluated under the new ones, and config.json says so); anything else must match.
+        training = [k for k in diff if not k.startswith("eval.")]
+        if training:
             raise UsageError(
-                f"cannot resume {self.id}: its recorded config differs in {', '.join(diff)}; "
+                f"cannot resume {self.id}: its recorded config differs in {', '.join(training)}; "
                 "use the same --profile/--set, or --overwrite"
             )
+        if diff:
+            self.write_json("config.json", now)
+            print(f"resuming {self.id} with new evaluation settings: {', '.join(diff)}")
 
     # --- files -----------------------------------------------------------------------
     def read_json(self, name: str) -> Any:

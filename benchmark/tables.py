@@ -111,7 +111,20 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     mask &= (episodes["dataset"] + "/" + episodes["split"]).isin(splits)
     if profile:
         mask &= episodes["run_profile"] == profile
+        trainer = _profile_trainer(profile, row.task)
+        if trainer is not None:  # e.g. not a mini PPO run pooled with the mini DAgger run
+            mask &= episodes["run_trainer"].isin([trainer, "none"])
     return episodes[mask]
+
+
+def _profile_trainer(profile: str, task: str) -> str | None:
+    """The trainer a run of ``task`` uses under ``profile`` by default (None: unknown)."""
+    from benchmark.registry import PROFILES, TASKS, load_builtins
+
+    load_builtins()
+    if profile not in PROFILES.names() or task not in TASKS.names():
+        return None
+    return PROFILES.get(profile).trainers.get(task) or TASKS.get(task).default_trainer
 
 
 def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
@@ -163,7 +176,11 @@ def build_all(
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
         write_table(table, frame, verdicts, out_dir)
-        curves = _curve_figure(table, episodes, out_dir, profile)
+        try:
+            curves = _curve_figure(table, episodes, out_dir, profile)
+        except Exception as err:  # noqa: BLE001 - the tables matter more than the picture
+            echo(f"warning: no curve figure for {table.name}: {err}")
+            curves = None
         if curves is not None:
             written.append(curves)
         echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
@@ -179,7 +196,7 @@ def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profil
     for row in table.rows:
         sel = _select(episodes, row, table.splits, profile)
         if len(sel):
-            runs[row.label] = Path(sorted(sel["run_dir"].unique())[0])
+            runs[row.label] = Path(sel.sort_values(["run_seed", "run_dir"])["run_dir"].iloc[0])
     return (
         plot_comparison(runs, out_dir / f"{table.name}_curves.png", table.title) if runs else None
     )

@@ -243,7 +243,13 @@ class ImageNavEnv(gymnasium.Env):
     def _sample_index(self) -> int:
         """A random episode; with ``scene_repeat_episodes`` k > 1, k in a row from one scene
         (habitat's iterator groups episodes by scene too): a scene switch costs ~0.4 s of
-        house and grid building, a same-scene reset ~25 ms."""
+        house and grid building, a same-scene reset ~25 ms.
+
+        With k > 1 the env is a stateful episode iterator, as habitat's: the scene is drawn
+        at the first reset of each block of k, so a seeded reset depends on the block it
+        falls in. A fresh env given the same sequence of seeds replays the same episodes
+        (the trainers and demo recording always start from a fresh env); with k = 1 every
+        seeded reset is independent of the ones before it."""
         if self._scene_repeat == 1:
             return int(self.np_random.integers(len(self.episodes)))
         if self._by_scene is None:

@@ -70,6 +70,11 @@ def test_unfinished_run_needs_resume_and_same_config(results_dir):
     assert len(resumed.read_json("meta.json")["sessions"]) == 2
     with pytest.raises(UsageError, match=r"differs in ppo.lr"):
         Run.open(cfg(**{"ppo.lr": "0.1"}), resume=True)
+    with pytest.raises(UsageError, match=r"differs in ppo.lr$|differs in ppo.lr;"):
+        Run.open(cfg(**{"ppo.lr": "0.1", "eval.workers": "2"}), resume=True)  # eval not named
+    # evaluation settings may change on resume: the record then holds the new ones
+    again = Run.open(cfg(**{"eval.episodes_per_difficulty": "7"}), resume=True)
+    assert again.read_json("config.json")["eval"]["episodes_per_difficulty"] == 7
     with pytest.raises(UsageError, match="nothing to resume"):
         Run.open(c.RunConfig(task="x", agent="y"), resume=True)
     with pytest.raises(UsageError, match="exclude"):

@@ -76,3 +76,35 @@ def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
     meta = json.loads((run / "meta.json").read_text())
     assert [s["resume"] for s in meta["sessions"]] == [False, True]
     assert (run / "summary.json").exists()
+
+
+def test_sigterm_stops_the_evaluation_workers_too(isolated, tmp_path):
+    env = {**os.environ, "FGBENCH_RESULTS": str(isolated), "FGBENCH_DATA": str(tmp_path / "d")}
+    args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "blind",
+            "--profile", "smoke", "--set", "eval.workers=2", "--set", "eval.splits=houses/val",
+            "--set", "eval.episodes_per_difficulty=40"]  # fmt: skip
+    pipe = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
+    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, start_new_session=True, **pipe)
+    lines = []
+    for line in proc.stdout:  # the run directory line comes before evaluation starts
+        lines.append(line)
+        if line.startswith("run "):
+            break
+    time.sleep(8)  # workers up and evaluating
+    assert proc.poll() is None, "".join(lines)
+    os.kill(proc.pid, signal.SIGTERM)  # the main process only, not its process group
+    out = proc.communicate(timeout=60)[0]
+    assert proc.returncode == 128 + signal.SIGTERM and "error: terminated" in out
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)  # anything left in the session's process group?
+        except ProcessLookupError:
+            break
+        time.sleep(0.5)
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("worker processes outlived the terminated run")
+    assert not (
+        isolated / "runs" / "imagenav__blind__none__smoke__seed0" / "summary.json"
+    ).exists()

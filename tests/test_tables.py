@@ -16,8 +16,12 @@ from benchmark.tables import build_all
 PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
 
 
-def fake_run(agent: str, successes: list[float], profile: str = "mini") -> None:
-    cfg = c.RunConfig(task="imagenav", agent=agent, profile=profile)
+def fake_run(
+    agent: str, successes: list[float], profile: str = "mini", trainer: str | None = None
+) -> None:
+    # the profile's own trainer for imagenav unless told: mini = dagger, smoke = ppo
+    trainer = trainer or ("dagger" if profile == "mini" else "ppo")
+    cfg = c.RunConfig(task="imagenav", agent=agent, profile=profile, trainer=trainer)
     n = len(successes)
     episodes = pd.DataFrame(
         {
@@ -39,6 +43,7 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     fake_run("ef", [1.0, 1.0, 0.0, 1.0])
     fake_run("baseline", [0.0, 0.0, 1.0, 0.0])
     fake_run("mf", [1.0, 1.0, 1.0, 1.0], profile="smoke")  # filtered out below
+    fake_run("sf", [0.0, 1.0, 0.0, 1.0], trainer="ppo")  # not mini's trainer: not in mini
     lines: list[str] = []
     written = build_all((FUSION,), root=results_dir, profile="mini", echo=lines.append)
     assert written[0] == results_dir / "tables" / "mini" / "fusion.md"
@@ -52,6 +57,7 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv")
     assert frame["method"].iloc[0] == "Late Fusion (baseline)"
     assert frame.loc[frame["method"].str.contains("MF"), "SR (ours)"].item() == "not run"
+    assert frame.loc[frame["method"].str.contains("SF"), "SR (ours)"].item() == "not run"
     tex = results_dir / "tables" / "mini" / "fusion.tex"
     assert tex.read_text().startswith("\\begin{table}")
     code, out, _ = cli("tables")  # all runs but smoke ones: MF's smoke run does not count

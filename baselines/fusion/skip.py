@@ -94,7 +94,7 @@ class SkipFusion(LateFusion):
 
     @staticmethod
     def _memo_keys(views: Tensor, goal_features: Features) -> list[bytes]:
-        # The goal's valid keypoints only: its padding length depends on the batch.
+        # The goal's valid keypoints only: the output does not depend on the padding.
         xy, desc, valid = (t.detach().cpu() for t in goal_features)
         pixels = views.detach().cpu().reshape(views.shape[0], -1).numpy()
         keys = []

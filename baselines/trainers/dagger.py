@@ -2,8 +2,8 @@
 oracle, label every visited state with the oracle, aggregate, refit} (Ross et al. 2011).
 
 ``il.dagger_beta0`` is the oracle's share in the first round's rollouts, multiplied by
-``il.dagger_beta_decay`` each round; ``il.dagger_episodes`` episodes are added per round and each refit runs
-``il.dagger_epochs`` epochs (default: ``il.epochs``).
+``il.dagger_beta_decay`` each round; ``il.dagger_episodes`` episodes are added per round
+and each refit runs ``il.dagger_epochs`` epochs (default: ``il.epochs``).
 Each round's data is its own LeRobotDataset under the run's data directory, so an
 interrupted run resumes from the last finished round.
 """

@@ -6,7 +6,9 @@
   with probability ``1 - beta`` (DAgger's mixture), otherwise the oracle's.
 * :func:`fit` trains a recurrent policy by cross-entropy on chunks of ``il.bptt`` steps
   (truncated BPTT from a zero state at each chunk, masked at episode starts), holding out
-  10% of the episodes for a teacher-forced validation accuracy and keeping the best.
+  10% of the episodes for a teacher-forced validation accuracy and keeping the best. Each
+  epoch's curve row also carries ``prior_val_loss``, the held-out loss of the training
+  labels' marginal: a policy below it has learned something from its inputs.
 * BC = record + fit; DAgger (Ross et al. 2011) = BC, then ``il.dagger_iterations`` rounds
   of {record with the current policy, aggregate, fit}. The paper's rearrangement IL
   baseline (ai2thor-rearrangement) is DAgger-trained; REFERENCE.md 8 measured that plain

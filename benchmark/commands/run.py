@@ -125,6 +125,9 @@ def main(args: argparse.Namespace) -> int:
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
     from benchmark.curves import plot_run
 
-    plot_run(run.path)  # curve.png beside curve.csv, for runs that trained
+    try:  # curve.png beside curve.csv, for runs that trained; never fails a finished run
+        plot_run(run.path)
+    except Exception as err:  # noqa: BLE001 - a picture is not worth losing the run's exit
+        print(f"warning: no curve.png for {run.id}: {err}")
     print(reporting.summary_table(run))
     return 0

@@ -87,7 +87,7 @@ def test_skip_fusion_memo_equals_fresh_matching_and_skips_the_matcher(monkeypatc
     policy = build("sf", "default", nav_observation_space(64, 1), gymnasium.spaces.Discrete(4))
     fusion = policy.fusion
     obs = sample_observation(nav_observation_space(64, 1), 4, "memo")
-    (emb, *goal) = fusion.encode_goal(obs["imagegoal"])
+    _, *goal = fusion.encode_goal(obs["imagegoal"])
     views = obs["imagegoal"].roll(2, dims=2)[:, None]  # shifted goals: real matches
     fresh = fusion.eval().match_vector(views, Features(*goal))
     assert (fresh != -1).any()  # the sampled images do have matches
@@ -96,7 +96,7 @@ def test_skip_fusion_memo_equals_fresh_matching_and_skips_the_matcher(monkeypatc
     calls = []
     extract = fusion.matcher.extract
     monkeypatch.setattr(fusion.matcher, "extract", lambda x: calls.append(len(x)) or extract(x))
-    # the same frames in another order, in a batch padded differently: all memo hits
+    # the same frames in another order: all memo hits, no extraction
     again = fusion.match_vector(views.flip(0), Features(*(t.flip(0) for t in goal)))
     assert calls == []
     assert torch.allclose(first, fresh) and torch.allclose(again, fresh.flip(0))
