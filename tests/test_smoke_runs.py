@@ -105,6 +105,4 @@ def test_sigterm_stops_the_evaluation_workers_too(isolated, tmp_path):
     else:
         os.killpg(proc.pid, signal.SIGKILL)
         pytest.fail("worker processes outlived the terminated run")
-    assert not (
-        isolated / "runs" / "imagenav__blind__none__smoke__seed0" / "summary.json"
-    ).exists()
+    assert not (isolated / "runs" / "imagenav__blind__none__smoke__seed0" / "summary.json").exists()
