@@ -74,43 +74,18 @@ def _draw(axes, curve: pd.DataFrame, label: str = "", color=None) -> None:
         _draw_imitation(axes, curve, label, color)
 
 
-def plot_run(run_dir: Path, out: Path | None = None) -> Path | None:
-    """``curve.png`` beside a run's ``curve.csv`` (None when the run has no curve)."""
-    run_dir = Path(run_dir)
-    path = run_dir / "curve.csv"
-    if not path.exists() or path.stat().st_size == 0:
-        return None
-    curve = pd.read_csv(path)
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    _draw(axes, curve)
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        if ax.has_data():
-            ax.legend(fontsize=7)
-    fig.suptitle(run_dir.name, fontsize=10)
-    fig.tight_layout()
-    out = out or run_dir / "curve.png"
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+def _read(run_dir: Path) -> pd.DataFrame | None:
+    path = Path(run_dir) / "curve.csv"
+    return pd.read_csv(path) if path.exists() and path.stat().st_size else None
 
 
-def plot_comparison(runs: dict[str, Path], out: Path, title: str) -> Path | None:
-    """Several runs' curves overlaid (label -> run directory); runs of one trainer kind."""
-    curves = {k: pd.read_csv(p / "curve.csv") for k, p in runs.items()
-              if (p / "curve.csv").exists() and (p / "curve.csv").stat().st_size}  # fmt: skip
-    if not curves:
-        return None
-    kinds = {"step" in c for c in curves.values()}
-    if len(kinds) > 1:  # PPO and imitation runs do not share axes: draw the majority kind
-        ppo = sum("step" in c for c in curves.values()) * 2 >= len(curves)
-        curves = {k: c for k, c in curves.items() if ("step" in c) == ppo}
+def _figure(curves: dict[str, pd.DataFrame], out: Path, title: str) -> Path:
+    """One row of three panels; ``{"": curve}`` draws a single run with its train curve."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for i, (label, curve) in enumerate(curves.items()):
-        _draw(axes, curve, label, colors[i % len(colors)])
+        _draw(axes, curve, label, colors[i % len(colors)] if label else None)
     for ax in axes:
         ax.grid(alpha=0.3)
         if ax.has_data():
@@ -121,3 +96,23 @@ def plot_comparison(runs: dict[str, Path], out: Path, title: str) -> Path | None
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def plot_run(run_dir: Path, out: Path | None = None) -> Path | None:
+    """``curve.png`` beside a run's ``curve.csv`` (None when the run has no curve)."""
+    curve = _read(run_dir)
+    if curve is None:
+        return None
+    return _figure({"": curve}, out or Path(run_dir) / "curve.png", Path(run_dir).name)
+
+
+def plot_comparison(runs: dict[str, Path], out: Path, title: str) -> Path | None:
+    """Several runs' curves overlaid (label -> run directory); runs of one trainer kind."""
+    curves = {k: c for k, p in runs.items() if (c := _read(p)) is not None}
+    if not curves:
+        return None
+    if len({"step" in c for c in curves.values()}) > 1:
+        # PPO and imitation runs do not share axes: draw the majority kind
+        ppo = sum("step" in c for c in curves.values()) * 2 >= len(curves)
+        curves = {k: c for k, c in curves.items() if ("step" in c) == ppo}
+    return _figure(curves, out, title)

@@ -19,6 +19,8 @@ from benchmark import config as config_mod
 
 def train(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True) -> Callable[[], Any]:
     session = common.ImitationSession(cfg, run, progress=progress)
+    if session.round > cfg.il.dagger_iterations:  # resumed after the last refit: evaluate
+        return session.finish()
     data = session.demos()
     if session.round < 1:
         session.fit(data, epochs=cfg.il.epochs, stage="bc", next_round=1)
