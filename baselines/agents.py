@@ -149,7 +149,8 @@ def build(
         variant: a key of the family's variants (``default``, ``r50``, ``depth2``, ...).
         obs_space: ``rgb`` (H, W, 3) or (V, H, W, 3) and ``imagegoal`` (H, W, 3).
         action_space: ``Discrete(n)``; n sets the actor's width.
-        **overrides: ``prev_action`` (bool, default True), ``device`` (default: CUDA when
+        **overrides: ``prev_action`` (bool, default True), ``memory`` (``gru``, default,
+            or ``none``: feedforward), ``device`` (default: CUDA when
             present), and per family ``backbone``, ``layers`` (mf), ``matcher`` and
             ``representation`` (sf).
 
@@ -160,16 +161,17 @@ def build(
         raise UnknownNameError("learned agent", name, VARIANTS)
     if variant not in VARIANTS[name]:
         raise UnknownNameError(f"variant of agent '{name}'", variant, VARIANTS[name])
-    allowed = {"prev_action", "device", *_FUSION_OVERRIDES[name]}
+    allowed = {"prev_action", "memory", "device", *_FUSION_OVERRIDES[name]}
     for key in overrides:
         if key not in allowed:
             raise UnknownNameError(f"override of agent '{name}'", key, allowed)
     prev_action = bool(overrides.pop("prev_action", True))
+    memory = str(overrides.pop("memory", "gru"))
     device = overrides.pop("device", None)
     image_hw, views = _image_geometry(obs_space)
     kwargs = {**VARIANTS[name][variant], **overrides}
     fusion = _FUSION[name](image_hw=image_hw, num_views=views, **kwargs)
-    policy = Policy(fusion, int(action_space.n), prev_action=prev_action)
+    policy = Policy(fusion, int(action_space.n), prev_action=prev_action, memory=memory)
     return policy.to(default_device() if device is None else torch.device(device))
 
 

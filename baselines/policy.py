@@ -41,6 +41,7 @@ from baselines.fusion import Fusion, GoalCache
 HIDDEN_SIZE = 128
 NUM_LAYERS = 2
 ACTION_EMBED_SIZE = 32
+MEMORIES = ("gru", "none")
 
 Obs = dict[str, Tensor]
 
@@ -63,6 +64,10 @@ class Policy(nn.Module):
         prev_action: feed the embedded previous action to the GRU (imitation may drop it).
         hidden_size: GRU hidden size (REFERENCE.md 1: 128).
         num_layers: GRU layers (REFERENCE.md 1: 2).
+        memory: ``"gru"`` (the paper's recurrent policy) or ``"none"``: a feedforward
+            Linear(hidden_size) + ReLU in the GRU's place, each frame on its own (the mini
+            imitation protocol's documented deviation, README "The mini protocol"). The
+            hidden state is then carried through unchanged, so every caller is the same.
     """
 
     def __init__(
@@ -72,8 +77,14 @@ class Policy(nn.Module):
         prev_action: bool = True,
         hidden_size: int = HIDDEN_SIZE,
         num_layers: int = NUM_LAYERS,
+        memory: str = "gru",
     ):
         super().__init__()
+        if memory not in MEMORIES:
+            from benchmark.errors import UnknownNameError
+
+            raise UnknownNameError("policy memory", memory, MEMORIES)
+        self.memory = memory
         self.fusion = fusion
         self.num_actions = num_actions
         self.hidden_size, self.num_layers = hidden_size, num_layers
@@ -81,10 +92,13 @@ class Policy(nn.Module):
             nn.Embedding(num_actions + 1, ACTION_EMBED_SIZE) if prev_action else None
         )
         rnn_in = fusion.out_features + (ACTION_EMBED_SIZE if prev_action else 0)
-        self.rnn = nn.GRU(rnn_in, hidden_size, num_layers)
+        self.rnn = nn.GRU(rnn_in, hidden_size, num_layers) if memory == "gru" else None
+        self.feedforward = (
+            nn.Sequential(nn.Linear(rnn_in, hidden_size), nn.ReLU()) if memory == "none" else None
+        )
         self.actor = nn.Linear(hidden_size, num_actions)
         self.critic = nn.Linear(hidden_size, 1)
-        for name, p in self.rnn.named_parameters():
+        for name, p in self.rnn.named_parameters() if self.rnn is not None else ():
             (nn.init.orthogonal_ if "weight" in name else nn.init.zeros_)(p)
         nn.init.orthogonal_(self.actor.weight, gain=0.01)
         nn.init.orthogonal_(self.critic.weight)
@@ -160,6 +174,9 @@ class Policy(nn.Module):
         goal_cache = self.refresh_goal_cache(obs, masks, goal_cache)
         features = self.fusion(self._views(obs["rgb"]), goal_cache)
         x = self._rnn_input(features, prev_actions.to(dev).reshape(-1), masks)
+        if self.rnn is None:
+            logits, value = self._heads(self.feedforward(x))
+            return PolicyOutput(logits, value, hidden.to(dev), goal_cache)
         out, hidden = self.rnn(x[None], hidden.to(dev) * masks[None, :, None])
         logits, value = self._heads(out[0])
         return PolicyOutput(logits, value, hidden, goal_cache)
@@ -203,6 +220,9 @@ class Policy(nn.Module):
             goal_cache = self.sequence_goal_cache(flat["imagegoal"], masks)
         features = self.fusion(self._views(flat["rgb"]), goal_cache).reshape(t, b, -1)
         x = self._rnn_input(features, prev_actions.to(dev), masks)
+        if self.rnn is None:
+            logits, value = self._heads(self.feedforward(x))
+            return logits, value, hidden.to(dev)
         starts = ((masks[1:] == 0).any(dim=1).nonzero().squeeze(-1) + 1).tolist()
         bounds = [0, *starts, t]
         hidden = hidden.to(dev)

@@ -24,6 +24,7 @@ COMMANDS = (
     "benchmark.commands.episodes",
     "benchmark.commands.record",
     "benchmark.commands.contact_sheet",
+    "benchmark.commands.probe",
 )
 
 

@@ -94,7 +94,20 @@ class ImitationConfig:
     dagger_beta0: float = 0.5
     """Initial oracle mixing probability; decays geometrically."""
     dagger_beta_decay: float = 0.5
-    prev_action_input: bool = True
+    prev_action_input: bool = False
+    """Feed the previous action to the policy. Off for imitation by default: with it the
+    policy learns to copy its last action (Wen et al., NeurIPS 2020), not to use the goal."""
+    memory: str = "gru"
+    """Policy memory: ``gru`` (the paper's 2-layer GRU) or ``none`` (feedforward head)."""
+    demo_noise: float = 0.0
+    """DART (Laskey et al. 2017): probability that a demonstration step executes a random
+    non-STOP action instead of the oracle's; the oracle still labels every state."""
+    class_weighting: str = "none"
+    """``none`` or ``inv_sqrt``: cross-entropy weighted by 1/sqrt(label frequency)."""
+    shift_px: int = 0
+    """Random-shift augmentation: the same +-shift_px translation of view and goal."""
+    record_workers: int = 1
+    """Processes that record demonstrations / DAgger rollouts (one dataset shard each)."""
 
 
 @dataclass
@@ -114,6 +127,11 @@ class EvalConfig:
     workers: int = 1
     splits: tuple[str, ...] = ()
     """Override the task's evaluation splits, as 'dataset/split' strings; () = the task's."""
+    difficulties: tuple[str, ...] = ()
+    """Navigation: evaluate only these geodesic bins (easy/medium/hard); () = every bin."""
+    controls: tuple[str, ...] = ()
+    """Learned agents: also evaluate each control on the same episodes ('shuffled-goal':
+    the goal image of another episode of the same split, from another scene)."""
 
 
 @dataclass

@@ -12,6 +12,7 @@ grouped by scene (a scene switch rebuilds the MiniWorld world) and put back in o
 
 from __future__ import annotations
 
+import inspect
 import multiprocessing as mp
 import pickle
 import warnings
@@ -21,16 +22,19 @@ from typing import Any
 import pandas as pd
 
 from benchmark.config import RunConfig
+from benchmark.errors import UnknownNameError, UsageError
 from benchmark.registry import TaskSpec, load_entry_point
 from benchmark.seeding import stable_seed
 
 #: Navigation's columns (``ImageNavEnv.EVAL_COLUMNS`` plus identity and geodesic start).
 COLUMNS = (
-    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "success", "spl",
+    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control", "success", "spl",
     "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
     "collisions", "return", "geodesic_distance", "path_length", "seed",
 )  # fmt: skip
-_IDENTITY = ("task", "dataset", "split", "difficulty", "episode_id", "scene_id")
+_IDENTITY = ("task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control")
+#: Controls a learned agent can be evaluated under (``eval.controls``).
+CONTROLS = ("shuffled-goal",)
 
 
 def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
@@ -40,20 +44,23 @@ def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
         for item in cfg.eval.splits:
             name, sep, split = item.partition("/")
             if not sep:
-                from benchmark.errors import UsageError
-
                 raise UsageError(f"eval.splits entries look like 'dataset/split', got '{item}'")
             out.append((name, split))
         return out
     return list(task_spec.eval_splits)
 
 
-def run_episode(env: Any, agent: Any, index: int, seed: int, options=None) -> dict[str, Any]:
-    """Roll out episode ``index`` of ``env``; returns the end-of-episode info plus return."""
+def run_episode(
+    env: Any, agent: Any, index: int, seed: int, options=None, goal=None
+) -> dict[str, Any]:
+    """Roll out episode ``index`` of ``env``; returns the end-of-episode info plus return.
+    ``goal``, if given, replaces the agent's ``imagegoal`` (the shuffled-goal control)."""
     obs, info = env.reset(seed=seed, options=options or {"episode_index": index})
     agent.reset(env.unwrapped, seed)
     total, done = 0.0, False
     while not done:
+        if goal is not None:
+            obs = {**obs, "imagegoal": goal}
         obs, reward, terminated, truncated, info = env.step(agent.act(obs, info))
         total += reward
         done = terminated or truncated
@@ -64,7 +71,43 @@ _WORKER: dict[str, Any] = {}
 
 
 def _plan(cfg: RunConfig, entry_point: str, dataset: str, split: str) -> list[dict]:
-    return load_entry_point(entry_point).eval_plan(dataset, split, cfg.eval.episodes_per_difficulty)
+    cls = load_entry_point(entry_point)
+    per = cfg.eval.episodes_per_difficulty
+    if not cfg.eval.difficulties:
+        return cls.eval_plan(dataset, split, per)
+    if "difficulties" not in inspect.signature(cls.eval_plan).parameters:
+        raise UsageError(
+            f"eval.difficulties={','.join(cfg.eval.difficulties)} applies to navigation tasks "
+            f"only; this task's evaluation has no difficulty bins"
+        )
+    return cls.eval_plan(dataset, split, per, difficulties=cfg.eval.difficulties)
+
+
+def shuffled_goals(cfg: RunConfig, task: tuple, dataset: str, split: str, plan) -> list:
+    """The shuffled-goal control's goal image for each episode of ``plan``: the goal of
+    the episode half the list away, moved on until it comes from another scene (so the
+    donor goal never shows the episode's own scene). Deterministic from the plan alone."""
+    n = len(plan)
+    donors = []
+    for i, ep in enumerate(plan):
+        j = next(
+            (
+                (i + n // 2 + k) % n
+                for k in range(n)
+                if plan[(i + n // 2 + k) % n]["scene_id"] != ep["scene_id"]
+            ),
+            (i + 1) % n,
+        )
+        donors.append(j)  # fmt: skip
+    env = _make_env(cfg, task, dataset, split, plan)
+    goals: dict[int, Any] = {}
+    try:  # render each donor once, grouped by scene (a scene switch rebuilds the world)
+        for j in sorted(set(donors), key=lambda j: (plan[j]["scene_id"], j)):
+            obs, _ = env.reset(seed=0, options=plan[j].get("reset") or {"episode_index": j})
+            goals[j] = obs["imagegoal"].copy()
+    finally:
+        env.close()
+    return [goals[j] for j in donors]
 
 
 def _make_env(cfg: RunConfig, task: tuple, dataset: str, split: str, episodes):
@@ -77,7 +120,7 @@ def _make_env(cfg: RunConfig, task: tuple, dataset: str, split: str, episodes):
 def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
     """Run (dataset, split, index, seed) jobs, keeping one env per split in ``state``."""
     rows = []
-    for dataset, split, index, seed in jobs:
+    for dataset, split, index, seed, goal in jobs:
         key = (dataset, split)
         if key not in state:
             for old in [k for k in state if isinstance(k, tuple)]:
@@ -88,7 +131,7 @@ def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
         if "agent" not in state:
             state["agent"] = make_agent()
         options = state["plan"][index].get("reset")
-        info = run_episode(state[key], state["agent"], index, seed, options)
+        info = run_episode(state[key], state["agent"], index, seed, options, goal)
         rows.append({**info, "_key": (dataset, split, index), "seed": seed})
     return rows
 
@@ -108,6 +151,7 @@ def evaluate(
     make_agent: Callable[[], Any],
     *,
     progress: bool = True,
+    control: str = "",
 ) -> pd.DataFrame:
     """Evaluate agents from ``make_agent`` on the task's evaluation splits.
 
@@ -119,6 +163,8 @@ def evaluate(
             it must be picklable (a top-level function or ``functools.partial``) when
             ``cfg.eval.workers > 1``, else evaluation falls back to one process.
         progress: show a tqdm bar with rate, ETA and the running success rate.
+        control: ``""`` (the agent as it is) or one of :data:`CONTROLS`, written into the
+            rows' ``control`` column; the episodes and seeds are the same either way.
 
     Returns:
         One row per episode (columns :data:`COLUMNS`), ordered by split, difficulty and
@@ -128,12 +174,15 @@ def evaluate(
 
     # A plain tuple: TaskSpec.kwargs is a mappingproxy, which cannot be pickled to workers.
     task = (task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
+    if control and control not in CONTROLS:
+        raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
     jobs, meta = [], {}
     for dataset, split in eval_splits(cfg, task_spec):
         eps = _plan(cfg, task_spec.entry_point, dataset, split)
+        goals = shuffled_goals(cfg, task, dataset, split, eps) if control else [None] * len(eps)
         for index, ep in enumerate(eps):
             seed = stable_seed(cfg.seed, task_spec.name, dataset, split, ep["episode_id"])
-            jobs.append((dataset, split, index, seed))
+            jobs.append((dataset, split, index, seed, goals[index]))
             meta[(dataset, split, index)] = (ep, len(jobs) - 1)
     # Group by scene: a scene switch rebuilds the world (~0.2-1 s).
     order = sorted(jobs, key=lambda j: (j[0], j[1], meta[j[:3]][0]["scene_id"], j[2]))
@@ -145,7 +194,8 @@ def evaluate(
         except (pickle.PicklingError, AttributeError, TypeError):
             warnings.warn("make_agent is not picklable: evaluating in one process", stacklevel=2)
             workers = 1
-    bar = tqdm(total=len(jobs), desc=f"eval {task_spec.name}", unit="ep", disable=not progress)
+    desc = f"eval {task_spec.name}" + (f" ({control})" if control else "")
+    bar = tqdm(total=len(jobs), desc=desc, unit="ep", disable=not progress)
     rows, successes = [], 0.0
 
     def _collect(batch):
@@ -178,12 +228,12 @@ def evaluate(
     by_key = {r["_key"]: r for r in rows}
     metric_cols = load_entry_point(task_spec.entry_point).EVAL_COLUMNS
     out = []
-    for dataset, split, index, seed in jobs:
+    for dataset, split, index, seed, _ in jobs:
         ep, _ = meta[(dataset, split, index)]
         r = by_key[(dataset, split, index)]
         row = {"task": task_spec.name, "dataset": dataset, "split": split,
                "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
-               "scene_id": ep["scene_id"]}  # fmt: skip
+               "scene_id": ep["scene_id"], "control": control}  # fmt: skip
         for col in metric_cols:
             v = r.get(col, float("nan"))
             row[col] = int(v) if col in _INTEGER else float(v)

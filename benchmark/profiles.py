@@ -21,38 +21,54 @@ PROFILES.register(
     ProfileSpec(
         name="mini",
         description=(
-            "CPU-scale reproduction on 2 cores (~2 h per table): DAgger instead of PPO, "
-            "64x64, a curriculum of easy (1.5-3 m) training goals, short budgets"
+            "CPU-scale experiment on 2 cores: DAgger of a feedforward policy from DART "
+            "demos on the 1-2-room rung, easy goals, 64x64, shuffled-goal controls"
         ),
         overrides=MappingProxyType(
             {
-                # Documented deviation (REFERENCE.md 8): 64x64 trains ~12x faster on CPU.
+                # The small-world rung (`rooms`, 1-2 rooms) with a curriculum of easy
+                # (1.5-3 m) goals, 64x64 (~12x cheaper than 128 px on CPU). README "The
+                # mini navigation protocol" gives each deviation and its measurement.
                 "env.resolution": 64,
-                "env.max_episode_steps": 60,
-                "env.eval_max_episode_steps": 200,
-                "env.train_episodes_per_scene": 500,
-                # Curriculum of short goals (REFERENCE.md 8); evaluation keeps all three bins.
+                "env.train_dataset": "rooms",
                 "env.train_difficulties": ("easy",),
+                "env.max_episode_steps": 40,
+                "env.eval_max_episode_steps": 100,
+                "env.train_episodes_per_scene": 150,
                 # PPO, if asked for with --trainer ppo: 1M steps (the paper: 500M).
                 "ppo.num_envs": 2,
                 "train.total_steps": 1_000_000,
                 "train.checkpoint_interval": 100_000,
-                # DAgger (the default trainer of this profile, see ``trainers`` below).
-                # 1,200 oracle episodes = 24k frames (recorded once, shared by every agent),
-                # BC 5 epochs, 2 DAgger rounds of 80 episodes with 2-epoch refits: ~220k
-                # training samples per agent, ~15-25 min each on 2 cores.
-                "il.demos": 1200,
-                "il.lr": 1e-3,
-                "il.batch_episodes": 8,
-                "il.epochs": 5,
-                "il.dagger_epochs": 2,
+                # DAgger (the default trainer of this profile, see ``trainers`` below) of
+                # a feedforward policy (no GRU, no previous action) on single frames:
+                # 2,400 DART-noised oracle demos (25% random non-STOP actions, the oracle
+                # labels every state; recorded once by 2 processes, shared by every
+                # agent), BC 3 epochs, then 2 rounds of 800 sampled-policy episodes
+                # (oracle share 0.3, 0.15) with 1-epoch refits. Class-weighted loss,
+                # +-4 px random shift of view and goal alike.
+                "il.memory": "none",
+                "il.prev_action_input": False,
+                "il.demos": 2400,
+                "il.demo_noise": 0.25,
+                "il.class_weighting": "inv_sqrt",
+                "il.shift_px": 4,
+                "il.lr": 5e-4,
+                "il.batch_episodes": 128,
+                "il.bptt": 1,
+                "il.epochs": 3,
+                "il.dagger_epochs": 1,
                 "il.dagger_iterations": 2,
-                "il.dagger_episodes": 80,
-                "il.dagger_beta0": 0.5,
-                # The fusion table's split only (houses-large/novel feed other tables):
-                # an agent at the floor runs every episode to the 200-step cap.
-                "eval.splits": ("houses/val",),
-                "eval.episodes_per_difficulty": 20,
+                "il.dagger_episodes": 800,
+                "il.dagger_beta0": 0.3,
+                "il.record_workers": 2,
+                # Evaluation: the rung's held-out scenes and the paper's analog (zero-shot),
+                # easy goals, sampled actions (greedy decoding of a memoryless policy
+                # loops), and each learned agent again with a shuffled goal image.
+                "eval.splits": ("rooms/val", "houses/val"),
+                "eval.difficulties": ("easy",),
+                "eval.episodes_per_difficulty": 100,
+                "eval.deterministic": False,
+                "eval.controls": ("shuffled-goal",),
                 "eval.workers": 2,
             }
         ),
@@ -62,25 +78,32 @@ PROFILES.register(
         task_overrides=MappingProxyType(
             {
                 # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
-                # 128x128; episodes are 5-12 decisions, so short chunks and a few hundred
-                # demos are many epochs' worth of data at ~0.2 s a decision.
+                # 128x128. The navigation recipe, adapted (REFERENCE.md 10): a feedforward
+                # policy on ~10k DART-noised oracle decisions (15% a random pick when the
+                # hand is empty, a random place when holding; the oracle labels every
+                # state), 8 epochs, +-2 px shift, then one DAgger round of 200 episodes.
                 "rearrange": MappingProxyType(
                     {
                         "env.resolution": 128,
                         "env.max_episode_steps": 200,
+                        "env.eval_max_episode_steps": 200,
+                        "env.train_dataset": "houses",
                         "env.train_difficulties": (),
-                        "il.demos": 300,
-                        "il.lr": 3e-4,
-                        "il.batch_episodes": 16,
-                        "il.epochs": 6,
-                        "il.dagger_epochs": 0,
-                        "il.bptt": 8,
-                        "il.dagger_iterations": 2,
-                        "il.dagger_episodes": 50,
-                        "il.dagger_beta0": 0.5,
+                        "env.train_episodes_per_scene": 500,
+                        "il.demos": 1600,
+                        "il.demo_noise": 0.15,
+                        "il.class_weighting": "none",
+                        "il.shift_px": 2,
+                        "il.lr": 5e-4,
+                        "il.batch_episodes": 32,
+                        "il.epochs": 8,
+                        "il.dagger_iterations": 1,
+                        "il.dagger_episodes": 200,
+                        "il.dagger_epochs": 2,
                         "eval.splits": (),
-                        "eval.episodes_per_difficulty": 20,
-                        "eval.workers": 1,
+                        "eval.difficulties": (),
+                        "eval.episodes_per_difficulty": 34,
+                        "eval.deterministic": True,
                     }
                 )
             }

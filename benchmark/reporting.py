@@ -18,7 +18,8 @@ def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) 
     """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished)."""
     run.write_episodes(episodes)
     metrics = [m for m in SUMMARY_METRICS if m in episodes.columns]
-    table = stats.aggregate(episodes, metrics=metrics, seed=run.cfg.seed)
+    by = ("dataset", "split", "control") if "control" in episodes.columns else ("dataset", "split")
+    table = stats.aggregate(episodes, metrics=metrics, by=by, seed=run.cfg.seed)
     summary = {
         "task": run.cfg.task,
         "agent": run.cfg.agent,
@@ -39,6 +40,8 @@ def summary_frame(summary: dict[str, Any]) -> pd.DataFrame:
     rows = []
     for agg in summary["aggregates"]:
         row = {k: agg[k] for k in ("dataset", "split", "difficulty", "episodes") if k in agg}
+        if agg.get("control"):  # e.g. shuffled-goal: the agent with another episode's goal
+            row["split"] = f"{row['split']} ({agg['control']})"
         for m in summary["metrics"]:
             scale, digits = (1.0, 2) if m in RATIO_METRICS else (100.0, 1)
             row[m.upper()] = stats.format_ci(

@@ -8,11 +8,22 @@ from __future__ import annotations
 
 from benchmark.tables import Claim, Row, TableDef
 
+_SHUFFLED = tuple(
+    Row(f"{label} (shuffled goal)", None, "imagenav", agent, control="shuffled-goal")
+    for label, agent in (("Late Fusion", "baseline"), ("FGPrompt-SF", "sf"),
+                         ("FGPrompt-MF", "mf"), ("FGPrompt-EF", "ef"))
+)  # fmt: skip
+
 FUSION = TableDef(
     name="fusion",
-    title="Goal-prompting methods on ImageNav (paper: Gibson; ours: procedural houses/val)",
+    title=(
+        "Goal-prompting methods on ImageNav (paper: Gibson; ours: procedural houses/val, "
+        "the mini profile: its 1-2-room rung rooms/val, easy goals)"
+    ),
     paper_file="fusion.csv",
+    profile_splits={"mini": ("rooms/val",)},
     rows=(
+        Row("Blind (reference, no goal, no vision)", None, "imagenav", "blind"),
         Row("Late Fusion (baseline)", "Later Fusion (baseline)", "imagenav", "baseline"),
         Row(
             "FGPrompt-SF (skip fusion)",
@@ -29,6 +40,7 @@ FUSION = TableDef(
             "imagenav",
             "ef",
         ),
+        *_SHUFFLED,
     ),
     metrics=(("SR", "success"), ("SPL", "spl")),
     claims=(
@@ -50,6 +62,27 @@ FUSION = TableDef(
         Claim("MF beats SF on SR", "FGPrompt-MF (mid fusion)", "FGPrompt-SF (skip fusion)", "SR"),
         Claim(
             "EF beats MF on SPL", "FGPrompt-EF (early fusion)", "FGPrompt-MF (mid fusion)", "SPL"
+        ),
+        # Controls (not the paper's claims): does each agent use the goal at all?
+        *(
+            Claim(
+                f"control: {name} beats its shuffled-goal control on SR",
+                label,
+                f"{name} (shuffled goal)",
+                "SR",
+            )
+            for name, label in (
+                ("FGPrompt-EF", "FGPrompt-EF (early fusion)"),
+                ("FGPrompt-MF", "FGPrompt-MF (mid fusion)"),
+                ("FGPrompt-SF", "FGPrompt-SF (skip fusion)"),
+                ("Late Fusion", "Late Fusion (baseline)"),
+            )
+        ),
+        Claim(
+            "control: EF beats the blind agent on SR",
+            "FGPrompt-EF (early fusion)",
+            "Blind (reference, no goal, no vision)",
+            "SR",
         ),
     ),
 )

@@ -28,6 +28,8 @@ class Row:
     """The paper's row label (``method`` column), or None for rows the paper lacks."""
     task: str
     agent: str
+    control: str = ""
+    """``""``: the agent as trained; ``shuffled-goal``: its shuffled-goal control rows."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,11 @@ class TableDef:
     paper_label: str = "paper (Gibson)"
     scale: dict[str, float] = field(default_factory=dict)
     """Our column -> factor to the paper's unit (default 100: fractions to %)."""
+    profile_splits: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """Profile -> the splits its tables use instead of ``splits`` (mini: its rung)."""
+
+    def splits_for(self, profile: str | None) -> tuple[str, ...]:
+        return self.profile_splits.get(profile or "", self.splits)
 
 
 def load_runs(root: Path | None = None) -> pd.DataFrame:
@@ -84,7 +91,7 @@ def build_table(
     out_rows, means = [], {}
     for row in table.rows:
         out = {"method": row.label}
-        sel = _select(episodes, row, table.splits, profile)
+        sel = _select(episodes, row, table.splits_for(profile), profile)
         seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
         out["seeds"] = len(seeds)
         for paper_metric, column in table.metrics:
@@ -109,6 +116,8 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
         return episodes
     mask = (episodes["run_task"] == row.task) & (episodes["run_agent"] == row.agent)
     mask &= (episodes["dataset"] + "/" + episodes["split"]).isin(splits)
+    control = episodes["control"].fillna("") if "control" in episodes else ""
+    mask &= control == row.control
     if profile:
         mask &= episodes["run_profile"] == profile
         trainer = _profile_trainer(profile, row.task)
@@ -144,12 +153,16 @@ def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
     return f"- {claim.text}: ours {word}{caveat} {nums}"
 
 
-def write_table(table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path) -> None:
+def write_table(
+    table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path, profile=None
+) -> None:
     note = (
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
         f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
-        "evaluation episodes of the recorded runs in results/runs/ (each run's meta.json "
-        "holds its command line and git commit)."
+        f"evaluation episodes ({', '.join(table.splits_for(profile))}) of the recorded runs "
+        "in results/runs/ (each run's meta.json holds its command line and git commit). "
+        "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
+        "another episode from another scene: an agent uses the goal only if it beats them."
     )
     md = [f"# {table.title}", "", _markdown(frame), "", note, "", "Claims:", *verdicts, ""]
     atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
@@ -175,7 +188,7 @@ def build_all(
     written = []
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
-        write_table(table, frame, verdicts, out_dir)
+        write_table(table, frame, verdicts, out_dir, profile)
         try:
             curves = _curve_figure(table, episodes, out_dir, profile)
         except Exception as err:  # noqa: BLE001 - the tables matter more than the picture
@@ -194,7 +207,9 @@ def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profil
 
     runs = {}
     for row in table.rows:
-        sel = _select(episodes, row, table.splits, profile)
+        if row.control:  # the same run as its agent's row
+            continue
+        sel = _select(episodes, row, table.splits_for(profile), profile)
         if len(sel):
             runs[row.label] = Path(sel.sort_values(["run_seed", "run_dir"])["run_dir"].iloc[0])
     return (

@@ -100,7 +100,8 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     pts = grid.navigable_points()
     rows, cols = np.nonzero(grid.navigable)
     out = []
-    for difficulty, (lo, hi) in DIFFICULTIES.items():
+    for difficulty in dataset(dataset_name).difficulties:
+        lo, hi = DIFFICULTIES[difficulty]
         for group in range(math.ceil(per_difficulty / GROUP)):
             g = rng("episodes", VERSION, dataset_name, split, index, difficulty, group)
             starts = None
@@ -229,12 +230,16 @@ def load_scene(dataset_name: str, split: str, index: int, per_difficulty: int, *
     """The first ``per_difficulty`` episodes per difficulty of one scene (generated if missing)."""
     ensure_episodes(dataset_name, split, per_difficulty, [index], **kw)
     _, episodes = read_episodes(episode_path(dataset_name, split, index, kw.get("root")))
-    by = {d: [e for e in episodes if e["info"]["difficulty"] == d] for d in DIFFICULTIES}
-    return [e for d in DIFFICULTIES for e in by[d][:per_difficulty]]
+    bins = dataset(dataset_name).difficulties
+    by = {d: [e for e in episodes if e["info"]["difficulty"] == d] for d in bins}
+    return [e for d in bins for e in by[d][:per_difficulty]]
 
 
-def eval_episodes(dataset_name: str, split: str, per_difficulty: int, **kw) -> list[dict]:
-    """``per_difficulty`` episodes per difficulty over the whole split, scenes round-robin.
+def eval_episodes(
+    dataset_name: str, split: str, per_difficulty: int, difficulties: Iterable[str] = (), **kw
+) -> list[dict]:
+    """``per_difficulty`` episodes per difficulty over the whole split, scenes round-robin;
+    only the bins in ``difficulties`` if given (default: all the dataset's bins).
 
     Episode ``k`` of a difficulty comes from scene ``k % num_scenes`` (its ``k //
     num_scenes``-th episode there), so a smaller evaluation is a prefix of a larger one.
@@ -247,7 +252,8 @@ def eval_episodes(dataset_name: str, split: str, per_difficulty: int, **kw) -> l
     per_scene = {s: load_scene(dataset_name, split, s, need, progress=False,
                                root=kw.get("root")) for s in used}  # fmt: skip
     out = []
-    for difficulty in DIFFICULTIES:
+    bins = dataset(dataset_name).difficulties
+    for difficulty in [d for d in bins if not difficulties or d in difficulties]:
         for k in range(per_difficulty):
             scene = per_scene[k % n_scenes]
             out.append([e for e in scene if e["info"]["difficulty"] == difficulty][k // n_scenes])

@@ -139,9 +139,16 @@ class DatasetSpec:
     door_width: tuple[float, float]
     bank: str
     description: str
+    difficulties: tuple[str, ...] = ("easy", "medium", "hard")
+    """The geodesic bins (``tasks.episodes.DIFFICULTIES``) whose episodes fit its scenes."""
 
 
 DATASETS: dict[str, DatasetSpec] = {
+    "rooms": DatasetSpec(
+        "rooms", {"train": 72, "val": 14}, (1, 2), (12.0, 20.0), 2.6, (0.9, 1.2), "base",
+        "the small-world rung below `houses`: 1-2 rooms (train 72 / val 14 scenes); "
+        "easy and medium goals only (5-10 m paths do not fit)", ("easy", "medium"),
+    ),
     "houses": DatasetSpec(
         "houses", {"train": 72, "val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "base",
         "Gibson analog: 3-8 rooms (train 72 / val 14 scenes, as Gibson's ImageNav split)",

@@ -171,10 +171,16 @@ class ImageNavEnv(gymnasium.Env):
         return kwargs
 
     @classmethod
-    def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict]:
+    def eval_plan(
+        cls, dataset: str, split: str, per_level: int, difficulties: Sequence[str] = ()
+    ) -> list[dict]:
         """The split's evaluation episodes, ``per_level`` per difficulty (generated if
-        missing); an episode is reset by its index in this list."""
-        episodes = E.eval_episodes(dataset, split, per_level, progress=True)
+        missing), only the bins in ``difficulties`` if given; an episode is reset by its
+        index in this list."""
+        for d in difficulties:
+            if d not in E.DIFFICULTIES:
+                raise UnknownNameError("bin", d, list(E.DIFFICULTIES), where="in eval.difficulties")
+        episodes = E.eval_episodes(dataset, split, per_level, difficulties, progress=True)
         return [{**ep, "reset": {"episode_index": i}} for i, ep in enumerate(episodes)]
 
     @classmethod
@@ -235,6 +241,11 @@ class ImageNavEnv(gymnasium.Env):
     def is_free(self, point: Sequence[float]) -> bool:
         """Whether the agent may stand at (x, z), by MiniWorld's own collision test."""
         return not self._world.collides(point)
+
+    def dart_action(self, gen: np.random.Generator) -> int:
+        """A random non-STOP action, for DART-noised demonstrations (the oracle still
+        labels the state; a random STOP would only end the episode)."""
+        return int(gen.integers(1, 4))
 
     def angle_to_goal(self) -> float:
         """Absolute heading difference (rad) between agent and goal view, in [0, pi]."""

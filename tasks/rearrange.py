@@ -478,6 +478,12 @@ class RearrangeEnv(gymnasium.Env):
         cell = int(np.argmin(np.max(np.abs(CELLS - p[:2]), axis=1)))
         return cell if self._object_in(cell) == k else None
 
+    def dart_action(self, gen: np.random.Generator) -> int:
+        """A random decision for DART-noised demonstrations (REFERENCE.md 10): a pick of a
+        random cell when the hand is empty, a place on a random cell when holding."""
+        cell = int(gen.integers(NUM_CELLS))
+        return cell if self.held is None else NUM_CELLS + cell
+
     def oracle_action(self) -> int:
         """The expert's next decision, from privileged state (object poses and goal cells).
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pandas as pd
+import pytest
 
 from baselines.reference import OracleAgent, RandomAgent
 from benchmark.config import RunConfig
@@ -52,3 +53,51 @@ def test_rearrange_through_the_runner():
     assert df["fixed_strict"].tolist() == [1.0, 1.0, 1.0]
     assert (df["energy_remaining"] == 0.0).all() and (df["num_decisions"] >= 3).all()
     assert {"spl", "soft_spl"}.isdisjoint(df.columns)
+
+
+class _GoalSpy:
+    """Records, per episode, whether the goal it was shown is the env's own goal image."""
+
+    seen: list = []  # noqa: RUF012 - shared with the test, one process
+
+    def reset(self, env, seed):
+        self.env = env
+
+    def act(self, obs, info):
+        own = bool((obs["imagegoal"] == self.env._obs()["imagegoal"]).all())
+        _GoalSpy.seen.append((self.env.episode["episode_id"], own))
+        return 0  # STOP at once: one step per episode
+
+
+def test_shuffled_goal_control_same_episodes_other_goal():
+    load_builtins()
+    spec, cfg = TASKS.get("imagenav"), _cfg("blind")
+    cfg.eval.episodes_per_difficulty, cfg.eval.difficulties = 4, ("easy",)
+    _GoalSpy.seen = []
+    own = evaluate(cfg, spec, _GoalSpy, progress=False)
+    assert all(flag for _, flag in _GoalSpy.seen) and set(own["control"]) == {""}
+    _GoalSpy.seen = []
+    shuffled = evaluate(cfg, spec, _GoalSpy, progress=False, control="shuffled-goal")
+    assert not any(flag for _, flag in _GoalSpy.seen)  # never its own goal image
+    assert set(shuffled["control"]) == {"shuffled-goal"} and set(own["difficulty"]) == {"easy"}
+    same = ["episode_id", "scene_id", "seed"]
+    pd.testing.assert_frame_equal(own[same], shuffled[same])
+
+
+def test_unknown_control_and_difficulty_filter_errors(cli):
+    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke",
+                       "--set", "eval.controls=bogus")  # fmt: skip
+    assert code == 2 and "unknown control 'bogus'" in err and "shuffled-goal" in err
+    load_builtins()
+    cfg = _cfg("oracle")
+    cfg.eval.difficulties = ("trivial",)
+    with pytest.raises(KeyError, match=r"unknown bin 'trivial' in eval\.difficulties"):
+        evaluate(cfg, TASKS.get("imagenav"), OracleAgent, progress=False)
+
+
+def test_rooms_rung_has_no_hard_bin():
+    from tasks.episodes import eval_episodes
+
+    eps = eval_episodes("rooms", "val", 2, progress=False)
+    assert {e["info"]["difficulty"] for e in eps} == {"easy", "medium"}
+    assert all(1.5 <= e["info"]["geodesic_distance"] <= 5.0 for e in eps)

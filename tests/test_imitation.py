@@ -69,7 +69,7 @@ def test_bc_then_resume_does_not_refit(toy, results_dir):
     payload = ckpt.load(run.path / "checkpoint.pt", expect=c.to_dict(cfg))
     assert payload["round"] == 1
     agent = make_agent()
-    assert agent.policy.prev_action_embedding is not None
+    assert agent.policy.prev_action_embedding is None  # imitation's default: no previous action
     before = payload["policy"]
     bc.train(cfg, Run.open(cfg, resume=True), progress=False)
     after = ckpt.load(run.path / "checkpoint.pt")["policy"]
@@ -93,3 +93,60 @@ def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir):
     assert len(labels) == int(data.lengths.sum())
     assert (labels != executed).any() or stats["success_rate"] == 1.0
     assert "dagger1" in (run.path / "curve.csv").read_text()
+
+
+def _replay(cfg, data, episodes, *, tag="demos"):
+    """Replay the executed actions of ``episodes`` (seeded as recorded) in a fresh env and
+    return the views it produced, to compare with the dataset frame by frame."""
+    import gymnasium
+
+    from baselines.trainers.envs import env_kwargs
+    from benchmark.registry import TASKS
+    from benchmark.seeding import stable_seed
+
+    task = TASKS.get(cfg.task)
+    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    views = []
+    for k, ep in enumerate(episodes):
+        obs, _ = env.reset(seed=stable_seed("demo", cfg.seed, tag, ep))
+        for _ in range(int(data.lengths[k])):
+            views.append(torch.as_tensor(obs["rgb"]))
+            obs, *_ = env.step(int(data.executed[len(views) - 1]))
+    env.close()
+    return torch.stack(views)
+
+
+def test_dart_demos_keep_oracle_labels_and_replay_exactly(toy, tmp_path):
+    from baselines.trainers import demos, imitation
+
+    cfg = toy_cfg(**{"il.demo_noise": 0.5})
+    imitation.record(cfg, tmp_path / "d", 6, tag="demos", noise=0.5, progress=False)
+    data = demos.load(tmp_path / "d", "fgbench/toy-demos")
+    labels, executed = data.action.numpy(), data.executed.numpy()
+    assert (labels != executed).any()  # noise executed other actions...
+    assert set(np.unique(labels)) <= {0, 1}  # ...while the oracle labelled every state
+    assert torch.equal(_replay(cfg, data, range(6)), data.rgb)  # no frame lost or reordered
+
+
+def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):
+    from baselines.trainers import demos, imitation
+    from benchmark.registry import load_builtins
+
+    load_builtins()
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    cfg = c.apply_overrides(
+        c.RunConfig(task="imagenav", agent="ef", trainer="bc", profile="smoke"),
+        {"env.resolution": 32, "env.max_episode_steps": 12, "env.train_dataset": "rooms",
+         "env.train_scenes": 2, "env.train_episodes_per_scene": 6,
+         "env.train_difficulties": "easy", "il.record_workers": 2},
+    )  # fmt: skip
+    stats = imitation.record(cfg, tmp_path / "d", 4, tag="demos", noise=0.25, progress=False)
+    assert stats["workers"] == 2 and sorted(p.name for p in (tmp_path / "d").iterdir()) == [
+        "shard-0", "shard-1"]  # fmt: skip
+    data = demos.load(tmp_path / "d", "fgbench/imagenav-demos")
+    assert len(data.starts) == 4 and int(data.lengths.sum()) == stats["frames"]
+    # shard k holds episodes k, k+2, ...: each replays exactly in a fresh env of its own
+    first = int(data.lengths[:2].sum())
+    shard0 = demos.load(tmp_path / "d" / "shard-0", "fgbench/imagenav-demos")
+    assert torch.equal(shard0.rgb, data.rgb[:first])
+    assert torch.equal(_replay(cfg, shard0, [0, 2]), shard0.rgb)

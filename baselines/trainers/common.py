@@ -44,9 +44,11 @@ def demo_key(cfg: config_mod.RunConfig) -> str:
     task = TASKS.get(cfg.task)
     fields = {k: v for k, v in config_mod.to_dict(cfg)["env"].items() if not k.startswith("eval_")}
     env = hashlib.blake2b(json.dumps(fields, sort_keys=True).encode(), digest_size=4).hexdigest()
+    noise = f"-dart{cfg.il.demo_noise:g}" if cfg.il.demo_noise else ""
+    shards = f"-{cfg.il.record_workers}proc" if cfg.il.record_workers > 1 else ""
     return (
         f"{cfg.task}-{task.train_dataset or cfg.env.train_dataset}-{cfg.env.resolution}px-"
-        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}-env{env}"
+        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}{noise}{shards}-env{env}"
     )
 
 
@@ -63,7 +65,7 @@ class ImitationSession:
         self.spaces = (env.observation_space, env.action_space)
         env.close()
         spec, variant = resolve_agent(cfg.agent)
-        self.build_kwargs = {"prev_action": cfg.il.prev_action_input}
+        self.build_kwargs = {"prev_action": cfg.il.prev_action_input, "memory": cfg.il.memory}
         self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
         self.policy.to(pick_device(cfg.device))
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.il.lr)
@@ -94,7 +96,7 @@ class ImitationSession:
     def demos(self) -> demo_io.DemoTensors:
         """The oracle demos plus every DAgger round already finished (on resume)."""
         parts = [self._recorded(data_root() / "demos" / demo_key(self.cfg), self.cfg.il.demos,
-                                "demos")]  # fmt: skip
+                                "demos", noise=self.cfg.il.demo_noise)]  # fmt: skip
         for it in range(max(self.round - 1, 0)):  # DAgger rounds already aggregated
             root = self.own_dir / f"dagger{it + 1}"
             if (root / "complete.json").exists():
@@ -107,6 +109,7 @@ class ImitationSession:
             self.cfg.il.dagger_episodes,
             f"dagger{it + 1}",
             policy=self.policy,
+            build=(self.spaces, self.build_kwargs),
             beta=beta,
         )
 

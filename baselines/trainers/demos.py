@@ -114,10 +114,19 @@ class DemoTensors:
 
 
 def load(root: Path, repo_id: str, *, workers: int = 0, batch_size: int = 64) -> DemoTensors:
-    """Read a LeRobotDataset through lerobot's loader into :class:`DemoTensors`."""
+    """Read a LeRobotDataset through lerobot's loader into :class:`DemoTensors`; a
+    directory of shards (``shard-0``, ``shard-1``, ..., one LeRobotDataset each, written
+    by parallel recorders) is read shard by shard, in order."""
+    root = Path(root)
+    shards = sorted(root.glob("shard-*"), key=lambda p: int(p.name.split("-")[1]))
+    if shards:
+        return DemoTensors.cat([_load_one(p, repo_id, workers, batch_size) for p in shards])
+    return _load_one(root, repo_id, workers, batch_size)
+
+
+def _load_one(root: Path, repo_id: str, workers: int, batch_size: int) -> DemoTensors:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    root = Path(root)
     if not (root / "meta" / "info.json").exists():
         raise UsageError(f"no demonstration dataset at {root} (record one with 'benchmark demos')")
     try:

@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import copy
+import multiprocessing as mp
 import time
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,7 @@ from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import env_kwargs
 from benchmark import config as config_mod
 from benchmark.progress import Progress
-from benchmark.registry import TASKS
+from benchmark.registry import TASKS, resolve_agent
 from benchmark.seeding import rng, stable_seed
 
 VAL_FRACTION = 0.1
@@ -46,53 +47,147 @@ def record(
     *,
     tag: str,
     policy: torch.nn.Module | None = None,
+    build: tuple[Any, dict[str, Any]] | None = None,
     beta: float = 1.0,
+    noise: float = 0.0,
     progress: bool = True,
 ) -> dict[str, float]:
-    """Roll out ``episodes`` on the training split into a new dataset at ``root``."""
+    """Roll out ``episodes`` on the training split into a new dataset at ``root``.
+
+    ``noise`` is DART's: with that probability a step executes a random non-STOP action
+    (the oracle's label is kept). A ``policy`` (DAgger) comes with ``build`` = (spaces,
+    build kwargs), from which each recording process rebuilds it. With
+    ``il.record_workers`` k > 1, k processes record episodes ``i::k`` into the shards
+    ``root/shard-i`` (each a LeRobotDataset; :func:`demos.load` reads them back in shard
+    order), each with one torch thread.
+    """
+    workers = max(1, min(int(cfg.il.record_workers), episodes))
+    learner = None
+    if policy is not None:
+        if build is None:
+            raise ValueError("record(policy=...) needs build=(spaces, build kwargs)")
+        learner = (cfg.agent, copy.deepcopy(policy).cpu().state_dict(), build)
+    roots = [Path(root) / f"shard-{k}" for k in range(workers)] if workers > 1 else [Path(root)]
+    jobs = [(cfg, roots[k], tag, range(k, episodes, workers), learner, beta, noise)
+            for k in range(workers)]  # fmt: skip
+    bar = Progress(episodes, f"demos {tag}", enabled=progress, unit="ep")
+    started, done, frames, successes = time.perf_counter(), 0, 0, 0.0
+    procs: list = []
+    try:
+        if workers == 1:
+            stream = _record_shard(*jobs[0])
+        else:
+            ctx = mp.get_context("forkserver")  # fork hangs after rendering (REFERENCE.md 7)
+            queue = ctx.Queue()
+            procs = [ctx.Process(target=_record_shard_queued, args=(queue, *j), daemon=True)
+                     for j in jobs]  # fmt: skip
+            for p in procs:
+                p.start()
+            stream = _drain(queue, procs)
+        for n_frames, success in stream:
+            done, frames, successes = done + 1, frames + n_frames, successes + success
+            bar.update(done, sr=successes / done, fps=frames / _since(started))
+    finally:
+        bar.close()
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+            p.join()
+    return {
+        "episodes": episodes,
+        "frames": frames,
+        "success_rate": successes / max(done, 1),
+        "frames_per_s": frames / _since(started),
+        "workers": workers,
+    }
+
+
+def _drain(queue, procs):
+    """Yield the recorders' (frames, success) items until each has said it is done; a
+    recorder's error is raised here, a recorder that died silently too."""
+    import queue as queue_mod
+
+    finished = 0
+    while finished < len(procs):
+        try:
+            item = queue.get(timeout=5.0)
+        except queue_mod.Empty:
+            dead = [p for p in procs if not p.is_alive() and p.exitcode != 0]
+            if dead:
+                raise RuntimeError(f"a demo recorder died (exit code {dead[0].exitcode})") from None
+            continue
+        if item is None:
+            finished += 1
+        elif isinstance(item, str):
+            raise RuntimeError(f"a demo recorder failed:\n{item}")
+        else:
+            yield item
+
+
+def _record_shard_queued(queue, *job) -> None:
+    """A recorder process: one torch thread (k recorders share the cores)."""
+    import traceback
+
+    torch.set_num_threads(1)
+    try:
+        for item in _record_shard(*job):
+            queue.put(item)
+        queue.put(None)
+    except BaseException:  # noqa: BLE001 - reported to the parent, which raises it
+        queue.put(traceback.format_exc())
+
+
+def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float):
+    """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
+    success) per episode. ``learner`` = (agent, state_dict, build spec) or None."""
+    from baselines.agents import build
+    from benchmark.registry import load_builtins
+
+    load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)
     env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
     base = env.unwrapped
     oracle = OracleAgent()
-    learner = PolicyAgent(policy, deterministic=False, seed=cfg.seed) if policy else None
+    agent = None
+    if learner is not None:
+        spec, variant = resolve_agent(learner[0])
+        spaces, kwargs = learner[2]
+        policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
+        policy.load_state_dict(learner[1])
+        agent = PolicyAgent(policy, deterministic=False, seed=cfg.seed)
     space = env.observation_space
     writer = demo_io.DemoWriter(
         root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
     )
-    mix = rng("dagger-mix", cfg.seed, tag)
-    bar = Progress(episodes, f"demos {tag}", enabled=progress, unit="ep")
-    successes, started = [], time.perf_counter()
+    # The task's own noise (``dart_action``), else a random non-first action.
+    n_actions = int(env.action_space.n)
+    dart = getattr(base, "dart_action", lambda gen: int(gen.integers(1, n_actions)))
     try:
-        for ep in range(episodes):
+        for ep in indices:
             seed = stable_seed("demo", cfg.seed, tag, ep)
+            mix = rng("dagger-mix", cfg.seed, tag, ep)
             obs, info = env.reset(seed=seed)
             oracle.reset(base, seed)
-            if learner is not None:
-                learner.reset(base, seed)
-            done = False
+            if agent is not None:
+                agent.reset(base, seed)
+            done, start = False, writer.frames
             while not done:
                 label = oracle.act(obs, info)
                 act = label
-                if learner is not None:
-                    proposal = learner.act(obs, info)
+                if agent is not None:
+                    proposal = agent.act(obs, info)
                     act = label if mix.random() < beta else proposal
-                    learner.executed(act)
+                    agent.executed(act)
+                if noise > 0 and mix.random() < noise:  # DART: the task's random action
+                    act = dart(mix)
                 writer.add(obs, label, act, cfg.task)
                 obs, _, term, trunc, info = env.step(act)
                 done = term or trunc
             writer.end_episode()
-            successes.append(float(info.get("success", 0.0)))
-            bar.update(ep + 1, sr=float(np.mean(successes)), fps=writer.frames / _since(started))
+            yield writer.frames - start, float(info.get("success", 0.0))
     finally:
-        bar.close()
         env.close()
     writer.finalize()
-    return {
-        "episodes": episodes,
-        "frames": writer.frames,
-        "success_rate": float(np.mean(successes)),
-        "frames_per_s": writer.frames / _since(started),
-    }
 
 
 def _since(t0: float) -> float:
@@ -122,21 +217,60 @@ def _batch(data, chunks: np.ndarray, bptt: int, device):
     return obs, prev.to(device), masks.to(device), data.action[idx].to(device), valid.to(device)
 
 
-def _pass(policy, data, chunks, il, device, optimizer=None, gen=None):
-    """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames."""
+def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict:
+    """Random-shift augmentation (DrQ, Kostrikov et al. 2021): each sample's view and goal
+    move by the same random (dy, dx) in [-pad, pad], edges replicated. Tensors are
+    (T, B, ..., H, W, 3) uint8; the offset is drawn per batch entry ``b``."""
+    if pad <= 0:
+        return images
+    b = next(iter(images.values())).shape[1]
+    offsets = torch.randint(0, 2 * pad + 1, (b, 2), generator=gen).tolist()
+    out = {}
+    for key, x in images.items():
+        h, w = x.shape[-3], x.shape[-2]
+        flat = x.movedim(-1, -3).flatten(0, -4).float()  # (N, 3, H, W)
+        padded = F.pad(flat, (pad, pad, pad, pad), mode="replicate")
+        padded = padded.reshape(*x.shape[:-3], 3, h + 2 * pad, w + 2 * pad)
+        crops = [padded[:, i, ..., dy : dy + h, dx : dx + w] for i, (dy, dx) in enumerate(offsets)]
+        out[key] = torch.stack(crops, dim=1).movedim(-3, -1).to(torch.uint8)
+    return out
+
+
+def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
+    """Cross-entropy weights: ``inv_sqrt`` = 1/sqrt(frequency), scaled to mean 1 over the
+    labels; ``none`` = None. Most oracle actions are FORWARD (REFERENCE.md 8-9)."""
+    if mode == "none":
+        return None
+    if mode != "inv_sqrt":
+        from benchmark.errors import UnknownNameError
+
+        raise UnknownNameError("class weighting", mode, ("inv_sqrt", "none"))
+    freq = torch.bincount(labels, minlength=num_actions).float() + 1.0
+    w = freq.rsqrt()
+    return w / (w[labels].mean())
+
+
+def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None):
+    """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames. Training
+    passes shuffle the chunks and apply ``il.shift_px`` augmentation; ``weights`` weights
+    the training loss per class (the reported loss is unweighted)."""
     order = torch.randperm(len(chunks), generator=gen).numpy() if gen is not None else None
     chunks = chunks[order] if order is not None else chunks
     total_loss, correct, frames = 0.0, 0, 0
+    w = weights.to(device) if weights is not None and optimizer is not None else None
     for i in range(0, len(chunks), il.batch_episodes):
         obs, prev, masks, labels, valid = _batch(data, chunks[i : i + il.batch_episodes], il.bptt,
                                                  device)  # fmt: skip
+        if optimizer is not None and gen is not None:
+            obs = shift(obs, il.shift_px, gen)
         with torch.set_grad_enabled(optimizer is not None):
             hidden = policy.initial_hidden(labels.shape[1])
             logits, _, _ = policy.sequence_forward(obs, hidden, prev, masks)
             loss = F.cross_entropy(logits[valid], labels[valid])
+            train_loss = loss if w is None else F.cross_entropy(logits[valid], labels[valid], w)
         if optimizer is not None:
             optimizer.zero_grad(set_to_none=True)
-            loss.backward()
+            train_loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
             optimizer.step()
         n = int(valid.sum())
@@ -184,13 +318,15 @@ def fit(
     train_chunks = _chunks(data, perm[n_val:], il.bptt)
     optimizer = optimizer or torch.optim.Adam(policy.parameters(), lr=il.lr)
     prior = _prior_loss(data, train_chunks, val_chunks, il.bptt, policy.num_actions)
+    labels = data.action[torch.as_tensor(_frames(data, train_chunks, il.bptt))]
+    weights = class_weights(labels, policy.num_actions, il.class_weighting)
     best = (-1.0, copy.deepcopy(policy.state_dict()))
     bar = Progress(epochs, stage, enabled=progress, unit="epoch")
     row: dict[str, float] = {}
     for epoch in range(epochs):
         t0 = time.perf_counter()
         policy.train()
-        loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen)
+        loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen, weights)
         policy.eval()
         val_loss, val_acc, _ = (
             _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)

@@ -34,6 +34,12 @@ def main(args: argparse.Namespace) -> int:
     for t in TASKS:
         flag = "" if entry_point_exists(t.entry_point) else _MISSING
         print(f"  {t.name:<20} {t.gym_id or '':<28} {t.description}{flag}")
+    print("datasets (navigation scenes; rearrange uses its own tabletop layouts):")
+    from tasks.houses import DATASETS
+
+    for d in DATASETS.values():
+        splits = "/".join(f"{k} {v}" for k, v in d.splits.items())
+        print(f"  {d.name:<20} {splits:<28} {d.description}")
     print("agents:")
     for a in AGENTS:
         available = entry_point_exists(a.entry_point)

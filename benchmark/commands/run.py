@@ -8,6 +8,7 @@ whether a run with this identity is already recorded.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import time
 
@@ -81,7 +82,14 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
         task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
     )
     cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
-    return config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
+    cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
+    from benchmark.errors import UnknownNameError
+    from benchmark.evaluation import CONTROLS
+
+    for control in cfg.eval.controls:
+        if control not in CONTROLS:
+            raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
+    return cfg
 
 
 def main(args: argparse.Namespace) -> int:
@@ -115,12 +123,19 @@ def main(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     if trainer_fn is not None:
         make_agent = trainer_fn(cfg, run, progress=not args.no_progress)
-    else:
-
-        def make_agent():
-            return agent_factory(seed=cfg.seed)
+    else:  # a partial, not a closure: evaluation workers must be able to unpickle it
+        make_agent = functools.partial(agent_factory, seed=cfg.seed)
 
     episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
+    if agent_spec.trainable:  # controls (e.g. shuffled goal) on the same episodes
+        import pandas as pd
+
+        episodes = pd.concat(
+            [episodes] + [evaluation.evaluate(cfg, task, make_agent, control=c,
+                                              progress=not args.no_progress)
+                          for c in cfg.eval.controls],
+            ignore_index=True,
+        )  # fmt: skip
     wall = time.perf_counter() - start
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
     from benchmark.curves import plot_run

@@ -15,9 +15,11 @@ def test_same_index_same_house_and_different_indices_differ():
     assert generate_house("houses", "val", 0) != generate_house("houses", "train", 0)
 
 
-@pytest.mark.parametrize(("name", "lo", "hi"), [("houses", 3, 8), ("houses-novel", 3, 8)])
+@pytest.mark.parametrize(
+    ("name", "lo", "hi"), [("houses", 3, 8), ("houses-novel", 3, 8), ("rooms", 1, 2)]
+)
 def test_room_counts(name, lo, hi):
-    split = "train" if name == "houses" else "val"
+    split = "train" if name in ("houses", "rooms") else "val"
     counts = [len(generate_house(name, split, i).rooms) for i in range(6)]
     assert all(lo <= c <= hi for c in counts)
 
@@ -32,7 +34,8 @@ def test_large_houses_have_more_and_larger_rooms():
 
 def test_split_sizes():
     assert num_scenes("houses", "train") == 72 and num_scenes("houses", "val") == 14
-    assert set(DATASETS) == {"houses", "houses-large", "houses-novel"}
+    assert num_scenes("rooms", "train") == 72 and num_scenes("rooms", "val") == 14
+    assert set(DATASETS) == {"rooms", "houses", "houses-large", "houses-novel"}
 
 
 def test_novel_banks_are_disjoint_from_base():

@@ -1,0 +1,100 @@
+"""``benchmark probe``: the goal-prompting probe (``benchmark/probe.py``) for one or every
+learned variant, as one table under ``results/probe/``.
+
+Each agent's row is replaced when it is probed again and kept otherwise, so
+``probe --agent all`` builds the whole table and ``probe --agent mf:depth2`` updates one
+row. Rows carry the command that made them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from benchmark.errors import UsageError
+from benchmark.registry import AGENTS, load_builtins, resolve_agent
+
+NAME = "probe"
+HELP = "a static test of goal prompting: predict goal bearing/distance/stop from (view, goal)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--agent", action="append", required=True,
+        help="agent[:variant] of a learned agent (repeatable), or 'all'",
+    )  # fmt: skip
+    parser.add_argument("--dataset", default="rooms", help="scenes (default: rooms)")
+    parser.add_argument("--pairs", type=int, default=4000, help="training pairs")
+    parser.add_argument("--val-pairs", type=int, default=1000, help="held-out pairs (val scenes)")
+    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--resolution", type=int, default=64)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def _agents(names: list[str]) -> list[str]:
+    load_builtins()
+    if names == ["all"]:
+        return [a if v == "default" else f"{a}:{v}" for a in AGENTS.names()
+                for v in AGENTS.get(a).variants if AGENTS.get(a).trainable]  # fmt: skip
+    out = []
+    for name in names:
+        spec, variant = resolve_agent(name)
+        if not spec.trainable:
+            raise UsageError(f"agent '{spec.name}' is a reference agent; the probe trains a "
+                             "learned agent's fusion block")  # fmt: skip
+        out.append(spec.name if variant == "default" else f"{spec.name}:{variant}")
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    agents = _agents(args.agent)
+    for key in ("pairs", "val_pairs", "epochs"):
+        if getattr(args, key) < 1:
+            raise UsageError(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")
+    if args.resolution < 32:
+        raise UsageError(f"--resolution must be >= 32, got {args.resolution}")
+    from tasks.houses import dataset as dataset_spec
+
+    spec = dataset_spec(args.dataset)
+    if "train" not in spec.splits or "val" not in spec.splits:
+        raise UsageError(f"dataset '{args.dataset}' needs train and val splits for the probe")
+
+    import pandas as pd
+
+    from benchmark import probe
+    from benchmark.runs import atomic_write_bytes, results_root
+
+    progress = not args.no_progress
+    train = probe.cached_pairs(args.dataset, "train", args.pairs, args.resolution, args.seed,
+                               progress)  # fmt: skip
+    val = probe.cached_pairs(args.dataset, "val", args.val_pairs, args.resolution, args.seed,
+                             progress)  # fmt: skip
+    out_dir = results_root() / "probe" / f"{args.dataset}-{args.resolution}px"
+    path = out_dir / "probe.csv"
+    table = pd.read_csv(path) if path.exists() else pd.DataFrame()
+    command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    for agent in agents:
+        row = probe.probe(agent, train, val, epochs=args.epochs, seed=args.seed,
+                          progress=progress)  # fmt: skip
+        row.update(seed=args.seed, epochs=args.epochs, command=command)
+        if len(table):
+            table = table[table["agent"] != agent]
+        table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
+        atomic_write_bytes(path, table.to_csv(index=False).encode())
+        print(f"{agent}: " + ", ".join(f"{k} {row[f'{k}_acc']:.3f} (prior {row[f'{k}_prior']:.3f})"
+                                       for k in probe.HEADS))  # fmt: skip
+    md = [
+        f"# Goal-prompting probe on {args.dataset} (ours; {args.resolution}x{args.resolution})",
+        "",
+        "Held-out accuracy of a fusion block + head trained on static (view, goal) pairs "
+        "of the training scenes, scored on the val scenes; *prior* = always the training "
+        "split's most common label. See benchmark/probe.py.",
+        "",
+        table.to_markdown(index=False, floatfmt=".3f"),
+        "",
+    ]
+    atomic_write_bytes(out_dir / "probe.md", "\n".join(md).encode())
+    print(f"wrote {path} and {out_dir / 'probe.md'}")
+    return 0

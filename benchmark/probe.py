@@ -1,0 +1,165 @@
+"""The goal-prompting probe: a static, supervised test of a fusion block in minutes.
+
+Does a fusion block see *where the goal is* from one (observation, goal image) pair? No RL,
+no closed loop: pairs are rendered on a dataset's training scenes (an episode's goal view,
+and an observation from a random navigable pose within ``MAX_DISTANCE`` m of the goal,
+random heading), the agent's fusion block plus a small head is trained to predict
+
+* ``bearing``: the goal position's direction relative to the observer's heading, 8 bins of
+  45 degrees (bin 0 straight ahead, counter-clockwise);
+* ``distance``: the geodesic distance bin, [0, 1), [1, 2), [2, 3), [3, 4] m;
+* ``stop``: whether STOP here would succeed (geodesic < 1 m, habitat's success radius);
+
+and scored on the val scenes beside the label priors (the accuracy of always answering the
+training split's most common label). The pairs are rendered once per (dataset, count,
+resolution, seed) and cached, so every variant sees the same data. It is the cheap second
+column of the ablation tables (DESIGN.md "Learning at CPU scale").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from benchmark.progress import Progress
+from benchmark.seeding import rng, stable_seed
+
+HEADS = {"bearing": 8, "distance": 4, "stop": 2}
+MAX_DISTANCE = 4.0
+VIEWS_PER_GOAL = 4
+
+
+def _labels(obs_xz, yaw: float, goal_xz, geodesic: float) -> tuple[int, int, int]:
+    dx, dz = goal_xz[0] - obs_xz[0], goal_xz[1] - obs_xz[1]
+    # MiniWorld's heading: a step at yaw h moves by (cos h, -sin h) in (x, z).
+    rel = math.atan2(math.sin(math.atan2(-dz, dx) - yaw), math.cos(math.atan2(-dz, dx) - yaw))
+    bearing = math.floor((rel + math.pi / 8) / (math.pi / 4)) % 8
+    return bearing, min(int(geodesic), 3), int(geodesic < 1.0)
+
+
+def render_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
+                 progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+    """``n`` (observation, goal, labels) pairs from ``dataset``/``split`` episodes."""
+    from tasks import episodes as E
+    from tasks.imagenav import ImageNavEnv
+
+    goals = -(-n // VIEWS_PER_GOAL)
+    if split == "train":
+        eps = E.train_episodes(dataset, 30, progress=progress)
+    else:
+        eps = E.eval_episodes(dataset, split, max(1, goals // 2), progress=progress)
+    g = rng("probe-pairs", seed, dataset, split, n)
+    picks = sorted(g.choice(len(eps), size=goals, replace=len(eps) < goals).tolist(),
+                   key=lambda i: (eps[i]["scene_id"], i))  # fmt: skip
+    env = ImageNavEnv(dataset=dataset, split=split, resolution=resolution, episodes=eps)
+    out = {k: [] for k in ("rgb", "goal", *HEADS)}
+    bar = Progress(n, f"probe pairs {dataset}/{split}", enabled=progress, unit="pair")
+    try:
+        for i in picks:
+            obs, _ = env.reset(seed=stable_seed("probe", seed, i), options={"episode_index": i})
+            gx, gz, _ = env.goal_pose()
+            pts = env._grid.navigable_points()
+            d = np.array([env.geodesic_distance(p) for p in pts[:: max(1, len(pts) // 400)]])
+            near = pts[:: max(1, len(pts) // 400)][d <= MAX_DISTANCE]
+            for _ in range(VIEWS_PER_GOAL):
+                if len(out["rgb"]) >= n:
+                    break
+                x, z = near[int(g.integers(len(near)))] + g.uniform(-0.05, 0.05, 2)
+                if not env.is_free((x, z)):
+                    x, z = near[int(g.integers(len(near)))]
+                yaw = float(g.uniform(-math.pi, math.pi))
+                labels = _labels((x, z), yaw, (gx, gz), env.geodesic_distance((x, z)))
+                out["rgb"].append(env._world.render_view((x, z), yaw))
+                out["goal"].append(obs["imagegoal"])
+                for key, value in zip(HEADS, labels, strict=True):
+                    out[key].append(value)
+                bar.update(len(out["rgb"]))
+    finally:
+        bar.close()
+        env.close()
+    return {k: np.asarray(v, dtype=np.uint8 if k in ("rgb", "goal") else np.int64)
+            for k, v in out.items()}  # fmt: skip
+
+
+def cached_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
+                 progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+    from tasks.houses import data_dir
+
+    path = Path(data_dir()) / "probe" / f"{dataset}-{split}-{n}-{resolution}px-seed{seed}.npz"
+    if path.exists():
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    pairs = render_pairs(dataset, split, n, resolution, seed, progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez(tmp, **pairs)
+    tmp.replace(path)
+    return pairs
+
+
+class ProbeNet(nn.Module):
+    """The agent's fusion block, then Linear(128) + ReLU and one linear head per label."""
+
+    def __init__(self, fusion: nn.Module):
+        super().__init__()
+        self.fusion = fusion
+        self.hidden = nn.Sequential(nn.Linear(fusion.out_features, 128), nn.ReLU())
+        self.heads = nn.ModuleDict({k: nn.Linear(128, n) for k, n in HEADS.items()})
+
+    def forward(self, rgb: torch.Tensor, goal: torch.Tensor) -> dict[str, torch.Tensor]:
+        views = rgb.reshape(-1, self.fusion.num_views, *rgb.shape[-3:])
+        x = self.hidden(self.fusion(views, self.fusion.encode_goal(goal)))
+        return {k: head(x) for k, head in self.heads.items()}
+
+
+def probe(agent: str, train: dict, val: dict, *, epochs: int, seed: int, lr: float = 1e-3,
+          batch: int = 64, progress: bool = True) -> dict[str, float]:  # fmt: skip
+    """Train the probe of ``agent`` (``name[:variant]``) on ``train``; score it on ``val``."""
+    import gymnasium
+
+    from baselines.agents import build, nav_observation_space
+    from benchmark.registry import resolve_agent
+
+    spec, variant = resolve_agent(agent)
+    torch.manual_seed(stable_seed("probe-init", seed, agent))
+    res = int(train["rgb"].shape[1])
+    policy = build(spec.name, variant, nav_observation_space(res), gymnasium.spaces.Discrete(4),
+                   device="cpu")  # fmt: skip
+    net = ProbeNet(policy.fusion)
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    tensors = {k: torch.as_tensor(v) for k, v in train.items()}
+    gen = torch.Generator().manual_seed(stable_seed("probe-order", seed, agent))
+    n, started = len(tensors["rgb"]), time.perf_counter()
+    bar = Progress(epochs, f"probe {agent}", enabled=progress, unit="epoch")
+    for epoch in range(epochs):
+        net.train()
+        for idx in torch.randperm(n, generator=gen).split(batch):
+            out = net(tensors["rgb"][idx], tensors["goal"][idx])
+            loss = sum(F.cross_entropy(out[k], tensors[k][idx]) for k in HEADS)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+        bar.update(epoch + 1, loss=float(loss.detach()))
+    bar.close()
+    net.eval()
+    vt = {k: torch.as_tensor(v) for k, v in val.items()}
+    with torch.no_grad():
+        preds = {k: [] for k in HEADS}
+        for idx in torch.arange(len(vt["rgb"])).split(256):
+            out = net(vt["rgb"][idx], vt["goal"][idx])
+            for k in HEADS:
+                preds[k].append(out[k].argmax(-1))
+    row: dict[str, float] = {"agent": agent, "train_pairs": n, "val_pairs": len(vt["rgb"])}
+    for k, classes in HEADS.items():
+        pred = torch.cat(preds[k])
+        majority = int(np.bincount(train[k], minlength=classes).argmax())
+        row[f"{k}_acc"] = float((pred == vt[k]).float().mean())
+        row[f"{k}_prior"] = float((vt[k] == majority).float().mean())
+    row["seconds"] = round(time.perf_counter() - started, 1)
+    return row
