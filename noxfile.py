@@ -110,13 +110,13 @@ def ablations(session: nox.Session) -> None:
     sys.path.insert(0, str(ROOT))
     from benchmark.table_defs import TABLES
 
-    for table in TABLES:
-        for row in table.rows:
-            # Smoke runs are cheap and git-ignored: redo them. Real runs are kept: a finished
-            # one is reused, an interrupted one resumed.
-            flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
-            _bench(session, "run", "--task", row.task, "--agent", row.agent,
-                   "--profile", profile, flag)  # fmt: skip
+    # One run per (task, agent): a control row (shuffled goal) is evaluated by its agent's run.
+    runs = dict.fromkeys((row.task, row.agent) for table in TABLES for row in table.rows)
+    for task, agent in runs:
+        # Smoke runs are cheap and git-ignored: redo them. Real runs are kept: a finished
+        # one is reused, an interrupted one resumed.
+        flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
+        _bench(session, "run", "--task", task, "--agent", agent, "--profile", profile, flag)
     _bench(session, "tables", "--profile", profile)
 
 

@@ -137,6 +137,9 @@ def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
 
 
 def _worker_init(cfg, task: tuple, make_agent) -> None:
+    import torch
+
+    torch.set_num_threads(1)  # the workers share the cores: no oversubscription
     _WORKER.update(cfg=cfg, task=task, make_agent=make_agent, state={})
 
 

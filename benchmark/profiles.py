@@ -78,7 +78,7 @@ PROFILES.register(
         task_overrides=MappingProxyType(
             {
                 # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
-                # 128x128. The navigation recipe, adapted (REFERENCE.md 10): a feedforward
+                # 128x128. The navigation recipe, adapted (README, the mini protocol): a feedforward
                 # policy on ~10k DART-noised oracle decisions (15% a random pick when the
                 # hand is empty, a random place when holding; the oracle labels every
                 # state), 8 epochs, +-2 px shift, then one DAgger round of 200 episodes.

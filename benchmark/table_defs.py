@@ -87,6 +87,9 @@ FUSION = TableDef(
     ),
 )
 
+_EF18, _LF18 = "FGPrompt-EF (ResNet18, 6-channel)", "ResNet18 + IL (late fusion)"
+_EF9, _LF9 = "FGPrompt-EF (ResNet9, 6-channel)", "ResNet9 + IL (late fusion)"
+
 REARRANGEMENT = TableDef(
     name="rearrangement",
     title=(
@@ -95,30 +98,38 @@ REARRANGEMENT = TableDef(
     ),
     paper_file="rearrangement_ai2thor.csv",
     rows=(
-        Row("ResNet18 + IL (late fusion)", "ResNet18+IL Basline", "rearrange", "baseline:r18"),
-        Row("FGPrompt-EF (ResNet18, 6-channel)", "Ours", "rearrange", "ef:r18"),
+        Row("Blind (reference, no goal, no vision)", None, "rearrange", "blind"),
+        Row(_LF18, "ResNet18+IL Basline", "rearrange", "baseline:r18"),
+        Row(_EF18, "Ours", "rearrange", "ef:r18"),
+        Row(_LF9, None, "rearrange", "baseline"),
+        Row(_EF9, None, "rearrange", "ef"),
+        Row(f"{_EF9} (shuffled goal)", None, "rearrange", "ef", control="shuffled-goal"),
+        Row(f"{_EF18} (shuffled goal)", None, "rearrange", "ef:r18", control="shuffled-goal"),
     ),
     metrics=(("Success", "success"), ("FixedStrict", "fixed_strict"), ("E", "energy_remaining")),
     splits=("tabletop/val",),
     claims=(
+        Claim("EF beats the IL baseline on Success", _EF18, _LF18, "Success"),
+        Claim("EF beats the IL baseline on FixedStrict", _EF18, _LF18, "FixedStrict"),
         Claim(
-            "EF beats the IL baseline on Success",
-            "FGPrompt-EF (ResNet18, 6-channel)",
-            "ResNet18 + IL (late fusion)",
+            "EF leaves less energy (E) than the IL baseline",
+            _EF18,
+            _LF18,
+            "E",
+            lower_is_better=True,
+        ),
+        Claim("EF beats late fusion with ResNet9 too (Success)", _EF9, _LF9, "Success"),
+        Claim(
+            "control: EF (ResNet9) beats its shuffled-goal control on Success",
+            _EF9,
+            f"{_EF9} (shuffled goal)",
             "Success",
         ),
         Claim(
-            "EF beats the IL baseline on FixedStrict",
-            "FGPrompt-EF (ResNet18, 6-channel)",
-            "ResNet18 + IL (late fusion)",
-            "FixedStrict",
-        ),
-        Claim(
-            "EF leaves less energy (E) than the IL baseline",
-            "FGPrompt-EF (ResNet18, 6-channel)",
-            "ResNet18 + IL (late fusion)",
-            "E",
-            lower_is_better=True,
+            "control: EF (ResNet9) beats the blind agent on Success",
+            _EF9,
+            "Blind (reference, no goal, no vision)",
+            "Success",
         ),
     ),
     paper_label="paper (AI2-THOR)",

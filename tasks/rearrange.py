@@ -479,7 +479,7 @@ class RearrangeEnv(gymnasium.Env):
         return cell if self._object_in(cell) == k else None
 
     def dart_action(self, gen: np.random.Generator) -> int:
-        """A random decision for DART-noised demonstrations (REFERENCE.md 10): a pick of a
+        """A random decision for DART-noised demonstrations (README, the mini protocol): a pick of a
         random cell when the hand is empty, a place on a random cell when holding."""
         cell = int(gen.integers(NUM_CELLS))
         return cell if self.held is None else NUM_CELLS + cell

@@ -17,21 +17,28 @@ PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
 
 
 def fake_run(
-    agent: str, successes: list[float], profile: str = "mini", trainer: str | None = None
+    agent: str,
+    successes: list[float],
+    profile: str = "mini",
+    trainer: str | None = None,
+    shuffled: list[float] | None = None,
 ) -> None:
     # the profile's own trainer for imagenav unless told: mini = dagger, smoke = ppo
     trainer = trainer or ("dagger" if profile == "mini" else "ppo")
     cfg = c.RunConfig(task="imagenav", agent=agent, profile=profile, trainer=trainer)
-    n = len(successes)
+    rows = [(s, "") for s in successes] + [(s, "shuffled-goal") for s in shuffled or []]
+    n = len(rows)
     episodes = pd.DataFrame(
         {
             "task": "imagenav",
-            "dataset": "houses",
+            # mini's fusion table reads its rung (rooms/val); the others houses/val
+            "dataset": "rooms" if profile == "mini" else "houses",
             "split": "val",
             "difficulty": ["easy"] * n,
-            "episode_id": [str(i) for i in range(n)],
-            "success": successes,
-            "spl": [s * 0.5 for s in successes],
+            "episode_id": [str(i % len(successes)) for i in range(n)],
+            "control": [ctl for _, ctl in rows],
+            "success": [s for s, _ in rows],
+            "spl": [s * 0.5 for s, _ in rows],
             "soft_spl": [0.5] * n,
         }
     )
@@ -40,7 +47,7 @@ def fake_run(
 
 def test_fusion_table_with_and_without_runs(results_dir, cli):
     shutil.copytree(PAPER, results_dir / "paper")
-    fake_run("ef", [1.0, 1.0, 0.0, 1.0])
+    fake_run("ef", [1.0, 1.0, 0.0, 1.0], shuffled=[0.0, 0.0, 0.0, 1.0])
     fake_run("baseline", [0.0, 0.0, 1.0, 0.0])
     fake_run("mf", [1.0, 1.0, 1.0, 1.0], profile="smoke")  # filtered out below
     fake_run("sf", [0.0, 1.0, 0.0, 1.0], trainer="ppo")  # not mini's trainer: not in mini
@@ -54,16 +61,20 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
         "EF beats late fusion on SR: ours agrees, but the 95% CIs overlap (SR 75.0 vs 25.0)" in md
     )
     assert "MF beats late fusion on SR: untested (missing runs)" in md
-    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv")
-    assert frame["method"].iloc[0] == "Late Fusion (baseline)"
-    assert frame.loc[frame["method"].str.contains("MF"), "SR (ours)"].item() == "not run"
-    assert frame.loc[frame["method"].str.contains("SF"), "SR (ours)"].item() == "not run"
+    assert "rooms/val" in md  # the note names the splits behind our numbers
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
+    assert frame.loc["FGPrompt-MF (mid fusion)", "SR (ours)"] == "not run"
+    assert frame.loc["FGPrompt-SF (skip fusion)", "SR (ours)"] == "not run"
+    # the control row holds the same run's shuffled-goal episodes, not its own-goal ones
+    assert frame.loc["FGPrompt-EF (shuffled goal)", "SR (ours)"].startswith("25.0 [")
+    assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("75.0 [")
+    assert "control: FGPrompt-EF beats its shuffled-goal control on SR: ours agrees" in md
     tex = results_dir / "tables" / "mini" / "fusion.tex"
     assert tex.read_text().startswith("\\begin{table}")
     code, out, _ = cli("tables")  # all runs but smoke ones: MF's smoke run does not count
     assert code == 0 and "MF beats late fusion on SR: untested" in out
     assert (results_dir / "tables" / "fusion.md").exists()
-    assert "100.0 [" not in out
+    assert "100.0 [" not in out and "75.0 [" not in out  # houses/val: mini has none here
     code, out, _ = cli("tables", "--profile", "smoke")  # ...unless asked for: MF's 4/4
     assert code == 0 and "100.0 [" in out
     assert (results_dir / "tables" / "smoke" / "fusion.md").exists()

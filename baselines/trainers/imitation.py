@@ -33,6 +33,7 @@ from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import env_kwargs
 from benchmark import config as config_mod
+from benchmark.errors import UsageError
 from benchmark.progress import Progress
 from benchmark.registry import TASKS, resolve_agent
 from benchmark.seeding import rng, stable_seed
@@ -118,8 +119,11 @@ def _drain(queue, procs):
             continue
         if item is None:
             finished += 1
-        elif isinstance(item, str):
-            raise RuntimeError(f"a demo recorder failed:\n{item}")
+        elif isinstance(item, tuple) and item and item[0] == "error":
+            _, usage, message, trace = item
+            if usage:  # bad input stays a one-line error, as with one recorder
+                raise UsageError(message)
+            raise RuntimeError(f"a demo recorder failed:\n{trace}")
         else:
             yield item
 
@@ -133,8 +137,8 @@ def _record_shard_queued(queue, *job) -> None:
         for item in _record_shard(*job):
             queue.put(item)
         queue.put(None)
-    except BaseException:  # noqa: BLE001 - reported to the parent, which raises it
-        queue.put(traceback.format_exc())
+    except BaseException as err:  # noqa: BLE001 - reported to the parent, which raises it
+        queue.put(("error", isinstance(err, UsageError), str(err), traceback.format_exc()))
 
 
 def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float):
@@ -177,9 +181,10 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
                 if agent is not None:
                     proposal = agent.act(obs, info)
                     act = label if mix.random() < beta else proposal
-                    agent.executed(act)
                 if noise > 0 and mix.random() < noise:  # DART: the task's random action
                     act = dart(mix)
+                if agent is not None:
+                    agent.executed(act)
                 writer.add(obs, label, act, cfg.task)
                 obs, _, term, trunc, info = env.step(act)
                 done = term or trunc
@@ -238,7 +243,7 @@ def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> di
 
 def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
     """Cross-entropy weights: ``inv_sqrt`` = 1/sqrt(frequency), scaled to mean 1 over the
-    labels; ``none`` = None. Most oracle actions are FORWARD (REFERENCE.md 8-9)."""
+    labels; ``none`` = None. Most oracle actions are FORWARD (README, the mini protocol)."""
     if mode == "none":
         return None
     if mode != "inv_sqrt":

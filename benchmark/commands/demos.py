@@ -51,7 +51,8 @@ def main(args: argparse.Namespace) -> int:
 
         shutil.rmtree(out)
     start = time.perf_counter()
-    stats = imitation.record(cfg, out, args.episodes, tag="demos", progress=not args.no_progress)
+    stats = imitation.record(cfg, out, args.episodes, tag="demos", noise=cfg.il.demo_noise,
+                             progress=not args.no_progress)  # fmt: skip
     atomic_write_json(out / "complete.json", stats)
     data = demo_io.load(out, f"fgbench/{cfg.task}-demos")
     print(

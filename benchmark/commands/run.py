@@ -14,7 +14,7 @@ import time
 
 from benchmark import config as config_mod
 from benchmark import graphics
-from benchmark.errors import UsageError
+from benchmark.errors import UnknownNameError, UsageError
 from benchmark.registry import (
     AGENTS,
     PROFILES,
@@ -83,13 +83,46 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     )
     cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
     cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
-    from benchmark.errors import UnknownNameError
-    from benchmark.evaluation import CONTROLS
+    check_values(cfg, task)
+    return cfg
+
+
+def check_values(cfg: config_mod.RunConfig, task) -> None:
+    """Range and membership checks that a field's type cannot express (one-line errors)."""
+    from baselines.policy import MEMORIES
+    from benchmark.evaluation import CONTROLS, eval_splits
+    from tasks.houses import DATASETS
 
     for control in cfg.eval.controls:
         if control not in CONTROLS:
             raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
-    return cfg
+    if cfg.il.memory not in MEMORIES:
+        raise UnknownNameError("policy memory", cfg.il.memory, MEMORIES, where="in il.memory")
+    if cfg.il.class_weighting not in ("none", "inv_sqrt"):
+        raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
+                               where="in il.class_weighting")  # fmt: skip
+    for key, value, ok, rule in (
+        ("il.demo_noise", cfg.il.demo_noise, 0.0 <= cfg.il.demo_noise <= 1.0, "in [0, 1]"),
+        ("il.shift_px", cfg.il.shift_px, cfg.il.shift_px >= 0, ">= 0"),
+        ("il.record_workers", cfg.il.record_workers, cfg.il.record_workers >= 1, ">= 1"),
+    ):
+        if not ok:
+            raise UsageError(f"--set {key}={value}: must be {rule}")
+    train = task.train_dataset or cfg.env.train_dataset
+    if train in DATASETS:
+        bins = DATASETS[train].difficulties
+        for d in cfg.env.train_difficulties:
+            if d not in bins:
+                where = f"of dataset '{train}' in env.train_difficulties"
+                raise UnknownNameError("bin", d, bins, where=where)
+    if cfg.eval.difficulties:
+        for name, _split in eval_splits(cfg, task):
+            bins = DATASETS[name].difficulties if name in DATASETS else ()
+            if not set(cfg.eval.difficulties) & set(bins):
+                raise UsageError(
+                    f"--set eval.difficulties={','.join(cfg.eval.difficulties)}: dataset "
+                    f"'{name}' has none of these bins (it has: {', '.join(bins) or 'none'})"
+                )
 
 
 def main(args: argparse.Namespace) -> int:
