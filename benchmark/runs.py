@@ -123,11 +123,13 @@ class Run:
         path = (root or results_root() / "runs") / run_id(cfg)
         run = cls(path, cfg)
         if path.exists():
+            hold_lock(path)  # refuses a run that a live process is writing
             if overwrite:
                 stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
                 aside = path.parent / ".replaced" / f"{path.name}.{stamp}"
                 aside.parent.mkdir(parents=True, exist_ok=True)
                 shutil.move(str(path), str(aside))
+                release_lock(path)
             elif run.finished:
                 raise UsageError(
                     f"run {path.name} is already recorded at {path}; "
@@ -143,6 +145,7 @@ class Run:
         elif resume:
             raise UsageError(f"nothing to resume: no run {path.name} at {path}")
         path.mkdir(parents=True, exist_ok=True)
+        hold_lock(path)
         if not (path / "config.json").exists():
             atomic_write_json(path / "config.json", config_mod.to_dict(cfg))
         meta = run.read_json("meta.json") if (path / "meta.json").exists() else {}
@@ -209,6 +212,46 @@ class Run:
         meta["finished"] = _now()
         self.write_json("meta.json", meta)
         self.write_json("summary.json", {"run": self.id, **summary})
+
+
+#: Run locks this process holds: run directory -> its open ``.lock`` file.
+_LOCKS: dict[str, Any] = {}
+
+
+def hold_lock(path: Path) -> None:
+    """Hold an exclusive OS lock (``flock``) on ``path/.lock`` until this process ends.
+
+    The kernel drops it when the process dies, however it dies, so a killed run never
+    blocks the next one; a live one refuses a second ``run``/``--resume``/``--overwrite``
+    naming the process that holds it. Re-entrant within one process.
+    """
+    import fcntl
+
+    key = str(Path(path).resolve())
+    if key in _LOCKS:
+        return
+    fh = open(Path(path) / ".lock", "a+")  # noqa: SIM115 - held open for the process's life
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        holder = fh.read().strip() or "another process"
+        fh.close()
+        raise UsageError(
+            f"run {Path(path).name} is in use by {holder}; let it finish or stop it before "
+            "running, resuming or overwriting it"
+        ) from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"process {os.getpid()} on {platform.node()} (since {_now()})\n")
+    fh.flush()
+    _LOCKS[key] = fh
+
+
+def release_lock(path: Path) -> None:
+    fh = _LOCKS.pop(str(Path(path).resolve()), None)
+    if fh is not None:
+        fh.close()
 
 
 def _now() -> str:

@@ -10,6 +10,7 @@ under ``results/tables/``. Our cells are means over seeds of the runs' overall r
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,11 +70,21 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
     runs_dir = (root or results_root()) / "runs"
     frames = []
     for summary_path in sorted(runs_dir.glob("*/summary.json")):
-        summary = json.loads(summary_path.read_text())
         episodes_path = summary_path.parent / "episodes.parquet"
-        if not episodes_path.exists():
+        try:
+            summary = json.loads(summary_path.read_text())
+            if not episodes_path.exists():
+                continue
+            df = pd.read_parquet(episodes_path)
+            missing = [k for k in ("agent", "trainer", "profile", "seed", "task")
+                       if k not in summary]  # fmt: skip
+            if missing:
+                raise ValueError(f"no {', '.join(missing)}")
+        except Exception as err:  # noqa: BLE001 - one bad record must not hide the others
+            print(f"warning: skipping run {summary_path.parent.name}: unreadable record "
+                  f"({type(err).__name__}: {err}); rerun it with --overwrite",
+                  file=sys.stderr)  # fmt: skip
             continue
-        df = pd.read_parquet(episodes_path)
         for key in ("agent", "trainer", "profile", "seed"):
             df[f"run_{key}"] = summary[key]
         df["run_task"] = summary["task"]

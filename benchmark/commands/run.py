@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import functools
 import os
+import sys
 import time
 
 from benchmark import config as config_mod
@@ -87,12 +88,116 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     return cfg
 
 
+#: ``--set`` key -> (lowest, highest) allowed value (None = unbounded); the type is the
+#: field's own (checked by ``config.parse_value``). A value outside fails before anything runs.
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "seed": (0, None),
+    "env.resolution": (32, 1024),
+    "env.max_episode_steps": (1, None),
+    "env.eval_max_episode_steps": (1, None),
+    "env.train_episodes_per_scene": (1, None),
+    "env.train_scenes": (1, None),
+    "env.train_scene_repeat_episodes": (1, None),
+    "ppo.lr": (1e-12, None),
+    "ppo.eps": (1e-12, None),
+    "ppo.clip_param": (1e-12, None),
+    "ppo.ppo_epoch": (1, None),
+    "ppo.num_mini_batch": (1, None),
+    "ppo.num_steps": (1, None),
+    "ppo.value_loss_coef": (0, None),
+    "ppo.entropy_coef": (0, None),
+    "ppo.max_grad_norm": (1e-12, None),
+    "ppo.gamma": (0, 1),
+    "ppo.tau": (0, 1),
+    "ppo.sync_frac": (0, 1),
+    "ppo.num_envs": (1, None),
+    "train.total_steps": (1, None),
+    "train.checkpoint_interval": (1, None),
+    "train.log_interval": (1, None),
+    "il.demos": (1, None),
+    "il.lr": (1e-12, None),
+    "il.batch_episodes": (1, None),
+    "il.bptt": (1, None),
+    "il.epochs": (1, None),
+    "il.dagger_epochs": (0, None),
+    "il.dagger_iterations": (0, None),
+    "il.dagger_episodes": (1, None),
+    "il.dagger_beta0": (0, 1),
+    "il.dagger_beta_decay": (0, 1),
+    "il.demo_noise": (0, 1),
+    "il.shift_px": (0, None),
+    "il.record_workers": (1, None),
+    "eval.episodes_per_difficulty": (1, None),
+    "eval.workers": (1, None),
+}
+
+
+def _field(cfg: config_mod.RunConfig, key: str):
+    obj = cfg
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args) -> None:
+    from benchmark import evaluation, reporting
+
+    start = time.perf_counter()
+    if trainer_fn is not None:
+        make_agent = trainer_fn(cfg, run, progress=not args.no_progress)
+    else:  # a partial, not a closure: evaluation workers must be able to unpickle it
+        make_agent = functools.partial(agent_factory, seed=cfg.seed)
+
+    episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
+    if agent_spec.trainable:  # controls (e.g. shuffled goal) on the same episodes
+        import pandas as pd
+
+        episodes = pd.concat(
+            [episodes] + [evaluation.evaluate(cfg, task, make_agent, control=c,
+                                              progress=not args.no_progress)
+                          for c in cfg.eval.controls],
+            ignore_index=True,
+        )  # fmt: skip
+    wall = time.perf_counter() - start
+    reporting.record_evaluation(run, episodes, wall_seconds=wall)
+    from benchmark.curves import plot_run
+
+    try:  # curve.png beside curve.csv, for runs that trained; never fails a finished run
+        plot_run(run.path)
+    except Exception as err:  # noqa: BLE001 - a picture is not worth losing the run's exit
+        print(f"warning: no curve.png for {run.id}: {err}")
+
+
+def _set_aside_if_nothing_to_resume(run) -> None:
+    """A run that failed (or was stopped) before its first checkpoint has nothing to
+    resume: move it to ``runs/.failed/`` so that the same command can simply be rerun."""
+    import datetime as dt
+    import shutil
+
+    from benchmark.runs import release_lock
+
+    if run.finished or any(run.path.glob("checkpoint*.pt")):
+        return
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    aside = run.path.parent / ".failed" / f"{run.path.name}.{stamp}"
+    aside.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(run.path), str(aside))
+    release_lock(run.path)
+    print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}",
+          file=sys.stderr)  # fmt: skip
+
+
 def check_values(cfg: config_mod.RunConfig, task) -> None:
     """Range and membership checks that a field's type cannot express (one-line errors)."""
     from baselines.policy import MEMORIES
     from benchmark.evaluation import CONTROLS, eval_splits
     from tasks.houses import DATASETS
 
+    for key, (lo, hi) in RANGES.items():
+        value = _field(cfg, key)
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            rule = f">= {lo:g}" if hi is None else f"in [{lo:g}, {hi:g}]"
+            raise UsageError(f"--set {key}={value}: must be {rule}")
     for control in cfg.eval.controls:
         if control not in CONTROLS:
             raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
@@ -101,13 +206,6 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
     if cfg.il.class_weighting not in ("none", "inv_sqrt"):
         raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
                                where="in il.class_weighting")  # fmt: skip
-    for key, value, ok, rule in (
-        ("il.demo_noise", cfg.il.demo_noise, 0.0 <= cfg.il.demo_noise <= 1.0, "in [0, 1]"),
-        ("il.shift_px", cfg.il.shift_px, cfg.il.shift_px >= 0, ">= 0"),
-        ("il.record_workers", cfg.il.record_workers, cfg.il.record_workers >= 1, ">= 1"),
-    ):
-        if not ok:
-            raise UsageError(f"--set {key}={value}: must be {rule}")
     train = task.train_dataset or cfg.env.train_dataset
     if train in DATASETS:
         bins = DATASETS[train].difficulties
@@ -135,7 +233,7 @@ def main(args: argparse.Namespace) -> int:
     agent_factory = AGENTS.load(agent_spec.name)
     TASKS.load(task.name)
 
-    from benchmark import evaluation, reporting
+    from benchmark import reporting
     from benchmark.runs import Run, results_root, run_id
 
     if cfg.trainer == "ddppo" and int(os.environ.get("RANK", "0")) != 0:
@@ -153,29 +251,10 @@ def main(args: argparse.Namespace) -> int:
         resume = existing.path.exists()
     run = Run.open(cfg, resume=resume, overwrite=args.overwrite)
     print(f"run {run.id} -> {run.path}")
-    start = time.perf_counter()
-    if trainer_fn is not None:
-        make_agent = trainer_fn(cfg, run, progress=not args.no_progress)
-    else:  # a partial, not a closure: evaluation workers must be able to unpickle it
-        make_agent = functools.partial(agent_factory, seed=cfg.seed)
-
-    episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
-    if agent_spec.trainable:  # controls (e.g. shuffled goal) on the same episodes
-        import pandas as pd
-
-        episodes = pd.concat(
-            [episodes] + [evaluation.evaluate(cfg, task, make_agent, control=c,
-                                              progress=not args.no_progress)
-                          for c in cfg.eval.controls],
-            ignore_index=True,
-        )  # fmt: skip
-    wall = time.perf_counter() - start
-    reporting.record_evaluation(run, episodes, wall_seconds=wall)
-    from benchmark.curves import plot_run
-
-    try:  # curve.png beside curve.csv, for runs that trained; never fails a finished run
-        plot_run(run.path)
-    except Exception as err:  # noqa: BLE001 - a picture is not worth losing the run's exit
-        print(f"warning: no curve.png for {run.id}: {err}")
+    try:
+        _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args)
+    except BaseException:
+        _set_aside_if_nothing_to_resume(run)
+        raise
     print(reporting.summary_table(run))
     return 0

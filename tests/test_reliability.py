@@ -1,0 +1,97 @@
+"""Bad values fail before a run exists; a live run is locked; a failed attempt never
+blocks the same command; one corrupt record does not stop the tables."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from benchmark import config as c
+from benchmark.commands.run import RANGES
+from benchmark.errors import UsageError
+from benchmark.runs import Run, release_lock
+
+
+def test_every_range_names_a_settable_key():
+    keys = c.settable_keys()
+    assert set(RANGES) <= set(keys) | {"seed"}
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"),
+    [("env.resolution=0", "env.resolution=0: must be in [32, 1024]"),
+     ("il.lr=0", "il.lr=0.0: must be >= 1e-12"),
+     ("ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
+     ("eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
+     ("il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]")],
+)  # fmt: skip
+def test_out_of_range_values_fail_before_a_run_exists(cli, results_dir, setting, message):
+    code, _, err = cli("run", "--task", "imagenav", "--agent", "oracle", "--profile", "smoke",
+                       "--set", setting)  # fmt: skip
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not any((results_dir / "runs").iterdir())
+
+
+def _cfg() -> c.RunConfig:
+    return c.RunConfig(task="imagenav", agent="oracle", trainer="none", profile="smoke")
+
+
+def test_a_live_run_is_locked_and_a_dead_one_is_not(results_dir):
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import time; from benchmark import config as c; from benchmark.runs import Run;"
+         "Run.open(c.RunConfig(task='imagenav', agent='oracle', trainer='none', "
+         "profile='smoke')); print('ready', flush=True); time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "ready"
+        for kwargs in ({"resume": True}, {"overwrite": True}, {}):
+            with pytest.raises(UsageError, match=rf"in use by process {holder.pid} "):
+                Run.open(_cfg(), **kwargs)
+    finally:
+        holder.kill()
+        holder.wait()
+    time.sleep(0.1)
+    run = Run.open(_cfg(), resume=True)  # the kernel released the killed process's lock
+    assert run.path.exists()
+    release_lock(run.path)
+
+
+def test_a_failed_attempt_is_moved_aside(cli, results_dir, monkeypatch):
+    from benchmark import evaluation
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("simulated evaluation failure")
+
+    monkeypatch.setattr(evaluation, "evaluate", broken)
+    args = ("run", "--task", "imagenav", "--agent", "oracle", "--profile", "smoke")
+    with pytest.raises(RuntimeError, match="simulated"):
+        cli(*args)
+    assert not (results_dir / "runs" / "imagenav__oracle__none__smoke__seed0").exists()
+    assert len(list((results_dir / "runs" / ".failed").iterdir())) == 1
+    monkeypatch.undo()
+    code, _, err = cli(*args, "--set", "eval.episodes_per_difficulty=1")  # not blocked
+    assert code == 0, err
+
+
+def test_tables_skip_a_corrupt_record(results_dir, cli, capsys):
+    import shutil
+
+    from tests.test_tables import PAPER, fake_run
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    fake_run("ef", [1.0, 0.0])
+    bad = results_dir / "runs" / "imagenav__baseline__dagger__mini__seed0"
+    bad.mkdir()
+    (bad / "summary.json").write_text("{broken")
+    (bad / "episodes.parquet").write_bytes(b"")
+    code, out, err = cli("tables", "--profile", "mini")
+    assert code == 0 and "50.0 [" in out  # EF's table is still built
+    assert f"skipping run {bad.name}: unreadable record (JSONDecodeError" in err
+    json.loads((results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "summary.json")
+               .read_text())  # fmt: skip
