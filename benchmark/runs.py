@@ -122,6 +122,14 @@ class Run:
             raise UsageError("--resume and --overwrite exclude each other")
         path = (root or results_root() / "runs") / run_id(cfg)
         run = cls(path, cfg)
+        try:
+            return run._open(resume, overwrite)
+        except BaseException:
+            release_lock(path)  # a refused or failed open holds nothing
+            raise
+
+    def _open(self, resume: bool, overwrite: bool) -> Run:
+        run, path, cfg = self, self.path, self.cfg
         if path.exists():
             hold_lock(path)  # refuses a run that a live process is writing
             if overwrite:
@@ -227,10 +235,13 @@ def hold_lock(path: Path) -> None:
     """
     import fcntl
 
-    key = str(Path(path).resolve())
-    if key in _LOCKS:
-        return
-    fh = open(Path(path) / ".lock", "a+")  # noqa: SIM115 - held open for the process's life
+    key, lock_path = str(Path(path).resolve()), Path(path) / ".lock"
+    held = _LOCKS.get(key)
+    if held is not None:
+        if _same_file(held, lock_path):
+            return
+        release_lock(path)  # the directory was moved or recreated: lock the new one
+    fh = open(lock_path, "a+")  # noqa: SIM115 - held open for the process's life
     try:
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -241,11 +252,22 @@ def hold_lock(path: Path) -> None:
             f"run {Path(path).name} is in use by {holder}; let it finish or stop it before "
             "running, resuming or overwriting it"
         ) from None
+    if not _same_file(fh, lock_path):  # moved aside between open and flock: retry
+        fh.close()
+        hold_lock(path)
+        return
     fh.seek(0)
     fh.truncate()
     fh.write(f"process {os.getpid()} on {platform.node()} (since {_now()})\n")
     fh.flush()
     _LOCKS[key] = fh
+
+
+def _same_file(fh: Any, path: Path) -> bool:
+    try:
+        return os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino
+    except OSError:
+        return False
 
 
 def release_lock(path: Path) -> None:

@@ -80,7 +80,7 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
                        if k not in summary]  # fmt: skip
             if missing:
                 raise ValueError(f"no {', '.join(missing)}")
-        except Exception as err:  # noqa: BLE001 - one bad record must not hide the others
+        except (OSError, ValueError, KeyError, TypeError) as err:  # one bad record only
             print(f"warning: skipping run {summary_path.parent.name}: unreadable record "
                   f"({type(err).__name__}: {err}); rerun it with --overwrite",
                   file=sys.stderr)  # fmt: skip

@@ -65,6 +65,8 @@ def test_a_live_run_is_locked_and_a_dead_one_is_not(results_dir):
 def test_a_failed_attempt_is_moved_aside(cli, results_dir, monkeypatch):
     from benchmark import evaluation
 
+    original = evaluation.evaluate
+
     def broken(*args, **kwargs):
         raise RuntimeError("simulated evaluation failure")
 
@@ -74,7 +76,7 @@ def test_a_failed_attempt_is_moved_aside(cli, results_dir, monkeypatch):
         cli(*args)
     assert not (results_dir / "runs" / "imagenav__oracle__none__smoke__seed0").exists()
     assert len(list((results_dir / "runs" / ".failed").iterdir())) == 1
-    monkeypatch.undo()
+    monkeypatch.setattr(evaluation, "evaluate", original)  # (not undo(): results_dir's env)
     code, _, err = cli(*args, "--set", "eval.episodes_per_difficulty=1")  # not blocked
     assert code == 0, err
 
@@ -95,3 +97,26 @@ def test_tables_skip_a_corrupt_record(results_dir, cli, capsys):
     assert f"skipping run {bad.name}: unreadable record (JSONDecodeError" in err
     json.loads((results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "summary.json")
                .read_text())  # fmt: skip
+
+
+def _locked_elsewhere(lock_file) -> bool:
+    code = ("import fcntl, sys; f = open(sys.argv[1], 'a+')\n"
+            "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB); print('free')\n"
+            "except BlockingIOError:\n    print('held')")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code, str(lock_file)], capture_output=True,
+                         text=True, check=True)  # fmt: skip
+    return out.stdout.strip() == "held"
+
+
+def test_lock_follows_a_recreated_directory_and_a_refused_open_holds_nothing(results_dir):
+    import shutil
+
+    run = Run.open(_cfg())
+    assert _locked_elsewhere(run.path / ".lock")
+    shutil.move(str(run.path), str(results_dir / "moved"))
+    again = Run.open(_cfg())  # a new directory: its own lock, really held
+    assert _locked_elsewhere(again.path / ".lock")
+    (again.path / "summary.json").write_text("{}")
+    with pytest.raises(UsageError, match="already recorded"):
+        Run.open(_cfg())
+    assert not _locked_elsewhere(again.path / ".lock")  # refused: released

@@ -168,23 +168,30 @@ def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, a
         print(f"warning: no curve.png for {run.id}: {err}")
 
 
-def _set_aside_if_nothing_to_resume(run) -> None:
+def _set_aside_if_nothing_to_resume(run, quiet: bool = False) -> None:
     """A run that failed (or was stopped) before its first checkpoint has nothing to
-    resume: move it to ``runs/.failed/`` so that the same command can simply be rerun."""
+    resume: move it to ``runs/.failed/`` so that the same command can simply be rerun.
+    Never raises: the original error (and its exit code) is what the user must see."""
     import datetime as dt
     import shutil
 
     from benchmark.runs import release_lock
 
-    if run.finished or any(run.path.glob("checkpoint*.pt")):
+    try:
+        if run.finished or any(run.path.glob("checkpoint*.pt")):
+            return
+        stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        aside = run.path.parent / ".failed" / f"{run.path.name}.{stamp}"
+        aside.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(run.path), str(aside))
+        release_lock(run.path)
+    except Exception as err:  # noqa: BLE001 - see the docstring
+        print(f"warning: could not move the failed attempt {run.path} aside: {err}",
+              file=sys.stderr)  # fmt: skip
         return
-    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    aside = run.path.parent / ".failed" / f"{run.path.name}.{stamp}"
-    aside.parent.mkdir(parents=True, exist_ok=True)
-    shutil.move(str(run.path), str(aside))
-    release_lock(run.path)
-    print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}",
-          file=sys.stderr)  # fmt: skip
+    if not quiet:
+        print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}",
+              file=sys.stderr)  # fmt: skip
 
 
 def check_values(cfg: config_mod.RunConfig, task) -> None:
@@ -196,8 +203,10 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
     for key, (lo, hi) in RANGES.items():
         value = _field(cfg, key)
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            rule = f">= {lo:g}" if hi is None else f"in [{lo:g}, {hi:g}]"
-            raise UsageError(f"--set {key}={value}: must be {rule}")
+            rule = (f">= {lo:g}" if hi is None else f"<= {hi:g}" if lo is None
+                    else f"in [{lo:g}, {hi:g}]")  # fmt: skip
+            flag = "--seed " if key == "seed" else f"--set {key}="
+            raise UsageError(f"{flag}{value}: must be {rule}")
     for control in cfg.eval.controls:
         if control not in CONTROLS:
             raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
@@ -253,8 +262,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"run {run.id} -> {run.path}")
     try:
         _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args)
-    except BaseException:
-        _set_aside_if_nothing_to_resume(run)
+    except BaseException as err:
+        # A bad value found late is still one line: the set-aside then says nothing.
+        _set_aside_if_nothing_to_resume(run, quiet=isinstance(err, UsageError))
         raise
     print(reporting.summary_table(run))
     return 0
