@@ -101,19 +101,3 @@ def test_rooms_rung_has_no_hard_bin():
     eps = eval_episodes("rooms", "val", 2, progress=False)
     assert {e["info"]["difficulty"] for e in eps} == {"easy", "medium"}
     assert all(1.5 <= e["info"]["geodesic_distance"] <= 5.0 for e in eps)
-
-
-@pytest.mark.parametrize(
-    ("setting", "message"),
-    [("il.memory=lstm", "unknown policy memory 'lstm'"),
-     ("il.class_weighting=x", "unknown class weighting 'x'"),
-     ("il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
-     ("il.record_workers=0", "il.record_workers=0: must be >= 1"),
-     ("env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
-     ("eval.difficulties=hard", "dataset 'rooms' has none of these bins")],
-)  # fmt: skip
-def test_mini_values_are_checked_before_a_run_exists(cli, results_dir, setting, message):
-    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", "mini",
-                       "--set", setting)  # fmt: skip
-    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
-    assert not any((results_dir / "runs").iterdir())

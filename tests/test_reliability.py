@@ -22,15 +22,21 @@ def test_every_range_names_a_settable_key():
 
 
 @pytest.mark.parametrize(
-    ("setting", "message"),
-    [("env.resolution=0", "env.resolution=0: must be in [32, 1024]"),
-     ("il.lr=0", "il.lr=0.0: must be >= 1e-12"),
-     ("ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
-     ("eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
-     ("il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]")],
+    ("profile", "setting", "message"),
+    [("smoke", "env.resolution=0", "env.resolution=0: must be in [32, 1024]"),
+     ("smoke", "il.lr=0", "il.lr=0.0: must be >= 1e-12"),
+     ("smoke", "ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
+     ("smoke", "eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
+     ("smoke", "il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]"),
+     ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
+     ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
+     ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
+     ("mini", "il.record_workers=0", "il.record_workers=0: must be >= 1"),
+     ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
+     ("mini", "eval.difficulties=hard", "dataset 'rooms' has none of these bins")],
 )  # fmt: skip
-def test_out_of_range_values_fail_before_a_run_exists(cli, results_dir, setting, message):
-    code, _, err = cli("run", "--task", "imagenav", "--agent", "oracle", "--profile", "smoke",
+def test_bad_values_fail_before_a_run_exists(cli, results_dir, profile, setting, message):
+    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", profile,
                        "--set", setting)  # fmt: skip
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not any((results_dir / "runs").iterdir())
