@@ -120,6 +120,12 @@ REARRANGEMENT = TableDef(
         ),
         Claim("EF beats late fusion with ResNet9 too (Success)", _EF9, _LF9, "Success"),
         Claim(
+            "EF (ResNet9, the mini headline agent) beats the ResNet18 IL baseline (Success)",
+            _EF9,
+            _LF18,
+            "Success",
+        ),
+        Claim(
             "control: EF (ResNet9) beats its shuffled-goal control on Success",
             _EF9,
             f"{_EF9} (shuffled goal)",
