@@ -67,7 +67,8 @@ def record(
     if policy is not None:
         if build is None:
             raise ValueError("record(policy=...) needs build=(spaces, build kwargs)")
-        learner = (cfg.agent, copy.deepcopy(policy).cpu().state_dict(), build)
+        state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
+        learner = (cfg.agent, state, build)
     roots = [Path(root) / f"shard-{k}" for k in range(workers)] if workers > 1 else [Path(root)]
     jobs = [(cfg, roots[k], tag, range(k, episodes, workers), learner, beta, noise)
             for k in range(workers)]  # fmt: skip
