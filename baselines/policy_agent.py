@@ -4,7 +4,9 @@ The evaluator talks to every agent the same way (see ``baselines/reference.py``)
 adapter keeps the recurrent state, the previous action and the goal cache of one
 episode, so that a trained policy is evaluated exactly as it acts in a rollout: the goal
 is encoded once per episode. Greedy by default (the suite's documented evaluation
-protocol); ``deterministic=False`` samples from a generator seeded per episode.
+protocol); ``deterministic=False`` samples from a generator seeded per episode. Where the
+task's ``info`` carries an ``action_mask`` (rearrange: the decisions that can change the
+scene), the agent chooses only among the allowed actions.
 """
 
 from __future__ import annotations
@@ -22,6 +24,17 @@ from benchmark.seeding import stable_seed
 def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
     """A (possibly batched) numpy observation dict -> uint8 tensors on ``device``."""
     return {k: torch.as_tensor(np.asarray(v)).to(device) for k, v in obs.items()}
+
+
+def masked_logits(logits: torch.Tensor, mask: np.ndarray | None) -> torch.Tensor:
+    """``logits`` with the actions a task's ``action_mask`` forbids set to -inf."""
+    if mask is None:
+        return logits
+    allowed = torch.as_tensor(np.asarray(mask, dtype=bool), device=logits.device)
+    if allowed.shape[-1] != logits.shape[-1] or not allowed.any():
+        raise ValueError(f"action_mask of shape {tuple(allowed.shape)} allows nothing or does "
+                         f"not match {logits.shape[-1]} actions")  # fmt: skip
+    return logits.masked_fill(~allowed, float("-inf"))
 
 
 class PolicyAgent:
@@ -46,10 +59,11 @@ class PolicyAgent:
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         batch = {k: v[None] for k, v in obs_to_tensors(obs, self.policy.device).items()}
         out = self.policy(batch, self._hidden, self._prev, self._mask, self._goal)
+        logits = masked_logits(out.logits, info.get("action_mask"))
         if self.deterministic:
-            action = out.logits.argmax(-1)
+            action = logits.argmax(-1)
         else:
-            probs = torch.softmax(out.logits.float().cpu(), -1)
+            probs = torch.softmax(logits.float().cpu(), -1)
             action = torch.multinomial(probs, 1, generator=self._gen).squeeze(1)
         self._hidden, self._goal = out.hidden, out.goal_cache
         self._prev = action.to(self.policy.device)

@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
 from benchmark.seeding import rng
 
 STOP, FORWARD, LEFT, RIGHT = 0, 1, 2, 3
@@ -37,8 +39,20 @@ class Agent(Protocol):
         """The next action for the latest observation and info."""
 
 
+def _pick(gen, lo: int, hi: int, info: dict) -> int:
+    """A uniform action in ``lo..hi-1``, among those the task's ``action_mask`` allows
+    (if it sends one, and allows any of them)."""
+    mask = info.get("action_mask")
+    if mask is not None:
+        allowed = np.flatnonzero(np.asarray(mask, dtype=bool)[lo:hi]) + lo
+        if len(allowed):
+            return int(allowed[gen.integers(len(allowed))])
+    return int(lo + gen.integers(hi - lo))
+
+
 class RandomAgent:
-    """Uniformly random actions, STOP included, seeded per episode."""
+    """Uniformly random actions, STOP included, seeded per episode (among the allowed
+    ones where the task sends an ``action_mask``, as the learned agents act)."""
 
     def __init__(self, variant: str = "default", **_: Any):
         self.variant = variant
@@ -49,7 +63,7 @@ class RandomAgent:
         self._n = int(env.action_space.n)
 
     def act(self, obs: dict, info: dict) -> int:
-        return int(self._rng.integers(self._n))
+        return _pick(self._rng, 0, self._n, info)
 
 
 class BlindAgent:
@@ -58,7 +72,8 @@ class BlindAgent:
     It reads only ``info["collided"]`` (a bump sensor). ``stop_after`` (default 40 steps,
     about an oracle episode's length here) is when it calls STOP, which succeeds only if the
     wander happened to end near the goal. On decision-level tasks (an env with
-    ``done_action``: rearrange) it makes three seeded pick/place pairs and then says done.
+    ``done_action``: rearrange) it makes three seeded pick/place pairs (among the allowed
+    ones where the task sends an ``action_mask``) and then says done.
     """
 
     def __init__(self, variant: str = "default", stop_after: int = 40, **_: Any):
@@ -80,7 +95,7 @@ class BlindAgent:
             if self._t > 6:
                 return int(self._done_action)
             offset = 0 if self._t % 2 else cells  # odd: pick, even: place
-            return int(offset + self._rng.integers(cells))
+            return _pick(self._rng, offset, offset + cells, info)
         if self._t >= self.stop_after:
             return STOP
         if info.get("collided") and not self._queue:

@@ -17,6 +17,13 @@ centre of cell ``a - G``; ``a == 2G`` is *done* (ends the episode). A pick with 
 full or on an empty cell, and a place with the gripper empty or on an occupied cell, is a
 no-op: it costs a decision but no physics, as the controller finds nothing to do.
 
+Every ``info`` (of ``reset`` and ``step``) carries ``action_mask``, a (2G + 1,) bool array
+of the decisions that can change the scene: picks of occupied cells with the hand empty,
+places on free cells with an object in hand except the cell it was just picked from (an
+undo), and *done*. Agents may act only among them; the suite's learned agents and the
+random agent do (README, the mini protocol): a memoryless policy otherwise repeats a
+no-op forever, since a no-op leaves the image unchanged.
+
 Episodes are fixed by ``(split, episode_index, seed)`` through
 :func:`benchmark.seeding.rng`. Splits ``train`` and ``val`` draw from the same shapes and
 colours (as ai2thor's splits share object types) but from disjoint random streams, so a
@@ -405,11 +412,13 @@ class RearrangeEnv(gymnasium.Env):
             self.ms.set_object(k, np.array(self.layout["start_xy"][k]))
         self.image = self.ms.render_rgb()
         self.held: int | None = None
+        self._picked_from: int | None = None
         self.energy_start = self.ms.energies()
         self._energy = float(sum(self.energy_start))
         self.num_decisions, self._steps0, self._live = 0, self.controller.control_steps, True
         info = {"split": split, "episode_index": int(index), "seed": layout_seed,
-                "num_misplaced_start": len(self.layout["misplaced"])}  # fmt: skip
+                "num_misplaced_start": len(self.layout["misplaced"]),
+                "action_mask": self.action_mask()}  # fmt: skip
         return self._obs(), info
 
     def _obs(self) -> dict[str, np.ndarray]:
@@ -435,7 +444,7 @@ class RearrangeEnv(gymnasium.Env):
             k = self._object_in(cell)
             if k is not None:
                 self.controller.pick(self.ms.object_pose(k)[0])
-                self.held = k
+                self.held, self._picked_from = k, cell
         elif kind == "place" and self.held is not None and self._object_in(cell) is None:
             k = self.held
             shape = self.layout["shapes"][k]
@@ -450,7 +459,8 @@ class RearrangeEnv(gymnasium.Env):
         self.num_decisions += 1
         terminated = kind == "done"
         truncated = not terminated and self.num_decisions >= self.max_decisions
-        info: dict[str, Any] = {"decision": kind, "cell": cell, "holding": self.held is not None}
+        info: dict[str, Any] = {"decision": kind, "cell": cell, "holding": self.held is not None,
+                                "action_mask": self.action_mask()}  # fmt: skip
         if terminated or truncated:
             self._live = False
             info.update(metrics.episode_metrics(self.energy_start, self.ms.energies()))
@@ -462,6 +472,19 @@ class RearrangeEnv(gymnasium.Env):
         """Physics (PhysX) steps taken in this episode so far."""
         per_control = self.ms.sim_freq // self.ms.control_freq
         return (self.controller.control_steps - self._steps0) * per_control
+
+    def action_mask(self) -> np.ndarray:
+        """The decisions that can change the scene now (module docstring)."""
+        mask = np.zeros(self.done_action + 1, dtype=bool)
+        free = np.array([self._object_in(c) is None for c in range(NUM_CELLS)])
+        if self.held is None:
+            mask[:NUM_CELLS] = ~free
+        else:
+            mask[NUM_CELLS : 2 * NUM_CELLS] = free
+            if self._picked_from is not None:
+                mask[NUM_CELLS + self._picked_from] = False
+        mask[self.done_action] = True
+        return mask
 
     def _object_in(self, cell: int) -> int | None:
         """Index of the object standing in ``cell`` (not held), nearest its centre."""

@@ -208,10 +208,51 @@ def test_rearrange_noop_decisions_cost_no_physics(env):
     assert env.physics_steps == 0 and np.array_equal(env.image, before)
 
 
+def test_rearrange_action_mask_allows_only_decisions_that_change_the_scene(env):
+    _, info = env.reset(seed=0, options={"episode_index": 1, "split": "val"})
+    occupied = sorted(env.layout["start_cells"])
+    mask = info["action_mask"]
+    assert mask.shape == (41,) and mask.dtype == bool and mask[40]
+    assert np.flatnonzero(mask[:20]).tolist() == occupied and not mask[20:40].any()
+    cell = occupied[0]
+    _, _, _, _, info = env.step(cell)  # pick
+    assert info["holding"] and not info["action_mask"][:20].any()
+    places = np.flatnonzero(info["action_mask"][20:40]).tolist()
+    assert cell not in places  # no undo
+    assert sorted(places) == [c for c in range(20) if c not in occupied]
+    _, _, _, _, info = env.step(20 + places[0])  # place
+    assert not info["holding"]
+    assert np.flatnonzero(info["action_mask"][:20]).tolist() == sorted(
+        [c for c in occupied if c != cell] + [places[0]]
+    )
+
+
+def test_masked_agents_choose_only_allowed_actions():
+    import torch
+
+    from baselines.policy_agent import masked_logits
+    from baselines.reference import RandomAgent
+
+    mask = np.zeros(41, dtype=bool)
+    mask[[3, 7, 40]] = True
+    logits = masked_logits(torch.zeros(1, 41), mask)
+    assert torch.isinf(logits).sum() == 38 and logits.argmax(-1).item() in (3, 7, 40)
+    with pytest.raises(ValueError, match="allows nothing"):
+        masked_logits(torch.zeros(1, 41), np.zeros(41, dtype=bool))
+
+    class Env:
+        action_space = type("S", (), {"n": 41})()
+
+    agent = RandomAgent()
+    agent.reset(Env(), seed=0)
+    assert {agent.act({}, {"action_mask": mask}) for _ in range(60)} == {3, 7, 40}
+
+
 def test_rearrange_same_seed_same_images_and_infos(env):
     first = rollout(env, oracle, index=4, seed=3)
     rollout(env, blind, index=5)  # other physics in between must not leak into the replay
     second = rollout(env, oracle, index=4, seed=3)
+    assert np.array_equal(first[0].pop("action_mask"), second[0].pop("action_mask"))
     assert first[0] == second[0]  # every metric, decision and physics-step count
     assert len(first[1]) == len(second[1])
     assert np.array_equal(first[1][0], second[1][0])  # the episode's start image
