@@ -25,6 +25,7 @@ COMMANDS = (
     "benchmark.commands.record",
     "benchmark.commands.contact_sheet",
     "benchmark.commands.probe",
+    "benchmark.commands.speed",
 )
 
 

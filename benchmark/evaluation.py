@@ -155,6 +155,7 @@ def evaluate(
     *,
     progress: bool = True,
     control: str = "",
+    on_episodes: Callable[[int], None] | None = None,
 ) -> pd.DataFrame:
     """Evaluate agents from ``make_agent`` on the task's evaluation splits.
 
@@ -168,6 +169,8 @@ def evaluate(
         progress: show a tqdm bar with rate, ETA and the running success rate.
         control: ``""`` (the agent as it is) or one of :data:`CONTROLS`, written into the
             rows' ``control`` column; the episodes and seeds are the same either way.
+        on_episodes: called with the number of episodes done each time a batch of them
+            comes back (``benchmark/speed.py`` times evaluation by it).
 
     Returns:
         One row per episode (columns :data:`COLUMNS`), ordered by split, difficulty and
@@ -207,6 +210,8 @@ def evaluate(
         successes += sum(r["success"] for r in batch)
         bar.update(len(batch))
         bar.set_postfix(SR=f"{successes / len(rows):.3f}")
+        if on_episodes is not None:
+            on_episodes(len(rows))
 
     if workers == 1:
         state: dict = {}

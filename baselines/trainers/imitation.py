@@ -20,6 +20,7 @@ from __future__ import annotations
 import copy
 import multiprocessing as mp
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +53,7 @@ def record(
     beta: float = 1.0,
     noise: float = 0.0,
     progress: bool = True,
+    on_episode: Callable[[int, int], None] | None = None,
 ) -> dict[str, float]:
     """Roll out ``episodes`` on the training split into a new dataset at ``root``.
 
@@ -60,7 +62,8 @@ def record(
     build kwargs), from which each recording process rebuilds it. With
     ``il.record_workers`` k > 1, k processes record episodes ``i::k`` into the shards
     ``root/shard-i`` (each a LeRobotDataset; :func:`demos.load` reads them back in shard
-    order), each with one torch thread.
+    order), each with one torch thread. ``on_episode(episodes, frames)`` is called here
+    after each finished episode with the totals so far (``benchmark/speed.py`` times by it).
     """
     workers = max(1, min(int(cfg.il.record_workers), episodes))
     learner = None
@@ -89,6 +92,8 @@ def record(
         for n_frames, success in stream:
             done, frames, successes = done + 1, frames + n_frames, successes + success
             bar.update(done, sr=successes / done, fps=frames / _since(started))
+            if on_episode is not None:
+                on_episode(done, frames)
     finally:
         bar.close()
         for p in procs:

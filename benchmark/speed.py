@@ -1,0 +1,389 @@
+"""The speed report: each training loop's rate beside the rate it should approach.
+
+A loop far below what its environment (or its model) can do loses time somewhere: process
+start-up, data movement, logging. Each figure runs the suite's own code path at a small
+size on the mini profile's config, resolved as ``benchmark run --profile mini`` does, and
+is compared with a limit (``ratio`` = rate / limit):
+
+* ``env``: ``ImageNavEnv`` alone in this process (mini training split, step cap, scene
+  grouping), random non-STOP actions, resets included, at 64 and 128 px: the limits.
+* ``demos``: DART-noised oracle demos into a LeRobotDataset (``imitation.record``) with 2
+  recorders (limit 2 x env 64 px) and 1 (limit env 64 px).
+* ``dagger``: ``record`` with a freshly built EF policy acting (beta 0), 2 recorders.
+* ``bc``: one epoch of ``imitation.fit`` on those demos, beside the policy's own BC step
+  (forward, cross-entropy, backward, Adam) on random frames at the same batch.
+* ``eval``: ``evaluation.evaluate`` of a fresh EF policy on rooms/val with 1 worker and with
+  2 (limit: 2 x the 1-worker rate), the same episodes.
+* ``rearrange``: DART-noised oracle decisions at 128 px recorded by 1 recorder, beside the
+  env's own rate for the same episodes and decisions.
+* ``ppo``: ``ppo.train_policy`` for EF, late fusion and MF (mini PPO settings); limit env
+  64 px.
+
+Rates are steady-state. Recording and evaluation start processes and build envs (~20 s
+for 2 recorders on a busy 2-core machine): they are timed by their per-episode callbacks
+(:class:`Ticks`) from when each process has finished its first episode, and the rest of a
+call is ``overhead_s``. Env rates exclude the build and first reset, BC's is ``fit``'s own
+figure, PPO's comes from its curve between its first and last update. All files go to a
+temporary directory (episode files too, unless ``data_dir`` is given).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import os
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+from benchmark.errors import UnknownNameError
+from benchmark.registry import TASKS, load_entry_point
+
+FIGURES = ("env", "demos", "dagger", "bc", "eval", "rearrange", "ppo")
+PPO_AGENTS = ("ef", "baseline", "mf")
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """How much work each figure does (each must give a loop more items than processes)."""
+
+    env_steps: int = 1500
+    demo_episodes: int = 40  # 2 recorders; 1 recorder records half as many
+    dagger_episodes: int = 24
+    bc_steps: int = 5  # timed batches of the BC-step limit
+    eval_episodes: int = 48  # evaluation hands out jobs of 4 episodes
+    rearrange_episodes: int = 10
+    ppo_updates: int = 10
+
+
+DEFAULT = Sizes()
+QUICK = Sizes(env_steps=300, demo_episodes=10, dagger_episodes=6, bc_steps=2, eval_episodes=24,
+              rearrange_episodes=4, ppo_updates=3)  # fmt: skip
+
+
+@dataclass
+class Row:
+    """One line of the report; ``limit`` is None for the limits themselves."""
+
+    name: str
+    rate: float
+    unit: str
+    limit: float | None = None
+    limit_of: str = ""
+    overhead_s: float | None = None
+    note: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        return self.rate / self.limit if self.limit else None
+
+
+def check_figures(names: Sequence[str]) -> list[str]:
+    """``names`` in report order, without repeats; an unknown one is a one-line error."""
+    for name in names:
+        if name not in FIGURES:
+            raise UnknownNameError("figure", name, FIGURES, where="in --only")
+    return [f for f in FIGURES if f in names]
+
+
+def mini_config(task="imagenav", agent="ef", trainer=None, overrides: Sequence[str] = ()):
+    """The mini profile's RunConfig as ``benchmark run`` resolves it (``overrides``: --set)."""
+    from benchmark.commands.run import resolve_config
+
+    args = dict(task=task, agent=agent, trainer=trainer, overrides=list(overrides))
+    return resolve_config(argparse.Namespace(profile="mini", seed=0, **args))
+
+
+class Ticks:
+    """A loop's progress callbacks, as (seconds since this object was made, work so far);
+    pass it as ``record``'s ``on_episode`` or ``evaluate``'s ``on_episodes``."""
+
+    def __init__(self) -> None:
+        self.start, self.marks = time.perf_counter(), []
+
+    def __call__(self, *counts: int) -> None:  # record: (episodes, frames); evaluate: (episodes,)
+        self.marks.append((time.perf_counter() - self.start, counts[-1]))
+        self.counts = counts
+
+    def steady(self, workers: int) -> tuple[float, float]:
+        """(rate, overhead s). The rate runs from the ``workers``-th tick (by then each
+        process has about finished its first item) to the last; the overhead is the time
+        since this object was made beyond the work done at that rate (start-up, finish)."""
+        if len(self.marks) <= workers:
+            raise ValueError(f"{len(self.marks)} ticks from {workers} workers: too few to time")
+        (t0, w0), (t1, w1) = self.marks[workers - 1], self.marks[-1]
+        rate = (w1 - w0) / max(t1 - t0, 1e-9)
+        return rate, time.perf_counter() - self.start - w1 / rate
+
+
+def env_steps_per_s(cfg, resolution: int, steps: int) -> float:
+    """Steps/s of the task's env alone in this process, built as the trainers build it
+    (``env_kwargs`` of ``cfg``'s training split) at ``resolution``: random non-STOP actions
+    (the env's ``dart_action``), resets included, the build and first reset not."""
+    from baselines.trainers.envs import env_kwargs
+    from benchmark.seeding import rng, stable_seed
+
+    task = TASKS.get(cfg.task)
+    kwargs = {**env_kwargs(task, cfg, "train"), "resolution": resolution}
+    env_cls = load_entry_point(task.entry_point)
+    env_cls.prepare(**kwargs)  # episode files, generated once if missing
+    env, gen = env_cls(**kwargs), rng("speed-env", resolution)
+    try:
+        env.reset(seed=stable_seed("speed-env", resolution))
+        start = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(env.dart_action(gen))
+            if terminated or truncated:
+                env.reset()
+        return steps / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def record_rate(cfg, root: Path, episodes: int, **record_kwargs: Any):
+    """(frames/s, overhead s, frames per episode) of ``imitation.record`` of ``episodes``
+    into ``root`` by ``cfg.il.record_workers`` recorders (``record_kwargs``: tag, noise,
+    policy, ...). Short episodes mean more resets (and dataset episodes) per frame."""
+    from baselines.trainers import imitation
+
+    ticks = Ticks()
+    imitation.record(cfg, root, episodes, progress=False, on_episode=ticks, **record_kwargs)
+    return (*ticks.steady(cfg.il.record_workers), ticks.counts[1] / ticks.counts[0])
+
+
+def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
+    """Samples/s of the policy's own BC step on random uint8 frames: forward, cross-entropy,
+    backward, gradient clipping and Adam, on a copy (what ``fit`` would reach if batching,
+    augmentation and bookkeeping were free). One untimed warm-up step."""
+    import torch
+    import torch.nn.functional as F
+
+    from baselines.agents import sample_observation
+    from benchmark.seeding import rng
+
+    policy = copy.deepcopy(policy).train()
+    optimizer, device = torch.optim.Adam(policy.parameters(), lr=lr), policy.device
+    obs = {k: v[None].to(device) for k, v in sample_observation(obs_space, batch, "bc").items()}
+    labels = torch.tensor(rng("speed-bc").integers(0, policy.num_actions, (1, batch)))
+    labels = labels.to(device)
+    prev, masks = torch.zeros_like(labels), torch.ones(1, batch, device=device)  # (T=1, B)
+
+    def step() -> None:
+        logits, _, _ = policy.sequence_forward(obs, policy.initial_hidden(batch), prev, masks)
+        loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        optimizer.step()
+
+    step()
+    start = time.perf_counter()
+    for _ in range(steps):
+        step()
+    return steps * batch / (time.perf_counter() - start)
+
+
+def eval_rate(cfg, make_agent, workers: int, episodes: int) -> tuple[float, float, float]:
+    """(episodes/s, overhead s, mean steps per episode) of ``evaluation.evaluate`` of
+    ``episodes`` with ``workers`` processes (it hands them out in jobs of 4 episodes)."""
+    from benchmark import config as config_mod
+    from benchmark import evaluation
+
+    per = {"eval.workers": workers, "eval.episodes_per_difficulty": episodes}
+    ticks = Ticks()
+    frame = evaluation.evaluate(config_mod.apply_overrides(cfg, per), TASKS.get(cfg.task),
+                                make_agent, progress=False, on_episodes=ticks)  # fmt: skip
+    return (*ticks.steady(workers), float(frame["num_steps"].mean()))
+
+
+def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
+    """Decisions/s of the rearrange env alone in this process, over the episodes and the
+    decisions that ``record(cfg, ..., episodes, tag=tag, noise=il.demo_noise)`` takes with
+    one recorder (same seeds; the oracle's label, DART's random one with that noise), from
+    the end of the first episode (the env's first renders) to the last."""
+    import gymnasium
+
+    from baselines.trainers.envs import env_kwargs
+    from benchmark.seeding import rng, stable_seed
+
+    task = TASKS.get(cfg.task)
+    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    base, noise, decisions, start = env.unwrapped, cfg.il.demo_noise, 0, 0.0
+    try:
+        for ep in range(episodes):
+            env.reset(seed=stable_seed("demo", cfg.seed, tag, ep))
+            mix, done = rng("dagger-mix", cfg.seed, tag, ep), False
+            while not done:
+                act = base.oracle_action()
+                if noise > 0 and mix.random() < noise:  # as imitation.record draws it
+                    act = base.dart_action(mix)
+                _, _, terminated, truncated, _ = env.step(act)
+                done, decisions = terminated or truncated, decisions + (ep > 0)
+            start = start or time.perf_counter()
+        return decisions / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def ppo_rate(cfg, root: Path) -> tuple[float, float]:
+    """(env steps/s, overhead s) of ``ppo.train_policy`` recording a run under ``root``; the
+    rate from its curve's ``fps`` between its first and last update (needs
+    ``train.log_interval`` 1 and 2 updates or more)."""
+    import pandas as pd
+
+    from baselines.trainers import ppo
+    from benchmark.runs import Run, release_lock
+
+    run, start = Run.open(cfg, root=root), time.perf_counter()
+    try:
+        ppo.train_policy(cfg, run, progress=False)
+    finally:
+        release_lock(run.path)
+    wall = time.perf_counter() - start
+    curve = pd.read_csv(run.path / "curve.csv")
+    first, last = curve.iloc[0], curve.iloc[-1]
+    seconds = last["step"] / last["fps"] - first["step"] / first["fps"]  # fps = step / time
+    rate = float((last["step"] - first["step"]) / seconds)
+    return rate, wall - float(last["step"]) / rate
+
+
+class _Report:
+    """One measurement: rows by name, and the pieces figures share (configs, the demos,
+    imitation sessions), each made once, when a figure first needs it."""
+
+    def __init__(self, scratch: Path, sizes: Sizes):
+        self.scratch, self.sizes, self.rows = scratch, sizes, {}
+        self.nav = mini_config()
+        self._sessions: dict[str, Any] = {}
+
+    def add(self, *args: Any, **kwargs: Any) -> None:
+        row = Row(*args, **kwargs)
+        self.rows.setdefault(row.name, row)
+
+    def env(self, resolution: int = 64) -> float:
+        name = f"env {resolution}px"
+        if name not in self.rows:
+            rate = env_steps_per_s(self.nav, resolution, self.sizes.env_steps)
+            self.add(name, rate, "steps/s", limit_of="(a limit)")
+        return self.rows[name].rate
+
+    def session(self, tag: str):
+        """A fresh EF imitation session (policy, optimizer, spaces) with its own run."""
+        if tag not in self._sessions:
+            from baselines.trainers.common import ImitationSession
+            from benchmark.runs import Run
+
+            run = Run.open(self.nav, root=self.scratch / f"runs-{tag}")
+            self._sessions[tag] = ImitationSession(self.nav, run, progress=False)
+        return self._sessions[tag]
+
+    def demos(self):
+        """The mini demos of ``fig_demos`` (2 recorders; recorded untimed if it did not run)."""
+        from baselines.trainers import demos as demo_io
+        from baselines.trainers import imitation
+
+        root = self.scratch / f"demos-{self.nav.il.record_workers}-proc"
+        if not root.exists():
+            imitation.record(self.nav, root, self.sizes.demo_episodes, tag="demos",
+                             noise=self.nav.il.demo_noise, progress=False)  # fmt: skip
+        return demo_io.load(root, f"fgbench/{self.nav.task}-demos")
+
+    def fig_env(self) -> None:
+        self.env(64)
+        self.env(128)
+
+    def record(self, name: str, cfg, episodes: int, limit: float, limit_of: str,
+               unit: str = "frames/s", **record_kwargs: Any) -> None:  # fmt: skip
+        root = self.scratch / name.replace(" ", "-")
+        rate, overhead, per = record_rate(cfg, root, episodes, **record_kwargs)
+        self.add(name, rate, unit, limit, limit_of, overhead, f"{per:.1f} {unit[:-2]}/episode")
+
+    def fig_demos(self) -> None:
+        env = self.env(64)
+        for workers in (2, 1):
+            cfg = mini_config(overrides=[f"il.record_workers={workers}"])
+            n = max(self.sizes.demo_episodes * workers // 2, 2)
+            self.record(f"demos {workers} proc", cfg, n, workers * env, f"{workers} x env 64px",
+                        tag="demos", noise=cfg.il.demo_noise)  # fmt: skip
+
+    def fig_dagger(self) -> None:
+        env, s, workers = self.env(64), self.session("il"), self.nav.il.record_workers
+        self.record(f"dagger {workers} proc", self.nav, self.sizes.dagger_episodes,
+                    workers * env, f"{workers} x env 64px", tag="dagger1", policy=s.policy,
+                    build=(s.spaces, s.build_kwargs), beta=0.0)  # fmt: skip
+
+    def fig_bc(self) -> None:
+        from baselines.trainers import imitation
+
+        s, il, data = self.session("il"), self.nav.il, self.demos()
+        fit = imitation.fit(s.policy, data, il, seed=self.nav.seed, epochs=1, stage="speed",
+                            progress=False, optimizer=s.optimizer)  # fmt: skip
+        limit = bc_step_rate(s.policy, s.spaces[0], il.batch_episodes, il.lr, self.sizes.bc_steps)
+        step = f"bc step b{il.batch_episodes}"
+        self.add(f"{step} (random frames)", limit, "samples/s", limit_of="(a limit)")
+        self.add("bc fit", fit["samples_per_s"], "samples/s", limit, step)
+
+    def fig_eval(self) -> None:
+        cfg = mini_config(overrides=["eval.splits=rooms/val"])
+        make_agent = self.session("eval").finish()  # a checkpoint of the fresh policy
+        n = self.sizes.eval_episodes  # the same episodes (and steps) for both
+        one, overhead, steps = eval_rate(cfg, make_agent, 1, n)
+        self.add("eval 1 proc", one, "episodes/s", None, "(a limit)", overhead,
+                 f"{steps:.1f} steps/episode")  # fmt: skip
+        two, overhead, steps = eval_rate(cfg, make_agent, 2, n)
+        self.add("eval 2 proc", two, "episodes/s", 2 * one, "2 x eval 1 proc", overhead,
+                 f"{steps:.1f} steps/episode")  # fmt: skip
+
+    def fig_rearrange(self) -> None:
+        cfg = mini_config("rearrange", overrides=["il.record_workers=1"])
+        env = rearrange_env_rate(cfg, self.sizes.rearrange_episodes)
+        self.add("rearrange env 128px", env, "decisions/s", limit_of="(a limit)")
+        self.record("rearrange demos 1 proc", cfg, self.sizes.rearrange_episodes, env,
+                    "rearrange env", unit="decisions/s", tag="demos",
+                    noise=cfg.il.demo_noise)  # fmt: skip
+
+    def fig_ppo(self) -> None:
+        env, base = self.env(64), mini_config(trainer="ppo")
+        total = self.sizes.ppo_updates * base.ppo.num_steps * base.ppo.num_envs
+        for agent in PPO_AGENTS:
+            sets = [f"train.total_steps={total}", "train.log_interval=1"]
+            cfg = mini_config(agent=agent, trainer="ppo", overrides=sets)
+            rate, overhead = ppo_rate(cfg, self.scratch / "ppo")
+            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead)
+
+
+def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads: int = 0,
+            data_dir: str | None = None, progress: bool = True) -> list[Row]:  # fmt: skip
+    """The rows of ``figures`` (names in :data:`FIGURES`), with every limit they are
+    compared with. ``threads``: torch threads of this process meanwhile (0: as they are;
+    recorders and eval workers use 1 each). ``data_dir``: the ``FGBENCH_DATA`` to use
+    (default: a temporary one; pass the current one where subprocesses have run already:
+    a forkserver keeps the environment it started with)."""
+    import torch
+
+    from benchmark import graphics
+    from benchmark.progress import Progress
+
+    figures = check_figures(figures)
+    graphics.require("egl")  # fail before minutes of measuring, as `benchmark run` does
+    if "rearrange" in figures:
+        graphics.require("vulkan")
+    with (
+        tempfile.TemporaryDirectory(prefix="fgbench-speed-") as tmp,
+        mock.patch.dict(os.environ, {"FGBENCH_DATA": data_dir or str(Path(tmp) / "data")}),
+    ):
+        report, before = _Report(Path(tmp), sizes), torch.get_num_threads()
+        bar = Progress(len(figures), "speed", enabled=progress, unit="figure")
+        try:
+            torch.set_num_threads(threads or before)
+            for done, name in enumerate(figures, 1):
+                getattr(report, f"fig_{name}")()
+                bar.update(done, last=name)
+        finally:
+            torch.set_num_threads(before)
+            bar.close()
+    return list(report.rows.values())
