@@ -95,6 +95,20 @@ def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir):
     assert "dagger1" in (run.path / "curve.csv").read_text()
 
 
+def test_fresh_run_ignores_rollouts_left_by_an_earlier_run_of_the_same_id(toy, results_dir):
+    from baselines.trainers import common, dagger
+
+    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})
+    run = Run.open(cfg)
+    stale = common.data_root() / "runs" / run.id / "dagger1"
+    stale.mkdir(parents=True)
+    (stale / "complete.json").write_text(json.dumps({"episodes": 999, "frames": 1}))
+    dagger.train(cfg, run, progress=False)
+    stats = json.loads((stale / "complete.json").read_text())
+    assert stats["episodes"] == 4  # recorded again by this run's policy, not reused
+    assert "record-dagger1" in (run.path / "curve.csv").read_text()
+
+
 def _replay(cfg, data, episodes, *, tag="demos"):
     """Replay the executed actions of ``episodes`` (seeded as recorded) in a fresh env and
     return the views it produced, to compare with the dataset frame by frame."""

@@ -73,7 +73,11 @@ class ImitationSession:
         self.config_dict = config_mod.to_dict(cfg)
         self.ckpt_path = run.path / "checkpoint.pt" if run is not None else None
         self.own_dir = data_root() / "runs" / (run.id if run is not None else "unrecorded")
-        if self.ckpt_path is not None and self.ckpt_path.exists():
+        if self.ckpt_path is None or not self.ckpt_path.exists():
+            # A fresh start (a new or --overwrite'n run): rollouts left by an earlier run of
+            # the same id were made by another policy and must not be aggregated.
+            shutil.rmtree(self.own_dir, ignore_errors=True)
+        else:
             payload = ckpt.load(self.ckpt_path, expect=self.config_dict)
             ckpt.load_policy_state(self.policy, payload["policy"], self.ckpt_path)
             self.optimizer.load_state_dict(payload["optimizer"])
