@@ -41,14 +41,14 @@ PROFILES.register(
                 "train.checkpoint_interval": 100_000,
                 # DAgger (the default trainer of this profile, see ``trainers`` below) of
                 # a feedforward policy (no GRU, no previous action) on single frames:
-                # 2,400 DART-noised oracle demos (25% random non-STOP actions, the oracle
+                # 5,000 DART-noised oracle demos (25% random non-STOP actions, the oracle
                 # labels every state; recorded once by 2 processes, shared by every
-                # agent), BC 3 epochs, then 2 rounds of 800 sampled-policy episodes
-                # (oracle share 0.3, 0.15) with 1-epoch refits. Class-weighted loss,
+                # agent), BC 3 epochs, then one round of 1,000 sampled-policy episodes
+                # (oracle share 0.3) with a 1-epoch refit. Class-weighted loss,
                 # +-4 px random shift of view and goal alike.
                 "il.memory": "none",
                 "il.prev_action_input": False,
-                "il.demos": 2400,
+                "il.demos": 5000,
                 "il.demo_noise": 0.25,
                 "il.class_weighting": "inv_sqrt",
                 "il.shift_px": 4,
@@ -57,8 +57,8 @@ PROFILES.register(
                 "il.bptt": 1,
                 "il.epochs": 3,
                 "il.dagger_epochs": 1,
-                "il.dagger_iterations": 2,
-                "il.dagger_episodes": 800,
+                "il.dagger_iterations": 1,
+                "il.dagger_episodes": 1000,
                 "il.dagger_beta0": 0.3,
                 "il.record_workers": 2,
                 # Evaluation: the rung's held-out scenes and the paper's analog (zero-shot),
