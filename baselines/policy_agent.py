@@ -4,7 +4,8 @@ The evaluator talks to every agent the same way (see ``baselines/reference.py``)
 adapter keeps the recurrent state, the previous action and the goal cache of one
 episode, so that a trained policy is evaluated exactly as it acts in a rollout: the goal
 is encoded once per episode. Greedy by default (the suite's documented evaluation
-protocol); ``deterministic=False`` samples from a generator seeded per episode. Where the
+protocol); ``deterministic=False`` samples (at ``temperature``) from a generator seeded
+per episode. Where the
 task's ``info`` carries an ``action_mask`` (rearrange: the decisions that can change the
 scene), the agent chooses only among the allowed actions.
 """
@@ -40,9 +41,12 @@ def masked_logits(logits: torch.Tensor, mask: np.ndarray | None) -> torch.Tensor
 class PolicyAgent:
     """Wraps a :class:`baselines.policy.Policy` for the evaluator."""
 
-    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0):
+    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0,
+                 temperature: float = 1.0):  # fmt: skip
+        if not temperature > 0:
+            raise ValueError(f"temperature must be > 0, got {temperature}")
         self.policy = policy.eval()
-        self.deterministic = deterministic
+        self.deterministic, self.temperature = deterministic, float(temperature)
         self.seed = seed
         self._hidden = self._prev = self._goal = None
         self._mask = torch.zeros(1)
@@ -63,7 +67,7 @@ class PolicyAgent:
         if self.deterministic:
             action = logits.argmax(-1)
         else:
-            probs = torch.softmax(logits.float().cpu(), -1)
+            probs = torch.softmax(logits.float().cpu() / self.temperature, -1)
             action = torch.multinomial(probs, 1, generator=self._gen).squeeze(1)
         self._hidden, self._goal = out.hidden, out.goal_cache
         self._prev = action.to(self.policy.device)
@@ -75,7 +79,9 @@ class PolicyAgent:
         self._prev = torch.full((1,), int(action), dtype=torch.long, device=self.policy.device)
 
 
-def load_agent(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyAgent:
+def load_agent(
+    path: str | Path, deterministic: bool = True, seed: int = 0, temperature: float = 1.0
+) -> PolicyAgent:
     """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers)."""
     from baselines.agents import build
     from benchmark.registry import load_builtins, resolve_agent
@@ -87,4 +93,4 @@ def load_agent(path: str | Path, deterministic: bool = True, seed: int = 0) -> P
     obs_space, action_space = payload["spaces"]  # gymnasium spaces pickle
     policy = build(spec.name, variant, obs_space, action_space, **payload.get("build_kwargs", {}))
     ckpt.load_policy_state(policy, payload["policy"], path)
-    return PolicyAgent(policy, deterministic=deterministic, seed=seed)
+    return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature)

@@ -124,6 +124,9 @@ class EvalConfig:
     """Episodes per difficulty level and split (paper: 1k per level)."""
     deterministic: bool = True
     """Greedy actions (True) or seeded sampling (False)."""
+    temperature: float = 1.0
+    """Sampling (deterministic=False): the policy's logits are divided by this (< 1 sharpens
+    towards greedy while still breaking the loops greedy decoding falls into)."""
     workers: int = 1
     splits: tuple[str, ...] = ()
     """Override the task's evaluation splits, as 'dataset/split' strings; () = the task's."""

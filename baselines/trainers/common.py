@@ -146,4 +146,4 @@ class ImitationSession:
         if self.run is not None:
             self.run.write_json("imitation.json", {"demo_key": demo_key(self.cfg)})
         return functools.partial(load_agent, str(self.ckpt_path), self.cfg.eval.deterministic,
-                                 self.cfg.seed)  # fmt: skip
+                                 self.cfg.seed, self.cfg.eval.temperature)  # fmt: skip

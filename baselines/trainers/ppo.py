@@ -47,7 +47,7 @@ def train(
     if run is None:
         return lambda: None
     return functools.partial(load_agent, str(run.path / "checkpoint.pt"), cfg.eval.deterministic,
-                             cfg.seed)  # fmt: skip
+                             cfg.seed, cfg.eval.temperature)  # fmt: skip
 
 
 def train_policy(

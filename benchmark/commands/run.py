@@ -129,6 +129,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "il.record_workers": (1, None),
     "eval.episodes_per_difficulty": (1, None),
     "eval.workers": (1, None),
+    "eval.temperature": (1e-3, 100.0),
 }
 
 

@@ -59,3 +59,31 @@ def test_mismatched_goal_space_is_rejected():
     )
     with pytest.raises(ValueError, match="one size"):
         build("ef", "default", space, ACTIONS, device="cpu")
+
+
+def test_policy_agent_temperature_sharpens_sampling_and_masks_apply():
+    import numpy as np
+    import torch
+
+    from baselines.policy_agent import PolicyAgent
+
+    space = nav_observation_space(64)
+    torch.manual_seed(0)
+    policy = build("ef", "default", space, ACTIONS, device="cpu", memory="none", prev_action=False)
+    with torch.no_grad():
+        policy.actor.bias.copy_(torch.tensor([0.0, 1.0, 0.0, 0.0]))
+        policy.actor.weight.zero_()
+    obs = {k: np.zeros(s.shape, dtype=np.uint8) for k, s in space.items()}
+
+    def draws(agent, info, n=200):
+        agent.reset(None, seed=0)
+        return [agent.act(obs, info) for _ in range(n)]
+
+    warm = draws(PolicyAgent(policy, deterministic=False, temperature=1.0), {})
+    cold = draws(PolicyAgent(policy, deterministic=False, temperature=0.05), {})
+    assert 0.3 < np.mean(np.array(warm) == 1) < 0.7 and set(cold) == {1}
+    assert draws(PolicyAgent(policy, deterministic=False), {}) == warm  # seeded per episode
+    masked = {"action_mask": np.array([True, False, True, True])}
+    assert 1 not in draws(PolicyAgent(policy, deterministic=False, temperature=0.05), masked)
+    with pytest.raises(ValueError, match="temperature"):
+        PolicyAgent(policy, temperature=0.0)
