@@ -121,6 +121,24 @@ def test_shift_moves_view_and_goal_alike():
     assert imitation.shift(obs, 0, g) is obs
 
 
+@pytest.mark.parametrize("shape", [(1, 6, 12, 10, 3), (3, 4, 2, 9, 11, 3)])
+def test_shift_is_a_replicate_padded_crop_per_sample(shape):
+    g = torch.Generator().manual_seed(2)
+    x = torch.randint(0, 256, shape, generator=g, dtype=torch.uint8)
+    pad = 3
+    out = imitation.shift({"rgb": x}, pad, torch.Generator().manual_seed(5))["rgb"]
+    offsets = torch.randint(
+        0, 2 * pad + 1, (shape[1], 2), generator=torch.Generator().manual_seed(5)
+    )
+    h, w = shape[-3], shape[-2]
+    for b, (dy, dx) in enumerate(offsets.tolist()):
+        sample = x[:, b].movedim(-1, -3).float()  # (T, ..., 3, H, W)
+        flat = sample.reshape(-1, 3, h, w)
+        padded = torch.nn.functional.pad(flat, (pad, pad, pad, pad), mode="replicate")
+        crop = padded[..., dy : dy + h, dx : dx + w].reshape(sample.shape).movedim(-3, -1)
+        assert torch.equal(out[:, b], crop.to(torch.uint8)), b
+
+
 def test_class_weights_favour_rare_labels():
     labels = torch.tensor([1] * 90 + [0] * 10)
     w = imitation.class_weights(labels, 4, "inv_sqrt")

@@ -231,19 +231,23 @@ def _batch(data, chunks: np.ndarray, bptt: int, device):
 def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict:
     """Random-shift augmentation (DrQ, Kostrikov et al. 2021): each sample's view and goal
     move by the same random (dy, dx) in [-pad, pad], edges replicated. Tensors are
-    (T, B, ..., H, W, 3) uint8; the offset is drawn per batch entry ``b``."""
+    (T, B, ..., H, W, 3) uint8; the offset is drawn per batch entry ``b``. One indexing op
+    per image in uint8: replicate padding + crop = clamped coordinates (~2x faster than a
+    float pad and a crop per sample, bit-identical)."""
     if pad <= 0:
         return images
     b = next(iter(images.values())).shape[1]
-    offsets = torch.randint(0, 2 * pad + 1, (b, 2), generator=gen).tolist()
+    offsets = torch.randint(0, 2 * pad + 1, (b, 2), generator=gen) - pad  # (B, 2): dy, dx
     out = {}
     for key, x in images.items():
         h, w = x.shape[-3], x.shape[-2]
-        flat = x.movedim(-1, -3).flatten(0, -4).float()  # (N, 3, H, W)
-        padded = F.pad(flat, (pad, pad, pad, pad), mode="replicate")
-        padded = padded.reshape(*x.shape[:-3], 3, h + 2 * pad, w + 2 * pad)
-        crops = [padded[:, i, ..., dy : dy + h, dx : dx + w] for i, (dy, dx) in enumerate(offsets)]
-        out[key] = torch.stack(crops, dim=1).movedim(-3, -1).to(torch.uint8)
+        rows = (torch.arange(h)[None] + offsets[:, :1]).clamp_(0, h - 1)  # (B, H)
+        cols = (torch.arange(w)[None] + offsets[:, 1:]).clamp_(0, w - 1)  # (B, W)
+        flat = x.transpose(0, 1).reshape(b, -1, h, w, 3)  # (B, T*..., H, W, 3)
+        bi = torch.arange(b)[:, None, None, None]
+        ti = torch.arange(flat.shape[1])[None, :, None, None]
+        moved = flat[bi, ti, rows[:, None, :, None], cols[:, None, None, :]]
+        out[key] = moved.reshape(b, *x.shape[:1], *x.shape[2:]).transpose(0, 1).contiguous()
     return out
 
 
