@@ -101,3 +101,31 @@ def test_rooms_rung_has_no_hard_bin():
     eps = eval_episodes("rooms", "val", 2, progress=False)
     assert {e["info"]["difficulty"] for e in eps} == {"easy", "medium"}
     assert all(1.5 <= e["info"]["geodesic_distance"] <= 5.0 for e in eps)
+
+
+def _fresh_ef_agent():
+    """A picklable factory of a (seeded, untrained) learned agent, sampling."""
+    import gymnasium
+    import torch
+
+    from baselines.agents import build, nav_observation_space
+    from baselines.policy_agent import PolicyAgent
+
+    torch.manual_seed(0)
+    policy = build("ef", "default", nav_observation_space(32), gymnasium.spaces.Discrete(4),
+                   device="cpu", memory="none", prev_action=False)  # fmt: skip
+    return PolicyAgent(policy, deterministic=False, seed=0)
+
+
+@pytest.mark.parametrize("make_agent", [RandomAgent, _fresh_ef_agent], ids=["random", "ef"])
+def test_one_and_two_workers_give_identical_rows(make_agent):
+    load_builtins()
+    cfg = _cfg("random")
+    cfg.env.eval_max_episode_steps, cfg.eval.episodes_per_difficulty = 30, 2
+    cfg.eval.splits = ("houses/val", "rooms/val")
+    cfg.eval.difficulties = ("easy",)
+    one = evaluate(cfg, TASKS.get("imagenav"), make_agent, progress=False)
+    cfg.eval.workers = 2
+    two = evaluate(cfg, TASKS.get("imagenav"), make_agent, progress=False)
+    assert len(one) == 4
+    pd.testing.assert_frame_equal(one, two)
