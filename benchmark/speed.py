@@ -16,8 +16,10 @@ is compared with a limit (``ratio`` = rate / limit):
   2 (limit: 2 x the 1-worker rate), the same episodes.
 * ``rearrange``: DART-noised oracle decisions at 128 px recorded by 1 recorder, beside the
   env's own rate for the same episodes and decisions.
-* ``ppo``: ``ppo.train_policy`` for EF, late fusion and MF (mini PPO settings); limit env
-  64 px.
+* ``ppo``: ``ppo.train_policy`` for EF, late fusion and MF (mini PPO settings); limits env
+  64 px and the model's own bound: a rollout forward at ``num_envs`` per step plus
+  ``ppo_epoch`` training steps per sample (:func:`ppo_model_bound`); on 2 CPU cores the
+  model, not the env, is what PPO can approach.
 
 Rates are steady-state. Recording and evaluation start processes and build envs (~20 s
 for 2 recorders on a busy 2-core machine): they are timed by their per-episode callbacks
@@ -229,6 +231,38 @@ def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
         env.close()
 
 
+def ppo_model_bound(cfg, steps: int) -> float:
+    """Env steps/s PPO could reach if only its model cost time: per step, one rollout
+    forward at batch ``num_envs`` (per env) and ``ppo_epoch`` BC-style training steps (per
+    sample, at the minibatch's size), for the policy PPO builds (GRU, previous action)."""
+    import gymnasium
+    import torch
+
+    from baselines.agents import build, sample_observation
+    from baselines.trainers.envs import env_kwargs
+    from benchmark.registry import resolve_agent
+
+    task, p = TASKS.get(cfg.task), cfg.ppo
+    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    spaces = (env.observation_space, env.action_space)
+    env.close()
+    spec, variant = resolve_agent(cfg.agent)
+    policy = build(spec.name, variant, *spaces, device="cpu").eval()
+    n = p.num_envs
+    obs = sample_observation(spaces[0], n, "ppo-bound")
+    hidden, prev = policy.initial_hidden(n), torch.zeros(n, dtype=torch.long)
+    masks = torch.ones(n)
+    with torch.no_grad():
+        policy.act(obs, hidden, prev, masks)
+        start = time.perf_counter()
+        for _ in range(steps):
+            policy.act(obs, hidden, prev, masks)
+    forward = steps * n / (time.perf_counter() - start)
+    batch = max(p.num_steps * n // p.num_mini_batch, 1)
+    train = bc_step_rate(policy, spaces[0], batch, p.lr, max(steps // 10, 2))
+    return 1.0 / (1.0 / forward + p.ppo_epoch / train)
+
+
 def ppo_rate(cfg, root: Path) -> tuple[float, float]:
     """(env steps/s, overhead s) of ``ppo.train_policy`` recording a run under ``root``; the
     rate from its curve's ``fps`` between its first and last update (needs
@@ -352,8 +386,11 @@ class _Report:
         for agent in PPO_AGENTS:
             sets = [f"train.total_steps={total}", "train.log_interval=1"]
             cfg = mini_config(agent=agent, trainer="ppo", overrides=sets)
+            bound = ppo_model_bound(cfg, self.sizes.ppo_updates * 10)
+            self.add(f"ppo {agent} model bound", bound, "steps/s", limit_of="(a limit)")
             rate, overhead = ppo_rate(cfg, self.scratch / "ppo")
-            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead)
+            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead,
+                     f"{rate / bound:.2f} of its model bound")  # fmt: skip
 
 
 def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads: int = 0,
