@@ -164,3 +164,23 @@ def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):
     shard0 = demos.load(tmp_path / "d" / "shard-0", "fgbench/imagenav-demos")
     assert torch.equal(shard0.rgb, data.rgb[:first])
     assert torch.equal(_replay(cfg, shard0, [0, 2]), shard0.rgb)
+
+
+def test_same_seed_same_dagger_curve_and_weights(toy, results_dir, tmp_path):
+    """BC + DAgger on CPU are deterministic: the same seed gives the same curve (timing
+    columns aside; the demos are recorded once, then cached) and the same weights."""
+    import pandas as pd
+
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import dagger
+
+    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false", "il.demo_noise": 0.25})
+    runs = []
+    for k in range(2):
+        run = Run.open(cfg, overwrite=k > 0)
+        dagger.train(cfg, run, progress=False)
+        curve = pd.read_csv(run.path / "curve.csv").drop(columns=["frames_per_s", "samples_per_s"])
+        curve = curve[curve.stage != "record-demos"].reset_index(drop=True)  # cached the 2nd time
+        runs.append((curve[sorted(curve.columns)], ckpt.load(run.path / "checkpoint.pt")["policy"]))
+    pd.testing.assert_frame_equal(runs[0][0], runs[1][0])
+    assert all(torch.equal(runs[0][1][k], runs[1][1][k]) for k in runs[0][1])
