@@ -32,7 +32,7 @@ register_agent(
     trainable=False,
 )
 
-# --- learned agents (REFERENCE.md 1; the paper's fusion and ablation tables) ---------
+# --- learned agents (docs/reference.md §1; the paper's fusion and ablation tables) ---
 _COUNT = "baselines.agents:parameter_count"
 register_agent(
     name="baseline",

@@ -1,6 +1,6 @@
 """Visual encoders of the learned agents: FGPrompt's GroupNorm ResNets and their input stage.
 
-The layout follows the released FGPrompt code (REFERENCE.md 1, ``src/resnet.py`` and
+The layout follows the released FGPrompt code (docs/reference.md §1, ``src/resnet.py`` and
 ``src/models.py``): a SpaceToDepth(4x4) stem and a 1x1 convolution, four residual stages of
 widths 32/64/128/256 (x4 for ResNet50's bottlenecks) at strides 1,2,2,2, GroupNorm(16)
 everywhere, then a 3x3 compression convolution whose channel count keeps the flattened
@@ -27,16 +27,16 @@ from torch import Tensor, nn
 
 from benchmark.errors import UnknownNameError
 
-#: REFERENCE.md 1: ResNet(in_ch, 32, ngroups=16, ...); the stem divides H and W by 4.
+#: docs/reference.md §1: ResNet(in_ch, 32, ngroups=16, ...); the stem divides H and W by 4.
 BASE_PLANES = 32
 NGROUPS = 16
 STEM_FACTOR = 4
 #: Stem x4, then three stride-2 stages: 1/32 of the input side (128 px -> 4x4).
 SPATIAL_COMPRESS = 32
-#: REFERENCE.md 1: compression to 32x4x4 = 512 at 128 px (``after_compression_flat_size``).
+#: docs/reference.md §1: compression to 32x4x4 = 512 at 128 px (``after_compression_flat_size``).
 COMPRESSED_SIZE = 512
 
-# name -> (block kind, blocks per stage); REFERENCE.md 1 and ``src/resnet.py``.
+# name -> (block kind, blocks per stage); docs/reference.md §1 and ``src/resnet.py``.
 BACKBONES: dict[str, tuple[str, tuple[int, ...]]] = {
     "resnet9": ("basic", (1, 1, 1, 1)),
     "resnet18": ("basic", (2, 2, 2, 2)),
@@ -80,7 +80,10 @@ class RunningMeanAndVar(nn.Module):
 
 
 class ImageNormalizer(nn.Module):
-    """uint8 NHWC images -> float NCHW, /255, then :class:`RunningMeanAndVar` (REFERENCE.md 1)."""
+    """uint8 NHWC images -> float NCHW, /255, then :class:`RunningMeanAndVar`.
+
+    As the released code does (docs/reference.md §1).
+    """
 
     def __init__(self, n_channels: int = 3):
         super().__init__()
@@ -299,5 +302,5 @@ class ResNetTrunk(nn.Module):
 
 
 def fc_relu(in_features: int, out_features: int) -> nn.Sequential:
-    """The visual/goal embedding head: Linear + ReLU (REFERENCE.md 1: FC 512 -> 128)."""
+    """The visual/goal embedding head: Linear + ReLU (docs/reference.md §1: FC 512 -> 128)."""
     return nn.Sequential(nn.Linear(in_features, out_features), nn.ReLU(True))

@@ -1,6 +1,6 @@
 """Keypoint matchers for skip fusion (FGPrompt-SF), needing no downloaded weights.
 
-The paper matches with SuperPoint + SuperGlue (REFERENCE.md 1: nms 4, threshold 0.005,
+The paper matches with SuperPoint + SuperGlue (docs/reference.md §1: nms 4, threshold 0.005,
 indoor weights, 20 Sinkhorn iterations, keep confidence > 0.8, top 128). This suite cannot:
 their pretrained weights cannot be downloaded here, and the released code has the
 ``Matching`` import commented out, so its SF does not run as released. The paper's own
@@ -36,7 +36,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-#: REFERENCE.md 1 (released ``FeatureMatchingModule``): top 128 matches -> 512 values.
+#: docs/reference.md §1 (released ``FeatureMatchingModule``): top 128 matches -> 512 values.
 TOP_K = 128
 #: Lowe (2004) rejects a match when nearest / second-nearest distance > 0.8.
 RATIO = 0.8

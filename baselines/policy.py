@@ -1,6 +1,6 @@
 """The recurrent actor-critic shared by all learned agents; only its fusion block differs.
 
-Released NavNet layout (REFERENCE.md 1): [fused visual features, previous-action embedding
+Released NavNet layout (docs/reference.md §1): [fused visual features, previous-action embedding
 (32)] -> 2-layer GRU (hidden 128) -> a linear actor over ``action_space.n`` actions and a
 linear critic. As in habitat, the previous action is embedded as ``(a + 1) * mask`` (index 0
 at an episode start) and the GRU state is multiplied by the mask, so an episode start
@@ -37,7 +37,7 @@ from torch.distributions import Categorical
 
 from baselines.fusion import Fusion, GoalCache
 
-#: REFERENCE.md 1: 2-layer GRU, hidden 128; previous-action embedding of size 32.
+#: docs/reference.md §1: 2-layer GRU, hidden 128; previous-action embedding of size 32.
 HIDDEN_SIZE = 128
 NUM_LAYERS = 2
 ACTION_EMBED_SIZE = 32
@@ -62,8 +62,8 @@ class Policy(nn.Module):
         fusion: the agent's fusion block (:mod:`baselines.fusion`).
         num_actions: ``action_space.n`` (4 for navigation).
         prev_action: feed the embedded previous action to the GRU (imitation may drop it).
-        hidden_size: GRU hidden size (REFERENCE.md 1: 128).
-        num_layers: GRU layers (REFERENCE.md 1: 2).
+        hidden_size: GRU hidden size (docs/reference.md §1: 128).
+        num_layers: GRU layers (docs/reference.md §1: 2).
         memory: ``"gru"`` (the paper's recurrent policy) or ``"none"``: a feedforward
             Linear(hidden_size) + ReLU in the GRU's place, each frame on its own (the mini
             imitation protocol's documented deviation, README "The mini protocol"). The

@@ -28,7 +28,7 @@ from benchmark.errors import UnknownNameError, UsageError
 
 @dataclass
 class EnvConfig:
-    """Observation and episode settings (REFERENCE.md 1; DESIGN.md "Tasks")."""
+    """Observation and episode settings (docs/reference.md §1; docs/architecture.md "Tasks")."""
 
     resolution: int = 128
     """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
@@ -44,7 +44,7 @@ class EnvConfig:
     """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
     train_difficulties: tuple[str, ...] = ()
     """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
-    the paper. A curriculum of short goals for CPU-scale imitation (REFERENCE.md 8)."""
+    the paper. A curriculum of short goals for CPU-scale imitation (docs/reference.md §8)."""
     train_scene_repeat_episodes: int = 10
     """Consecutive training episodes drawn from one scene before switching. habitat's
     episode iterator also groups episodes by scene (it switches after
@@ -54,7 +54,7 @@ class EnvConfig:
 
 @dataclass
 class PPOConfig:
-    """PPO / DD-PPO hyper-parameters (FGPrompt's ppo config; REFERENCE.md 1)."""
+    """PPO / DD-PPO hyper-parameters (FGPrompt's ppo config; docs/reference.md §1)."""
 
     lr: float = 2.5e-4
     eps: float = 1e-5

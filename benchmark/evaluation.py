@@ -228,7 +228,7 @@ def evaluate(
         small = [[p[i : i + 4] for i in range(0, len(p), 4)] for p in parts]
         interleaved = [c for group in zip(*small, strict=False) for c in group]
         interleaved += [c for p in small for c in p[len(min(small, key=len)) :]]
-        ctx = mp.get_context("forkserver")  # fork hangs after rendering (REFERENCE.md 7)
+        ctx = mp.get_context("forkserver")  # fork hangs after rendering (docs/reference.md §7)
         with ctx.Pool(workers, _worker_init, (cfg, task, make_agent)) as pool:
             for batch in pool.imap_unordered(_worker_run, interleaved):
                 _collect(batch)

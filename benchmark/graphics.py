@@ -2,7 +2,7 @@
 
 MiniWorld renders with OpenGL on an EGL device; ManiSkill/SAPIEN renders with Vulkan.
 On a CPU-only machine these are Mesa's software drivers (llvmpipe for EGL, lavapipe for
-Vulkan; lavapipe must come from Mesa >= 23, REFERENCE.md 7), on an NVIDIA machine the
+Vulkan; lavapipe must come from Mesa >= 23, docs/reference.md §7), on an NVIDIA machine the
 vendor's drivers - the same code picks whichever is present at run time. When neither
 is found the suite stops with one line naming ``scripts/setup-system.sh``, instead of a
 simulator's traceback from deep inside a worker process.

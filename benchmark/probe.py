@@ -13,7 +13,7 @@ random heading), the agent's fusion block plus a small head is trained to predic
 and scored on the val scenes beside the label priors (the accuracy of always answering the
 training split's most common label). The pairs are rendered once per (dataset, count,
 resolution, seed) and cached, so every variant sees the same data. It is the cheap second
-column of the ablation tables (DESIGN.md "Learning at CPU scale").
+column of the ablation tables (docs/architecture.md "Learning at CPU scale").
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Python's ``hash()`` of a string is salted per process (FGPrompt's released code seeds
 goal views with ``RandomState(abs(hash(episode_id)))`` and so cannot reproduce them;
-REFERENCE.md 1). These helpers hash with BLAKE2b instead, so the same ids and seed give
+docs/reference.md §1). These helpers hash with BLAKE2b instead, so the same ids and seed give
 the same numbers in every process and on every machine.
 
 Example:

@@ -1,8 +1,9 @@
 """Statistics for results: bootstrap confidence intervals and per-difficulty aggregates.
 
-Pure functions over plain arrays and DataFrames. Episode-level intervals use a seeded
-percentile bootstrap; across-seed aggregates (several runs) use rliable's stratified
-bootstrap in the tables code (REFERENCE.md 6).
+Pure functions over plain arrays and DataFrames. Every interval is a seeded percentile
+bootstrap of the mean: over a run's episodes in its summary (``benchmark/reporting.py``)
+and over the pooled episodes of a table row's runs (``benchmark/tables.py``). rliable's
+stratified bootstrap and IQM across seeds are not used yet (docs/reference.md §6).
 
 Example:
     >>> mean, lo, hi = bootstrap_ci([1, 1, 1, 1])

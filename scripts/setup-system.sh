@@ -6,7 +6,7 @@
 #     (libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa).
 #   * ManiSkill 3 (SAPIEN) renders through Vulkan. On a machine without a GPU that means
 #     Mesa's lavapipe driver, which must be Mesa >= 23 (Debian 12's Mesa 22.3 fails with
-#     "failed to find a rendering device"; REFERENCE.md 7). On Debian 12 the newer Mesa
+#     "failed to find a rendering device"; docs/reference.md §7). On Debian 12 the newer Mesa
 #     comes from the bookworm-backports suite, which is added by appending the suite to
 #     the existing Debian sources entry (no new host is written); on Debian 13+ the stock
 #     package is new enough.

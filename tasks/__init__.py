@@ -46,7 +46,7 @@ _TASKS = (
         renderer="vulkan",
         eval_splits=(("tabletop", "val"),),
         train_dataset="tabletop",
-        # The paper's rearrangement baseline is imitation-trained (DAgger; REFERENCE.md 4).
+        # The paper's rearrangement baseline is imitation-trained (DAgger; docs/reference.md §4).
         default_trainer="dagger",
     ),
 )

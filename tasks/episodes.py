@@ -1,6 +1,6 @@
 """ImageNav episodes: samplers, geodesic difficulty bins and ``json.gz`` files.
 
-Episodes use habitat's ImageNav/PointNav field layout (REFERENCE.md 2): ``episode_id``,
+Episodes use habitat's ImageNav/PointNav field layout (docs/reference.md §2): ``episode_id``,
 ``scene_id``, ``start_position`` [x, y, z], ``start_rotation`` and ``goals[0].rotation``
 as quaternions [x, y, z, w] of a yaw about +y (MiniWorld's heading ``dir``; positions in
 MiniWorld coordinates, y up, floor at 0), ``goals[0].position``/``radius`` and
@@ -214,7 +214,8 @@ def ensure_episodes(
     bar = tqdm(total=len(jobs), desc=f"episodes {dataset_name}/{split}", unit="scene",
                disable=not progress)  # fmt: skip
     if workers > 1 and len(jobs) > 1:
-        # spawn/forkserver, never fork: fork hangs once a process has rendered (REFERENCE 7).
+        # spawn/forkserver, never fork: fork hangs once a process has rendered
+        # (docs/reference.md §7).
         with mp.get_context("forkserver").Pool(min(workers, len(jobs))) as pool:
             for n in pool.imap_unordered(_generate_one, jobs):
                 bar.update(1)

@@ -13,7 +13,7 @@ palette of wall/floor textures and a small pool of object types, so textures and
 types repeat across rooms: telling rooms apart needs the details of the goal image
 (which objects, where, which picture), not a room colour.
 
-Datasets (DESIGN.md "Tasks"): ``houses`` (Gibson analog, 3-8 rooms), ``houses-large``
+Datasets (docs/architecture.md "Tasks"): ``houses`` (Gibson analog, 3-8 rooms), ``houses-large``
 (MP3D analog, 8-15 larger rooms) and ``houses-novel`` (HM3D analog: texture, picture and
 object banks that ``houses`` never uses, partly procedurally generated textures).
 """

@@ -2,8 +2,8 @@
 
 Registered in ``tasks/__init__.py`` as ``imagenav`` / ``fgbench/ImageNav-v0``,
 ``imagenav-pano`` / ``fgbench/ImageNavPano-v0`` and ``imagenav-perturbed`` /
-``fgbench/ImageNavPerturbed-v0``. Reward: ZER's (REFERENCE.md 2); measures: habitat's
-(REFERENCE.md 3), with distances geodesic on the occupancy grid (``tasks/geometry.py``).
+``fgbench/ImageNavPerturbed-v0``. Reward: ZER's (docs/reference.md §2); measures: habitat's
+(docs/reference.md §3), with distances geodesic on the occupancy grid (``tasks/geometry.py``).
 
 Example:
     >>> env = ImageNavEnv(dataset="houses", split="val", per_difficulty=1, resolution=32)
@@ -30,7 +30,7 @@ from tasks.world import CAMERA_HEIGHT, FORWARD_STEP, HFOV, TURN_STEP, make_world
 
 STOP, FORWARD, LEFT, RIGHT = 0, 1, 2, 3
 SUCCESS_DISTANCE = 1.0
-"""Success radius in m (ZER / habitat ImageNav, REFERENCE.md 1-3)."""
+"""Success radius in m (ZER / habitat ImageNav, docs/reference.md §1-3)."""
 ANGLE_SUCCESS = math.radians(25.0)
 """ZER's view-match angle threshold."""
 SLACK = -0.01

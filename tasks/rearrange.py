@@ -1,8 +1,8 @@
 """Tabletop rearrangement on ManiSkill3: restore the table shown in the goal image.
 
 The paper transfers FGPrompt to AI2-THOR 1-phase rearrangement (ai2thor-rearrangement 2023);
-iTHOR cannot run here, so this is the same task on a ManiSkill3 tabletop (DESIGN.md,
-"rearrange"). Two layers, in this file:
+iTHOR cannot run here, so this is the same task on a ManiSkill3 tabletop
+(docs/architecture.md "Tasks"). Two layers, in this file:
 
 * :class:`FGBenchRearrangeEnv`, a ManiSkill task (``@register_env("FGBench-Rearrange-v0")``):
   Panda arm, table, a pool of primitive objects, one fixed camera; low-level physics.

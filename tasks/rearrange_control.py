@@ -1,6 +1,6 @@
 """A scripted Cartesian controller that carries out pick and place decisions under physics.
 
-mplib's motion planner segfaults with numpy >= 2 (REFERENCE.md 7), so motions are straight
+mplib's motion planner segfaults with numpy >= 2 (docs/reference.md §7), so motions are straight
 lines of the tool centre point (TCP) with the gripper pointing down: every control step
 moves the TCP target at most ``speed`` metres, solves inverse kinematics for it with
 SAPIEN's Pinocchio model (warm-started from the previous solution) and sends the joint

@@ -1,6 +1,6 @@
 """Rearrangement metrics of ai2thor-rearrangement, adapted to a tabletop (pure functions).
 
-ai2thor-rearrangement (``rearrange/tasks.py::metrics``; REFERENCE.md 4) scores each object
+ai2thor-rearrangement (``rearrange/tasks.py::metrics``; docs/reference.md §4) scores each object
 by an *energy* that is 0 when the object is back in place: with IoU the overlap of the
 object's box now and in the goal ("unshuffled") state,
 

@@ -1,7 +1,7 @@
 """Vectorised navigation envs: one subprocess (and one OpenGL context) per env.
 
 Workers start with ``forkserver`` (``spawn`` where it is missing), never ``fork``: a forked
-child of a process that has rendered hangs in OpenGL (REFERENCE.md 7). ``num_envs=1``
+child of a process that has rendered hangs in OpenGL (docs/reference.md §7). ``num_envs=1``
 with ``asynchronous=False`` gives an in-process ``SyncVectorEnv`` for debugging.
 
 Example:

@@ -4,7 +4,7 @@ Importing this module opens no window; :class:`HouseWorld` does (one hidden pygl
 window, i.e. one OpenGL context on an EGL device, per instance). It checks for EGL first
 (``benchmark.graphics.require_egl``) so a machine without it gets one line naming
 ``scripts/setup-system.sh``. Every texture is registered under an explicit file path
-(``Texture.tex_paths``, REFERENCE.md 7): MiniWorld's own lookup picks a file by name
+(``Texture.tex_paths``, docs/reference.md §7): MiniWorld's own lookup picks a file by name
 pattern only, and cannot load the portraits or our generated textures.
 """
 
@@ -23,9 +23,10 @@ from tasks.geometry import AGENT_RADIUS
 from tasks.houses import HouseSpec, data_dir, miniworld_dir
 
 CAMERA_HEIGHT = 1.25
-"""Camera height (m): habitat's default sensor position, used by ZER/FGPrompt (REFERENCE.md 2)."""
+"""Camera height (m): habitat's default sensor position, used by ZER and FGPrompt
+(docs/reference.md §2)."""
 HFOV = 90.0
-"""Horizontal field of view (deg) of a square image (REFERENCE.md 1)."""
+"""Horizontal field of view (deg) of a square image (docs/reference.md §1)."""
 FORWARD_STEP = 0.25
 TURN_STEP = 30.0
 
@@ -38,7 +39,8 @@ def _miniworld():
         require_egl()
         import pyglet
 
-        pyglet.options["headless"] = True  # before miniworld imports pyglet.gl (REFERENCE 7)
+        # before miniworld imports pyglet.gl (docs/reference.md §7)
+        pyglet.options["headless"] = True
         from miniworld import entity, miniworld, opengl, params
 
         # pyglet 1.5 converts RGB(A) rows to the requested layout with a per-pixel regular
@@ -278,7 +280,7 @@ def make_world(resolution: int):
             """An RGB image (H, W, 3) from a camera at (x, z) and yaw; agent pose unchanged.
 
             For a square image the vertical FOV equals the horizontal one, so MiniWorld's
-            ``cam_fov_y`` is the HFOV (REFERENCE.md 7).
+            ``cam_fov_y`` is the HFOV (docs/reference.md §7).
             """
             agent = self.agent
             saved = (agent.pos, agent.dir, agent.cam_height, agent.cam_pitch, agent.cam_fov_y)

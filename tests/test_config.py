@@ -15,7 +15,7 @@ def base():
 
 def test_paper_defaults_match_reference():
     cfg = base()
-    # REFERENCE.md 1: FGPrompt's PPO settings.
+    # docs/reference.md §1: FGPrompt's PPO settings.
     p = cfg.ppo
     assert (p.lr, p.eps, p.clip_param, p.ppo_epoch, p.num_mini_batch) == (2.5e-4, 1e-5, 0.2, 2, 2)
     assert (p.num_steps, p.value_loss_coef, p.entropy_coef, p.max_grad_norm) == (

@@ -1,4 +1,6 @@
-"""Fusion blocks: the one part in which the learned agents differ (STYLE.md 3).
+"""Fusion blocks: the one part in which the learned agents differ.
+
+One interface, one module per family (docs/architecture.md "Style", rule 3).
 
 A fusion block turns the observation views and the goal image into the feature vector that
 the policy's GRU reads. Every block has the same interface:
@@ -20,7 +22,7 @@ from __future__ import annotations
 
 from torch import Tensor, nn
 
-#: REFERENCE.md 1: visual FC 512 -> 128 and goal FC -> 128 (``goal_embedding_size``).
+#: docs/reference.md §1: visual FC 512 -> 128 and goal FC -> 128 (``goal_embedding_size``).
 EMBED_SIZE = 128
 
 GoalCache = tuple[Tensor, ...]

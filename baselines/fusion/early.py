@@ -3,7 +3,7 @@
 Three ways to combine the two images (paper Table "How to perform early fusion?"):
 
 - ``channel`` (default, 78.9% SR): stack on the channel axis, a 6-channel input; the stem
-  becomes a 1x1 conv 96 -> 32 after SpaceToDepth (REFERENCE.md 1).
+  becomes a 1x1 conv 96 -> 32 after SpaceToDepth (docs/reference.md §1).
 - ``edge`` (54.8%): put them side by side, an H x 2W image.
 - ``stack3d`` (20.5%): stack them on a new depth axis of size 2 and use 3D convolutions.
 

@@ -42,7 +42,7 @@ class LateFusion(Fusion):
         else:
             self.goal_norm = ImageNormalizer(3)
             self.goal_trunk = ResNetTrunk(3, backbone, image_hw)
-        # REFERENCE.md 1 / released NavNet: visual_fc over the V concatenated views.
+        # docs/reference.md §1 / released NavNet: visual_fc over the V concatenated views.
         self.visual_fc = fc_relu(num_views * self.obs_trunk.out_features, EMBED_SIZE)
         self.goal_fc = fc_relu(self.goal_trunk.out_features, EMBED_SIZE)
         self.out_features = 2 * EMBED_SIZE

@@ -1,6 +1,6 @@
 """Mid fusion (FGPrompt-MF): FiLM of the observation ResNet's stages by goal activations.
 
-As the released ``src/midfusion.py`` (REFERENCE.md 1): the observation and the goal each go
+As the released ``src/midfusion.py`` (docs/reference.md §1): the observation and the goal each go
 through their own ResNet; after stage i of the observation network its output x becomes
 ``gamma_i * x + beta_i``, where gamma_i and beta_i are mapped from the goal network's stage-i
 activations. Only the observation features go on to the compression head and the GRU.

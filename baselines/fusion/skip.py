@@ -1,6 +1,6 @@
 """Skip fusion (FGPrompt-SF): late fusion plus the positions of keypoint matches.
 
-The paper (Eq. for ``z_fusion = z_g + z_o + FC(z_k)``; REFERENCE.md 1): the top-k = 128
+The paper (Eq. for ``z_fusion = z_g + z_o + FC(z_k)``; docs/reference.md §1): the top-k = 128
 matches between goal and observation, as normalised (x0, y0, x1, y1), padded with -1, go
 through FC 512 -> 64 + ReLU and join the two late-fusion embeddings. Representations
 (supp. C, Table 2): ``position`` (default, 52.5% SR), ``descriptors`` (each match's mean
@@ -25,7 +25,7 @@ from baselines.fusion.late import LateFusion
 from baselines.matchers import DESCRIPTOR_SIZE, TOP_K, Features, build_matcher
 
 REPRESENTATIONS = ("position", "descriptors", "both")
-#: REFERENCE.md 1: FC 512 -> 64 + ReLU on the match vector.
+#: docs/reference.md §1: FC 512 -> 64 + ReLU on the match vector.
 MATCH_EMBED_SIZE = 64
 #: Memory for memoised match vectors (training mode) before the memo is cleared.
 MEMO_BYTES = 1 << 30

@@ -1,4 +1,9 @@
-"""Trainers, registered in one place. Each entry point is ``train(cfg, run) -> policy``."""
+"""Trainers, registered in one place.
+
+Each entry point is ``train(cfg, run, *, progress=True) -> make_agent``: it trains into the
+run record and returns a picklable factory that rebuilds the trained agent (the evaluation
+``Agent`` protocol) from its checkpoint, for the evaluation workers.
+"""
 
 from __future__ import annotations
 

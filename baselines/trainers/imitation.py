@@ -11,8 +11,8 @@
   labels' marginal: a policy below it has learned something from its inputs.
 * BC = record + fit; DAgger (Ross et al. 2011) = BC, then ``il.dagger_iterations`` rounds
   of {record with the current policy, aggregate, fit}. The paper's rearrangement IL
-  baseline (ai2thor-rearrangement) is DAgger-trained; REFERENCE.md 8 measured that plain
-  BC memorises a few hundred navigation demos.
+  baseline (ai2thor-rearrangement) is DAgger-trained; the probe in docs/reference.md §8
+  found that plain BC memorises a few hundred navigation demos.
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def record(
         if workers == 1:
             stream = _record_shard(*jobs[0])
         else:
-            ctx = mp.get_context("forkserver")  # fork hangs after rendering (REFERENCE.md 7)
+            ctx = mp.get_context("forkserver")  # fork hangs after rendering (docs/reference.md §7)
             queue = ctx.Queue()
             procs = [ctx.Process(target=_record_shard_queued, args=(queue, *j), daemon=True)
                      for j in jobs]  # fmt: skip

@@ -3,7 +3,7 @@
 Reads top to bottom like CleanRL's ``ppo_atari.py``: build envs and policy, resume if a
 checkpoint exists, then loop {collect a rollout, compute GAE, run ``ppo_epoch`` epochs
 over environment-wise mini-batches, log, checkpoint}. The arithmetic lives in
-:mod:`baselines.trainers.ppo_math`; hyper-parameters are FGPrompt's (REFERENCE.md 1,
+:mod:`baselines.trainers.ppo_math`; hyper-parameters are FGPrompt's (docs/reference.md §1,
 ``benchmark/config.py``). Returns a picklable factory of the trained agent for evaluation.
 """
 

@@ -31,7 +31,7 @@ def test_resnet9_layout_matches_the_released_code():
     assert all(m.num_groups == 16 for m in net.modules() if isinstance(m, torch.nn.GroupNorm))
     acts = net.stages(torch.zeros(1, 3, 128, 128))
     assert [tuple(a.shape[-2:]) for a in acts] == [(32, 32), (16, 16), (8, 8), (4, 4)]
-    # Early fusion's 6-channel stem: 1x1 conv 96 -> 32 (REFERENCE.md 1).
+    # Early fusion's 6-channel stem: 1x1 conv 96 -> 32 (docs/reference.md §1).
     assert ResNet(6, "resnet9").stem[1].in_channels == 96
 
 

@@ -77,7 +77,7 @@ def test_generated_houses_are_connected_and_fast():
     t = time.perf_counter()
     grid = OccupancyGrid.build(house)
     grid.field(tuple(grid.navigable_points()[0]))
-    assert time.perf_counter() - t < 3.0  # REFERENCE.md 8's probe took ~3 s per scene
+    assert time.perf_counter() - t < 3.0  # the probe of docs/reference.md §8 took ~3 s per scene
     assert grid.navigable.sum() >= 0.95 * grid.free.sum()
 
 
