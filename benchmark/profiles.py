@@ -27,8 +27,8 @@ PROFILES.register(
         overrides=MappingProxyType(
             {
                 # The small-world rung (`rooms`, 1-2 rooms) with a curriculum of easy
-                # (1.5-3 m) goals, 64x64 (~12x cheaper than 128 px on CPU). README "The
-                # mini navigation protocol" gives each deviation and its measurement.
+                # (1.5-3 m) goals, 64x64 (~12x cheaper than 128 px on CPU). README "The `mini`
+                # protocol and its deviations" gives each deviation and its measurement.
                 "env.resolution": 64,
                 "env.train_dataset": "rooms",
                 "env.train_difficulties": ("easy",),
@@ -78,10 +78,11 @@ PROFILES.register(
         task_overrides=MappingProxyType(
             {
                 # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
-                # 128x128. The navigation recipe, adapted (README, the mini protocol): a feedforward
-                # policy on ~10k DART-noised oracle decisions (15% a random pick when the
-                # hand is empty, a random place when holding; the oracle labels every
-                # state), 8 epochs, +-2 px shift, then one DAgger round of 200 episodes.
+                # 128x128. The navigation recipe, adapted (README, "The `mini` protocol"):
+                # a feedforward policy on ~10k DART-noised oracle decisions (15% a random
+                # pick when the hand is empty, a random place when holding; the oracle
+                # labels every state), 8 epochs, +-2 px shift, then one DAgger round of 200
+                # episodes. Every agent acts among the env's action_mask (README).
                 "rearrange": MappingProxyType(
                     {
                         "env.resolution": 128,

@@ -21,7 +21,7 @@ Every ``info`` (of ``reset`` and ``step``) carries ``action_mask``, a (2G + 1,) 
 of the decisions that can change the scene: picks of occupied cells with the hand empty,
 places on free cells with an object in hand except the cell it was just picked from (an
 undo), and *done*. Agents may act only among them; the suite's learned agents and the
-random agent do (README, the mini protocol): a memoryless policy otherwise repeats a
+random agent do (README, "The `mini` protocol"): a memoryless policy otherwise repeats a
 no-op forever, since a no-op leaves the image unchanged.
 
 Episodes are fixed by ``(split, episode_index, seed)`` through
@@ -502,8 +502,8 @@ class RearrangeEnv(gymnasium.Env):
         return cell if self._object_in(cell) == k else None
 
     def dart_action(self, gen: np.random.Generator) -> int:
-        """A random decision for DART-noised demonstrations (README, the mini protocol): a pick of a
-        random cell when the hand is empty, a place on a random cell when holding."""
+        """A random decision for DART-noised demonstrations (README, "The `mini` protocol"):
+        a pick of a random cell when the hand is empty, a place on a random cell when holding."""
         cell = int(gen.integers(NUM_CELLS))
         return cell if self.held is None else NUM_CELLS + cell
 

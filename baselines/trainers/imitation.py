@@ -253,7 +253,7 @@ def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> di
 
 def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
     """Cross-entropy weights: ``inv_sqrt`` = 1/sqrt(frequency), scaled to mean 1 over the
-    labels; ``none`` = None. Most oracle actions are FORWARD (README, the mini protocol)."""
+    labels; ``none`` = None. Most oracle actions are FORWARD (README, "The `mini` protocol")."""
     if mode == "none":
         return None
     if mode != "inv_sqrt":
