@@ -48,7 +48,7 @@ def bench(session: nox.Session) -> None:
     """pytest-benchmark figures (env steps/s, agent forward/backward, matchers, ...)."""
     _env(session)
     session.run(
-        PY, "-m", "pytest", "tests/benchmarks", "--benchmark-only", "-m", "not gpu",
+        PY, "-m", "pytest", "tests/perf", "--benchmark-only", "-m", "not gpu",
         "-p", "no:cacheprovider", "--benchmark-columns=mean,stddev,ops,rounds",
         *session.posargs, external=True,
     )  # fmt: skip

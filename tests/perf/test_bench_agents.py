@@ -1,6 +1,6 @@
 """CPU benchmarks of the learned agents and the SIFT matchers (pytest-benchmark).
 
-Run with ``pytest tests/benchmarks/test_bench_agents.py --benchmark-only -p no:cacheprovider``.
+Run with ``pytest tests/perf/test_bench_agents.py --benchmark-only -p no:cacheprovider``.
 Agents: one rollout step (eval, no grad, goal cache reused) and one training
 forward+backward (``evaluate_actions`` over 32 samples), batch 32 at the paper's 128x128.
 Matchers: 32 observation/goal pairs at 128 px, the analog of the paper's supp. Table 1

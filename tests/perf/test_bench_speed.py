@@ -1,6 +1,6 @@
 """The speed report's figures (``benchmark/speed.py``) as pytest-benchmarks, at its quick sizes.
 
-Run with ``pytest tests/benchmarks/test_bench_speed.py --benchmark-only -p no:cacheprovider
+Run with ``pytest tests/perf/test_bench_speed.py --benchmark-only -p no:cacheprovider
 < /dev/null`` (stdin closed: ManiSkill must never wait on an asset prompt), or ``nox -s
 bench``. One benchmark per figure, one round: its time is the whole figure's, start-ups
 included; each row's steady rate, its limit and the ratio are in ``extra_info`` and

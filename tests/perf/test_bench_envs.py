@@ -1,6 +1,6 @@
 """Env throughput at 128x128: steps/s with 1 and 2 subprocess workers, and reset time.
 
-Run with ``pytest tests/benchmarks/test_bench_envs.py --benchmark-only``; the steps/s are
+Run with ``pytest tests/perf/test_bench_envs.py --benchmark-only``; the steps/s are
 in ``extra_info`` (and ``benchmark.stats``: one round = ``STEPS`` vector steps).
 """
 

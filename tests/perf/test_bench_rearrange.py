@@ -1,6 +1,6 @@
 """CPU benchmarks of the rearrangement task (pytest-benchmark): decisions/s, physics steps/s.
 
-Run with ``pytest tests/benchmarks/test_bench_rearrange.py --benchmark-only -p no:cacheprovider
+Run with ``pytest tests/perf/test_bench_rearrange.py --benchmark-only -p no:cacheprovider
 < /dev/null`` (stdin closed: ManiSkill must never wait on an asset prompt). One env at the
 paper's 128x128, built once; its build time (including the first render, which compiles
 lavapipe's shaders) is recorded in ``extra_info``. Decisions are oracle decisions, so about
