@@ -22,10 +22,10 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from benchmark.seeding import rng
+from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
 
-STOP, FORWARD, LEFT, RIGHT = 0, 1, 2, 3
-_TURN = math.radians(30.0)
-_STEP = 0.25
+_TURN = math.radians(TURN_STEP)
+_STEP = FORWARD_STEP
 
 
 @runtime_checkable

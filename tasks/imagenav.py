@@ -26,9 +26,9 @@ from benchmark.seeding import rng
 from tasks import episodes as E
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
-from tasks.world import CAMERA_HEIGHT, FORWARD_STEP, HFOV, TURN_STEP, make_world
+from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
+from tasks.world import CAMERA_HEIGHT, HFOV, make_world
 
-STOP, FORWARD, LEFT, RIGHT = 0, 1, 2, 3
 SUCCESS_DISTANCE = 1.0
 """Success radius in m (ZER / habitat ImageNav, docs/reference.md §1-3)."""
 ANGLE_SUCCESS = math.radians(25.0)

@@ -21,14 +21,13 @@ from benchmark.graphics import require_egl
 from benchmark.seeding import rng
 from tasks.geometry import AGENT_RADIUS
 from tasks.houses import HouseSpec, data_dir, miniworld_dir
+from tasks.nav_actions import FORWARD_STEP, TURN_STEP
 
 CAMERA_HEIGHT = 1.25
 """Camera height (m): habitat's default sensor position, used by ZER and FGPrompt
 (docs/reference.md §2)."""
 HFOV = 90.0
 """Horizontal field of view (deg) of a square image (docs/reference.md §1)."""
-FORWARD_STEP = 0.25
-TURN_STEP = 30.0
 
 _mw = None  # the miniworld modules, imported on first use (they need the headless flag)
 
