@@ -116,9 +116,15 @@ def nav_observation_space(size: int = NAV_IMAGE_SIZE, views: int = 1) -> gymnasi
     )
 
 
-def default_device() -> torch.device:
-    """CUDA when present, else CPU; nothing in the suite requires a GPU."""
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+def pick_device(pref: str = "auto", dist_ctx: Any = None) -> torch.device:
+    """'auto' -> CUDA (this rank's local GPU) when present, else CPU; any other value is a
+    torch device string. Nothing in the suite requires a GPU."""
+    if pref == "auto":
+        if torch.cuda.is_available():
+            local = dist_ctx.local_rank if dist_ctx is not None else 0
+            return torch.device("cuda", local)
+        return torch.device("cpu")
+    return torch.device(pref)
 
 
 def _image_geometry(obs_space: gymnasium.spaces.Dict) -> tuple[tuple[int, int], int]:
@@ -172,7 +178,7 @@ def build(
     kwargs = {**VARIANTS[name][variant], **overrides}
     fusion = _FUSION[name](image_hw=image_hw, num_views=views, **kwargs)
     policy = Policy(fusion, int(action_space.n), prev_action=prev_action, memory=memory)
-    return policy.to(default_device() if device is None else torch.device(device))
+    return policy.to(pick_device("auto" if device is None else device))
 
 
 def parameter_count(name: str, variant: str = "default") -> int:

@@ -22,10 +22,11 @@ import gymnasium
 import torch
 
 from baselines import checkpoint as ckpt
+from baselines.agents import pick_device
 from baselines.policy_agent import load_agent
 from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
-from baselines.trainers.envs import env_kwargs, pick_device
+from baselines.trainers.envs import env_kwargs
 from benchmark import config as config_mod
 from benchmark.registry import TASKS, resolve_agent
 from benchmark.runs import atomic_write_json

@@ -13,21 +13,10 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-import torch
 
 from benchmark import config as config_mod
 from benchmark.registry import TaskSpec
 from benchmark.seeding import stable_seed
-
-
-def pick_device(pref: str, dist_ctx: Any = None) -> torch.device:
-    """'auto' -> CUDA (this rank's local GPU) when present, else CPU."""
-    if pref == "auto":
-        if torch.cuda.is_available():
-            local = dist_ctx.local_rank if dist_ctx is not None else 0
-            return torch.device("cuda", local)
-        return torch.device("cpu")
-    return torch.device(pref)
 
 
 def env_kwargs(task: TaskSpec, cfg: config_mod.RunConfig, split: str) -> dict[str, Any]:

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 
 from baselines import checkpoint as ckpt
+from baselines.agents import pick_device
 from baselines.policy_agent import load_agent, obs_to_tensors
 from baselines.trainers import ppo_math as pm
 from baselines.trainers.distributed import (
@@ -27,7 +28,7 @@ from baselines.trainers.distributed import (
     average_gradients,
     sync_running_stats,
 )
-from baselines.trainers.envs import episode_infos, make_vector_env, pick_device
+from baselines.trainers.envs import episode_infos, make_vector_env
 from benchmark import config as config_mod
 from benchmark.progress import Progress
 from benchmark.registry import TASKS, resolve_agent
