@@ -260,7 +260,7 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
     base = RunConfig(**{k: data[k] for k in _IDENTITY})
-    rest = {k: v for k, v in _flatten(data).items() if k.split(".")[0] not in _IDENTITY}
+    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in _IDENTITY}
     return apply_overrides(base, rest)
 
 
@@ -268,11 +268,12 @@ def to_json(cfg: RunConfig) -> str:
     return json.dumps(to_dict(cfg), indent=2, sort_keys=True)
 
 
-def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict as {"section.key": value} (lists, as JSON gives them, as tuples)."""
     flat: dict[str, Any] = {}
     for k, v in data.items():
         if isinstance(v, dict):
-            flat.update(_flatten(v, prefix + k + "."))
+            flat.update(flatten(v, prefix + k + "."))
         else:
             flat[prefix + k] = tuple(v) if isinstance(v, list) else v
     return flat

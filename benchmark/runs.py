@@ -180,8 +180,8 @@ class Run:
         now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
         diff = sorted(
             k
-            for k in set(_flat(stored)) | set(_flat(now))
-            if _flat(stored).get(k) != _flat(now).get(k)
+            for k in set(config_mod.flatten(stored)) | set(config_mod.flatten(now))
+            if config_mod.flatten(stored).get(k) != config_mod.flatten(now).get(k)
         )
         # Evaluation settings act after training: a resumed run may change them (it is then
         # evaluated under the new ones, and config.json says so); anything else must match.
@@ -278,13 +278,3 @@ def release_lock(path: Path) -> None:
 
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-
-
-def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, prefix + k + "."))
-        else:
-            out[prefix + k] = v
-    return out
