@@ -184,16 +184,21 @@ class Run:
             if config_mod.flatten(stored).get(k) != config_mod.flatten(now).get(k)
         )
         # Evaluation settings act after training: a resumed run may change them (it is then
-        # evaluated under the new ones, and config.json says so); anything else must match.
-        training = [k for k in diff if not k.startswith("eval.")]
+        # evaluated under the new ones, and config.json says so), and it may extend its step
+        # budget (train.total_steps, never lowered); anything else must match.
+        steps = "train.total_steps"
+        old_steps = config_mod.flatten(stored).get(steps)
+        longer = steps in diff and (old_steps is None or now["train"]["total_steps"] > old_steps)
+        training = [k for k in diff if not k.startswith("eval.") and not (k == steps and longer)]
         if training:
             raise UsageError(
                 f"cannot resume {self.id}: its recorded config differs in {', '.join(training)}; "
-                "use the same --profile/--set, or --overwrite"
+                "use the same --profile/--set (a larger train.total_steps is allowed), or "
+                "--overwrite"
             )
         if diff:
             self.write_json("config.json", now)
-            print(f"resuming {self.id} with new evaluation settings: {', '.join(diff)}")
+            print(f"resuming {self.id} with new settings: {', '.join(diff)}")
 
     # --- files -----------------------------------------------------------------------
     def read_json(self, name: str) -> Any:

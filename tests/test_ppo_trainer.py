@@ -47,12 +47,11 @@ def test_train_checkpoint_resume(toy, results_dir):
 
     # resume: a longer budget continues from step 32, not from scratch
     longer = toy_cfg(total=64)
-    run.cfg = longer
     before = {k: v.clone() for k, v in payload["policy"].items()}
-    import json
-
-    (run.path / "config.json").write_text(json.dumps(c.to_dict(longer)))
+    with pytest.raises(UsageError, match=r"a larger train\.total_steps is allowed"):
+        Run.open(toy_cfg(total=16), resume=True)  # a budget is never lowered
     ppo.train(longer, Run.open(longer, resume=True), progress=False)
+    assert Run.open(longer, resume=True).read_json("config.json")["train"]["total_steps"] == 64
     after = ckpt.load(run.path / "checkpoint.pt")
     assert after["step"] == 64 and after["update"] == 4
     assert any(not torch.equal(before[k], after["policy"][k]) for k in before)
