@@ -57,7 +57,7 @@ def bench(session: nox.Session) -> None:
 def _available_runs() -> tuple[list[tuple[str, str]], list[str]]:
     """Every (task, agent) pair whose implementation exists, and what was skipped."""
     sys.path.insert(0, str(ROOT))
-    from benchmark.registry import AGENTS, TASKS, TRAINERS, load_builtins
+    from benchmark.core.registry import AGENTS, TASKS, TRAINERS, load_builtins
 
     load_builtins()
     pairs, skipped = [], []

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from types import MappingProxyType as _ro
 
-from benchmark.registry import register_agent
+from benchmark.core.registry import register_agent
 
 # --- reference agents (no training) -------------------------------------------------
 register_agent(

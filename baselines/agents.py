@@ -26,8 +26,8 @@ from baselines.fusion.late import LateFusion
 from baselines.fusion.mid import MidFusion
 from baselines.fusion.skip import SkipFusion
 from baselines.policy import Obs, Policy
-from benchmark.errors import UnknownNameError
-from benchmark.seeding import rng
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.seeding import rng
 
 _ALL = (0, 1, 2, 3)
 # family -> variant -> fusion arguments (paper table in the comment).
@@ -196,7 +196,7 @@ def parameter_count(name: str, variant: str = "default") -> int:
 def sample_observation(obs_space: gymnasium.spaces.Dict, batch_size: int, *seed: object) -> Obs:
     """A batch of uniformly random uint8 observations for ``obs_space`` (tests, benchmarks).
 
-    The numbers come from :func:`benchmark.seeding.rng` of ``seed``, so they are the same in
+    The numbers come from :func:`benchmark.core.seeding.rng` of ``seed``, so they are the same in
     every process.
     """
     gen = rng("sample_observation", *seed)

@@ -4,7 +4,7 @@ A checkpoint is a ``torch.save`` dict with a format tag, the run's identity and 
 config, the policy's state dict and whatever the trainer needs to resume (optimizer,
 step counters, RNG states). Loading checks the tag, the identity and the state-dict
 keys/shapes before anything is applied, so a file from another run, another agent or a
-truncated write is a one-line :class:`~benchmark.errors.UsageError`.
+truncated write is a one-line :class:`~benchmark.core.errors.UsageError`.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from typing import Any
 
 import torch
 
-from benchmark.errors import UsageError
-from benchmark.runs import atomic_write_bytes
+from benchmark.core.errors import UsageError
+from benchmark.core.runs import atomic_write_bytes
 
 FORMAT = "fgbench-checkpoint-v1"
 IDENTITY = ("task", "agent", "trainer")

@@ -25,7 +25,7 @@ import math
 import torch
 from torch import Tensor, nn
 
-from benchmark.errors import UnknownNameError
+from benchmark.core.errors import UnknownNameError
 
 #: docs/reference.md §1: ResNet(in_ch, 32, ngroups=16, ...); the stem divides H and W by 4.
 BASE_PLANES = 32

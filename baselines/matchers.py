@@ -191,7 +191,7 @@ MATCHERS = {"opencv": OpenCVSIFTMatcher, "torch": TorchSIFTMatcher}
 
 def build_matcher(name: str, **kwargs: Any) -> _Matcher:
     """``opencv`` or ``torch`` -> a matcher instance."""
-    from benchmark.errors import UnknownNameError
+    from benchmark.core.errors import UnknownNameError
 
     if name not in MATCHERS:
         raise UnknownNameError("matcher", name, MATCHERS)

@@ -81,7 +81,7 @@ class Policy(nn.Module):
     ):
         super().__init__()
         if memory not in MEMORIES:
-            from benchmark.errors import UnknownNameError
+            from benchmark.core.errors import UnknownNameError
 
             raise UnknownNameError("policy memory", memory, MEMORIES)
         self.memory = memory

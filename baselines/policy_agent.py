@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from baselines import checkpoint as ckpt
-from benchmark.seeding import stable_seed
+from benchmark.core.seeding import stable_seed
 
 
 def obs_to_tensors(obs: dict[str, np.ndarray], device: torch.device) -> dict[str, torch.Tensor]:
@@ -84,7 +84,7 @@ def load_agent(
 ) -> PolicyAgent:
     """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers)."""
     from baselines.agents import build
-    from benchmark.registry import load_builtins, resolve_agent
+    from benchmark.core.registry import load_builtins, resolve_agent
 
     load_builtins()
     path = Path(path)

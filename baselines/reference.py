@@ -21,7 +21,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from benchmark.seeding import rng
+from benchmark.core.seeding import rng
 from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
 
 _TURN = math.radians(TURN_STEP)

@@ -2,7 +2,7 @@
 
 Each subcommand is a module in ``benchmark/commands/`` with ``NAME``, ``HELP``,
 ``add_arguments(parser)`` and ``main(args) -> int``; add new ones to ``COMMANDS``.
-Every user error is printed as one line and exits with code 2 (see ``benchmark.errors``).
+Every user error is printed as one line and exits with code 2 (see ``benchmark.core.errors``).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from benchmark.errors import UsageError
+from benchmark.core.errors import UsageError
 
 COMMANDS = (
     "benchmark.commands.list_cmd",

@@ -21,10 +21,10 @@ from typing import Any
 
 import pandas as pd
 
-from benchmark.config import RunConfig
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.registry import TaskSpec, load_entry_point
-from benchmark.seeding import stable_seed
+from benchmark.core.config import RunConfig
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.registry import TaskSpec, load_entry_point
+from benchmark.core.seeding import stable_seed
 
 #: Navigation's columns (``ImageNavEnv.EVAL_COLUMNS`` plus identity and geodesic start).
 COLUMNS = (

@@ -27,8 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from benchmark.progress import Progress
-from benchmark.seeding import rng, stable_seed
+from benchmark.core.progress import Progress
+from benchmark.core.seeding import rng, stable_seed
 
 HEADS = {"bearing": 8, "distance": 4, "stop": 2}
 MAX_DISTANCE = 4.0
@@ -124,7 +124,7 @@ def probe(agent: str, train: dict, val: dict, *, epochs: int, seed: int, lr: flo
     import gymnasium
 
     from baselines.agents import build, nav_observation_space
-    from benchmark.registry import resolve_agent
+    from benchmark.core.registry import resolve_agent
 
     spec, variant = resolve_agent(agent)
     torch.manual_seed(stable_seed("probe-init", seed, agent))

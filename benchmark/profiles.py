@@ -1,14 +1,14 @@
 """The three run profiles: smoke (CI), mini (CPU-scale reproduction), paper.
 
 A profile is a set of ``--set``-style overrides on top of the paper defaults in
-``benchmark/config.py``; ``paper`` overrides nothing. Register new profiles here.
+``benchmark/core/config.py``; ``paper`` overrides nothing. Register new profiles here.
 """
 
 from __future__ import annotations
 
 from types import MappingProxyType
 
-from benchmark.registry import PROFILES, ProfileSpec
+from benchmark.core.registry import PROFILES, ProfileSpec
 
 PROFILES.register(
     ProfileSpec(

@@ -7,7 +7,7 @@ from typing import Any
 import pandas as pd
 
 from benchmark import stats
-from benchmark.runs import Run
+from benchmark.core.runs import Run
 
 SUMMARY_METRICS = ("success", "spl", "soft_spl", "fixed_strict", "energy_remaining")
 #: Metrics shown as ratios, not percentages (rearrangement's E: energy remaining).

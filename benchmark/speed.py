@@ -42,8 +42,8 @@ from pathlib import Path
 from typing import Any
 from unittest import mock
 
-from benchmark.errors import UnknownNameError
-from benchmark.registry import TASKS, load_entry_point
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.registry import TASKS, load_entry_point
 
 FIGURES = ("env", "demos", "dagger", "bc", "eval", "rearrange", "ppo")
 PPO_AGENTS = ("ef", "baseline", "mf")
@@ -127,7 +127,7 @@ def env_steps_per_s(cfg, resolution: int, steps: int) -> float:
     (``env_kwargs`` of ``cfg``'s training split) at ``resolution``: random non-STOP actions
     (the env's ``dart_action``), resets included, the build and first reset not."""
     from baselines.trainers.envs import env_kwargs
-    from benchmark.seeding import rng, stable_seed
+    from benchmark.core.seeding import rng, stable_seed
 
     task = TASKS.get(cfg.task)
     kwargs = {**env_kwargs(task, cfg, "train"), "resolution": resolution}
@@ -165,7 +165,7 @@ def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
     import torch.nn.functional as F
 
     from baselines.agents import sample_observation
-    from benchmark.seeding import rng
+    from benchmark.core.seeding import rng
 
     policy = copy.deepcopy(policy).train()
     optimizer, device = torch.optim.Adam(policy.parameters(), lr=lr), policy.device
@@ -192,8 +192,8 @@ def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
 def eval_rate(cfg, make_agent, workers: int, episodes: int) -> tuple[float, float, float]:
     """(episodes/s, overhead s, mean steps per episode) of ``evaluation.evaluate`` of
     ``episodes`` with ``workers`` processes (it hands them out in jobs of 4 episodes)."""
-    from benchmark import config as config_mod
     from benchmark import evaluation
+    from benchmark.core import config as config_mod
 
     per = {"eval.workers": workers, "eval.episodes_per_difficulty": episodes}
     ticks = Ticks()
@@ -210,7 +210,7 @@ def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
     import gymnasium
 
     from baselines.trainers.envs import env_kwargs
-    from benchmark.seeding import rng, stable_seed
+    from benchmark.core.seeding import rng, stable_seed
 
     task = TASKS.get(cfg.task)
     env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
@@ -240,7 +240,7 @@ def ppo_model_bound(cfg, steps: int) -> float:
 
     from baselines.agents import build, sample_observation
     from baselines.trainers.envs import env_kwargs
-    from benchmark.registry import resolve_agent
+    from benchmark.core.registry import resolve_agent
 
     task, p = TASKS.get(cfg.task), cfg.ppo
     env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
@@ -270,7 +270,7 @@ def ppo_rate(cfg, root: Path) -> tuple[float, float]:
     import pandas as pd
 
     from baselines.trainers import ppo
-    from benchmark.runs import Run, release_lock
+    from benchmark.core.runs import Run, release_lock
 
     run, start = Run.open(cfg, root=root), time.perf_counter()
     try:
@@ -309,7 +309,7 @@ class _Report:
         """A fresh EF imitation session (policy, optimizer, spaces) with its own run."""
         if tag not in self._sessions:
             from baselines.trainers.common import ImitationSession
-            from benchmark.runs import Run
+            from benchmark.core.runs import Run
 
             run = Run.open(self.nav, root=self.scratch / f"runs-{tag}")
             self._sessions[tag] = ImitationSession(self.nav, run, progress=False)
@@ -402,8 +402,8 @@ def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads
     a forkserver keeps the environment it started with)."""
     import torch
 
-    from benchmark import graphics
-    from benchmark.progress import Progress
+    from benchmark.core import graphics
+    from benchmark.core.progress import Progress
 
     figures = check_figures(figures)
     graphics.require("egl")  # fail before minutes of measuring, as `benchmark run` does

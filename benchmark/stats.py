@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from benchmark.seeding import rng
+from benchmark.core.seeding import rng
 
 DEFAULT_METRICS = ("success", "spl", "soft_spl")
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import stats
-from benchmark.runs import atomic_write_bytes, results_root
+from benchmark.core.runs import atomic_write_bytes, results_root
 
 
 @dataclass(frozen=True)
@@ -139,7 +139,7 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
 
 def _profile_trainer(profile: str, task: str) -> str | None:
     """The trainer a run of ``task`` uses under ``profile`` by default (None: unknown)."""
-    from benchmark.registry import PROFILES, TASKS, load_builtins
+    from benchmark.core.registry import PROFILES, TASKS, load_builtins
 
     load_builtins()
     if profile not in PROFILES.names() or task not in TASKS.names():

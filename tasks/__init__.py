@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import gymnasium
 
-from benchmark.registry import register_task
+from benchmark.core.registry import register_task
 
 _NAV_SPLITS = (("houses", "val"), ("houses-large", "val"), ("houses-novel", "val"))
 

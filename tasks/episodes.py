@@ -30,8 +30,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.seeding import rng
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.seeding import rng
 from tasks.geometry import OccupancyGrid
 from tasks.houses import GENERATOR_VERSION, data_dir, dataset, generate_house, scene_id
 

@@ -2,7 +2,7 @@
 
 A house is a pure-data :class:`HouseSpec` (rooms, doorways, furniture, wall pictures and
 their textures), generated deterministically from ``(dataset, split, index)`` with
-:func:`benchmark.seeding.rng`, so every process and machine builds the same scene. No
+:func:`benchmark.core.seeding.rng`, so every process and machine builds the same scene. No
 OpenGL is needed here: ``tasks/world.py`` turns a spec into a MiniWorld world and
 ``tasks/geometry.py`` into an occupancy grid, from the same numbers.
 
@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from benchmark.errors import UnknownNameError
-from benchmark.seeding import rng
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.seeding import rng
 
 GENERATOR_VERSION = 1
 """Bumped whenever a change alters generated scenes; part of every cache key."""

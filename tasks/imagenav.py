@@ -21,8 +21,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.seeding import rng
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.seeding import rng
 from tasks import episodes as E
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
@@ -155,7 +155,7 @@ class ImageNavEnv(gymnasium.Env):
     def config_kwargs(
         cls, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
     ) -> dict:
-        """Constructor arguments for a run config (``benchmark/config.py``); ``plan`` (from
+        """Constructor arguments for a run config (``benchmark/core/config.py``); ``plan`` (from
         :meth:`eval_plan`) becomes the env's episode list."""
         kwargs = {"dataset": dataset, "split": split, "resolution": cfg.env.resolution}
         if training:
@@ -407,7 +407,7 @@ class ImageNavPerturbedEnv(ImageNavEnv):
     **Task Description:** as :class:`ImageNavEnv`; only the goal camera differs from the
     agent's camera (agents are trained on ``imagenav`` and evaluated here).
 
-    **Randomizations:** per episode, seeded by its id (``benchmark.seeding``): goal camera
+    **Randomizations:** per episode, seeded by its id (``benchmark.core.seeding``): goal camera
     height ~ U(0.8, 1.5) m, pitch ~ U(-5, 5) deg, HFOV ~ U(60, 120) deg (FGPrompt
     ``sensors.yaml``: height 1.25 -0.45/+0.25, pitch +-5, HFOV 60-120; rendered directly at
     that HFOV instead of FGPrompt's 120-deg render and centre crop, the same pinhole image).

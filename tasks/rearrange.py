@@ -25,7 +25,7 @@ random agent do (README, "The `mini` protocol"): a memoryless policy otherwise r
 no-op forever, since a no-op leaves the image unchanged.
 
 Episodes are fixed by ``(split, episode_index, seed)`` through
-:func:`benchmark.seeding.rng`. Splits ``train`` and ``val`` draw from the same shapes and
+:func:`benchmark.core.seeding.rng`. Splits ``train`` and ``val`` draw from the same shapes and
 colours (as ai2thor's splits share object types) but from disjoint random streams, so a
 val layout is a new table arrangement, not a new kind of object.
 
@@ -42,9 +42,9 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.graphics import configure_vulkan_icd, require_vulkan
-from benchmark.seeding import rng, stable_seed
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.graphics import configure_vulkan_icd, require_vulkan
+from benchmark.core.seeding import rng, stable_seed
 from tasks import rearrange_metrics as metrics
 
 # A missing asset then raises (the download fails offline) instead of waiting on stdin,

@@ -42,7 +42,7 @@ def make_vector_env(
             trainers: the observation returned with ``done`` starts the next episode).
         **kwargs: constructor arguments of the env (dataset, split, resolution, ...).
     """
-    from benchmark.registry import TASKS, load_builtins
+    from benchmark.core.registry import TASKS, load_builtins
 
     load_builtins()
     gym_id = TASKS.get(task).gym_id if task in TASKS else task

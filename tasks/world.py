@@ -2,7 +2,7 @@
 
 Importing this module opens no window; :class:`HouseWorld` does (one hidden pyglet
 window, i.e. one OpenGL context on an EGL device, per instance). It checks for EGL first
-(``benchmark.graphics.require_egl``) so a machine without it gets one line naming
+(``benchmark.core.graphics.require_egl``) so a machine without it gets one line naming
 ``scripts/setup-system.sh``. Every texture is registered under an explicit file path
 (``Texture.tex_paths``, docs/reference.md §7): MiniWorld's own lookup picks a file by name
 pattern only, and cannot load the portraits or our generated textures.
@@ -17,8 +17,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from benchmark.graphics import require_egl
-from benchmark.seeding import rng
+from benchmark.core.graphics import require_egl
+from benchmark.core.seeding import rng
 from tasks.geometry import AGENT_RADIUS
 from tasks.houses import HouseSpec, data_dir, miniworld_dir
 from tasks.nav_actions import FORWARD_STEP, TURN_STEP

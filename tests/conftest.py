@@ -33,7 +33,7 @@ def cli(capsys):
 @pytest.fixture
 def toy_task():
     """The test-only toy task, registered for one test and removed afterwards."""
-    from benchmark.registry import TASKS, load_builtins
+    from benchmark.core.registry import TASKS, load_builtins
     from tests.toy_tasks import register_toy
 
     load_builtins()

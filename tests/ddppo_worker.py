@@ -13,8 +13,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import torch
 
-from benchmark import config as c
-from benchmark.registry import load_builtins
+from benchmark.core import config as c
+from benchmark.core.registry import load_builtins
 from tests.toy_tasks import register_toy
 
 

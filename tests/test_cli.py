@@ -7,8 +7,8 @@ import sys
 
 import pytest
 
-from benchmark import graphics
-from benchmark.registry import AGENTS, PROFILES, TASKS, TRAINERS, load_builtins
+from benchmark.core import graphics
+from benchmark.core.registry import AGENTS, PROFILES, TASKS, TRAINERS, load_builtins
 
 
 def assert_one_line_error(code, out, err, *needles):

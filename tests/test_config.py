@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from benchmark import config as c
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.registry import PROFILES, load_builtins
+from benchmark.core import config as c
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.registry import PROFILES, load_builtins
 
 
 def base():

@@ -9,7 +9,13 @@ import pytest
 
 
 @pytest.mark.parametrize(
-    "module", ["benchmark.registry", "benchmark.config", "benchmark.seeding", "benchmark.stats"]
+    "module",
+    [
+        "benchmark.core.registry",
+        "benchmark.core.config",
+        "benchmark.core.seeding",
+        "benchmark.stats",
+    ],
 )
 def test_doctests(module):
     result = doctest.testmod(

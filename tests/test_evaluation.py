@@ -6,9 +6,9 @@ import pandas as pd
 import pytest
 
 from baselines.reference import OracleAgent, RandomAgent
-from benchmark.config import RunConfig
+from benchmark.core.config import RunConfig
+from benchmark.core.registry import TASKS, load_builtins
 from benchmark.evaluation import COLUMNS, evaluate
-from benchmark.registry import TASKS, load_builtins
 
 
 def _cfg(agent: str) -> RunConfig:
@@ -37,9 +37,9 @@ def test_random_agent_rarely_succeeds():
 
 def test_rearrange_through_the_runner():
     """The generic evaluator drives the ManiSkill task: oracle solves, rows carry its metrics."""
-    from benchmark.config import RunConfig, apply_overrides
+    from benchmark.core.config import RunConfig, apply_overrides
+    from benchmark.core.registry import AGENTS, TASKS, load_builtins
     from benchmark.evaluation import evaluate
-    from benchmark.registry import AGENTS, TASKS, load_builtins
 
     load_builtins()
     cfg = apply_overrides(

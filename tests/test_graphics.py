@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from benchmark import graphics
-from benchmark.errors import GraphicsUnavailableError, UsageError
+from benchmark.core import graphics
+from benchmark.core.errors import GraphicsUnavailableError, UsageError
 
 
 @pytest.fixture(autouse=True)

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from benchmark import config as c
-from benchmark.errors import UsageError
-from benchmark.runs import Run
+from benchmark.core import config as c
+from benchmark.core.errors import UsageError
+from benchmark.core.runs import Run
 
 
 @pytest.fixture
@@ -115,8 +115,8 @@ def _replay(cfg, data, episodes, *, tag="demos"):
     import gymnasium
 
     from baselines.trainers.envs import env_kwargs
-    from benchmark.registry import TASKS
-    from benchmark.seeding import stable_seed
+    from benchmark.core.registry import TASKS
+    from benchmark.core.seeding import stable_seed
 
     task = TASKS.get(cfg.task)
     env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
@@ -144,7 +144,7 @@ def test_dart_demos_keep_oracle_labels_and_replay_exactly(toy, tmp_path):
 
 def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):
     from baselines.trainers import demos, imitation
-    from benchmark.registry import load_builtins
+    from benchmark.core.registry import load_builtins
 
     load_builtins()
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))

@@ -17,7 +17,7 @@ from baselines.fusion import Fusion
 from baselines.policy import Policy
 from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
-from benchmark import config as c
+from benchmark.core import config as c
 
 
 def _il(**over) -> c.ImitationConfig:

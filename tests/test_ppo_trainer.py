@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from benchmark import config as c
-from benchmark.errors import UsageError
-from benchmark.runs import Run
+from benchmark.core import config as c
+from benchmark.core.errors import UsageError
+from benchmark.core.runs import Run
 
 
 @pytest.fixture

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from benchmark.errors import DuplicateNameError, NotAvailableError, UnknownNameError
-from benchmark.registry import (
+from benchmark.core.errors import DuplicateNameError, NotAvailableError, UnknownNameError
+from benchmark.core.registry import (
     AGENTS,
     PROFILES,
     TASKS,

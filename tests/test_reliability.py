@@ -10,10 +10,10 @@ import time
 
 import pytest
 
-from benchmark import config as c
 from benchmark.commands.run import RANGES
-from benchmark.errors import UsageError
-from benchmark.runs import Run, release_lock
+from benchmark.core import config as c
+from benchmark.core.errors import UsageError
+from benchmark.core.runs import Run, release_lock
 
 
 def test_every_range_names_a_settable_key():
@@ -49,7 +49,7 @@ def _cfg() -> c.RunConfig:
 def test_a_live_run_is_locked_and_a_dead_one_is_not(results_dir):
     holder = subprocess.Popen(
         [sys.executable, "-c",
-         "import time; from benchmark import config as c; from benchmark.runs import Run;"
+         "import time; from benchmark import config as c; from benchmark.core.runs import Run;"
          "Run.open(c.RunConfig(task='imagenav', agent='oracle', trainer='none', "
          "profile='smoke')); print('ready', flush=True); time.sleep(60)"],
         stdout=subprocess.PIPE, text=True,

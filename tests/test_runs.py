@@ -7,10 +7,10 @@ import json
 import pandas as pd
 import pytest
 
-from benchmark import config as c
 from benchmark import reporting
-from benchmark.errors import UsageError
-from benchmark.runs import Run, atomic_write_bytes, run_id
+from benchmark.core import config as c
+from benchmark.core.errors import UsageError
+from benchmark.core.runs import Run, atomic_write_bytes, run_id
 
 
 def cfg(**over):

@@ -10,11 +10,11 @@ import pandas as pd
 import pytest
 
 from benchmark import stats
-from benchmark.seeding import rng, stable_seed
+from benchmark.core.seeding import rng, stable_seed
 
 
 def test_stable_seed_is_stable_across_processes():
-    code = "from benchmark.seeding import stable_seed; print(stable_seed('houses', 'val', 3))"
+    code = "from benchmark.core.seeding import stable_seed; print(stable_seed('houses', 'val', 3))"
     outs = {
         subprocess.run(
             [sys.executable, "-c", code],

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from benchmark import config as c
 from benchmark import reporting
-from benchmark.runs import Run
+from benchmark.core import config as c
+from benchmark.core.runs import Run
 from benchmark.table_defs import FUSION
 from benchmark.tables import build_all
 

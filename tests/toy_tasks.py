@@ -12,7 +12,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from benchmark.registry import TASKS, TaskSpec
+from benchmark.core.registry import TASKS, TaskSpec
 
 COLOURS = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0]], dtype=np.uint8)
 GYM_ID = "fgbench-test/ToyGoal-v0"

@@ -7,7 +7,7 @@ run record and returns a picklable factory that rebuilds the trained agent (the 
 
 from __future__ import annotations
 
-from benchmark.registry import register_trainer
+from benchmark.core.registry import register_trainer
 
 register_trainer(
     name="ppo",

@@ -27,10 +27,10 @@ from baselines.policy_agent import load_agent
 from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
 from baselines.trainers.envs import env_kwargs
-from benchmark import config as config_mod
-from benchmark.registry import TASKS, resolve_agent
-from benchmark.runs import atomic_write_json
-from benchmark.seeding import stable_seed
+from benchmark.core import config as config_mod
+from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.runs import atomic_write_json
+from benchmark.core.seeding import stable_seed
 
 
 def data_root() -> Path:

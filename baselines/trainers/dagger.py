@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from baselines.trainers import common
-from benchmark import config as config_mod
+from benchmark.core import config as config_mod
 
 
 def train(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True) -> Callable[[], Any]:

@@ -14,8 +14,8 @@ from typing import Any
 
 from baselines.trainers import ppo
 from baselines.trainers.distributed import init_from_env, launched_by_torchrun
-from benchmark import config as config_mod
-from benchmark.errors import UsageError
+from benchmark.core import config as config_mod
+from benchmark.core.errors import UsageError
 
 
 def train(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True) -> Callable[[], Any]:

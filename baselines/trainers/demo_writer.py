@@ -35,7 +35,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from benchmark.errors import UsageError
+from benchmark.core.errors import UsageError
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")  # one bar per command is ours

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from baselines.trainers.demo_writer import FPS, DemoWriter, features
-from benchmark.errors import UsageError
+from benchmark.core.errors import UsageError
 
 __all__ = ["FPS", "DemoTensors", "DemoWriter", "features", "load"]
 

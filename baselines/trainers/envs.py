@@ -14,15 +14,15 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from benchmark import config as config_mod
-from benchmark.registry import TaskSpec
-from benchmark.seeding import stable_seed
+from benchmark.core import config as config_mod
+from benchmark.core.registry import TaskSpec
+from benchmark.core.seeding import stable_seed
 
 
 def env_kwargs(task: TaskSpec, cfg: config_mod.RunConfig, split: str) -> dict[str, Any]:
     """Constructor arguments of ``task``'s env for training on ``split`` (the env class
     maps the run config to its own arguments: ``config_kwargs``)."""
-    from benchmark.registry import load_entry_point
+    from benchmark.core.registry import load_entry_point
 
     env_cls = load_entry_point(task.entry_point)
     kwargs = dict(task.kwargs)
@@ -38,7 +38,7 @@ def make_vector_env(
     task: TaskSpec, cfg: config_mod.RunConfig, *, split: str, num_envs: int, rank: int = 0
 ) -> gymnasium.vector.VectorEnv:
     """``num_envs`` copies of the task in subprocesses (in-process when num_envs == 1)."""
-    from benchmark.registry import load_entry_point
+    from benchmark.core.registry import load_entry_point
     from tasks.vector import make_vector_env as make
 
     kwargs = env_kwargs(task, cfg, split)

@@ -33,11 +33,11 @@ from baselines.policy_agent import PolicyAgent
 from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import env_kwargs
-from benchmark import config as config_mod
-from benchmark.errors import UsageError
-from benchmark.progress import Progress
-from benchmark.registry import TASKS, resolve_agent
-from benchmark.seeding import rng, stable_seed
+from benchmark.core import config as config_mod
+from benchmark.core.errors import UsageError
+from benchmark.core.progress import Progress
+from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.seeding import rng, stable_seed
 
 VAL_FRACTION = 0.1
 
@@ -151,7 +151,7 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
     """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
     success) per episode. ``learner`` = (agent, state_dict, build spec) or None."""
     from baselines.agents import build
-    from benchmark.registry import load_builtins
+    from benchmark.core.registry import load_builtins
 
     load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)
@@ -257,7 +257,7 @@ def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Te
     if mode == "none":
         return None
     if mode != "inv_sqrt":
-        from benchmark.errors import UnknownNameError
+        from benchmark.core.errors import UnknownNameError
 
         raise UnknownNameError("class weighting", mode, ("inv_sqrt", "none"))
     freq = torch.bincount(labels, minlength=num_actions).float() + 1.0

@@ -4,7 +4,7 @@ Reads top to bottom like CleanRL's ``ppo_atari.py``: build envs and policy, resu
 checkpoint exists, then loop {collect a rollout, compute GAE, run ``ppo_epoch`` epochs
 over environment-wise mini-batches, log, checkpoint}. The arithmetic lives in
 :mod:`baselines.trainers.ppo_math`; hyper-parameters are FGPrompt's (docs/reference.md §1,
-``benchmark/config.py``). Returns a picklable factory of the trained agent for evaluation.
+``benchmark/core/config.py``). Returns a picklable factory of the trained agent for evaluation.
 """
 
 from __future__ import annotations
@@ -29,10 +29,10 @@ from baselines.trainers.distributed import (
     sync_running_stats,
 )
 from baselines.trainers.envs import episode_infos, make_vector_env
-from benchmark import config as config_mod
-from benchmark.progress import Progress
-from benchmark.registry import TASKS, resolve_agent
-from benchmark.seeding import stable_seed
+from benchmark.core import config as config_mod
+from benchmark.core.progress import Progress
+from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.seeding import stable_seed
 
 
 def train(

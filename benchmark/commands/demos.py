@@ -6,10 +6,10 @@ import argparse
 import time
 from pathlib import Path
 
-from benchmark import graphics
 from benchmark.commands.run import resolve_config
-from benchmark.errors import UsageError
-from benchmark.registry import TASKS
+from benchmark.core import graphics
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import TASKS
 
 NAME = "demos"
 HELP = "record oracle demonstrations of a task's training split as a LeRobotDataset (v3.0)"
@@ -44,7 +44,7 @@ def main(args: argparse.Namespace) -> int:
     graphics.require(task.renderer)
     from baselines.trainers import demos as demo_io
     from baselines.trainers import imitation
-    from benchmark.runs import atomic_write_json
+    from benchmark.core.runs import atomic_write_json
 
     if out.exists():
         import shutil

@@ -31,7 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     import math
 
-    from benchmark.errors import UsageError
+    from benchmark.core.errors import UsageError
     from tasks import episodes as E
     from tasks.houses import dataset
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from benchmark.registry import (
+from benchmark.core.registry import (
     AGENTS,
     PROFILES,
     TASKS,

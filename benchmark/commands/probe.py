@@ -12,8 +12,8 @@ import argparse
 import shlex
 import sys
 
-from benchmark.errors import UsageError
-from benchmark.registry import AGENTS, load_builtins, resolve_agent
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import AGENTS, load_builtins, resolve_agent
 
 NAME = "probe"
 HELP = "a static test of goal prompting: predict goal bearing/distance/stop from (view, goal)"
@@ -64,7 +64,7 @@ def main(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from benchmark import probe
-    from benchmark.runs import atomic_write_bytes, results_root
+    from benchmark.core.runs import atomic_write_bytes, results_root
 
     progress = not args.no_progress
     train = probe.cached_pairs(args.dataset, "train", args.pairs, args.resolution, args.seed,

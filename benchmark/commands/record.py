@@ -83,7 +83,7 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
     from mcap.writer import Writer
     from tqdm import tqdm
 
-    from benchmark.seeding import stable_seed
+    from benchmark.core.seeding import stable_seed
 
     count = 0
     with open(out, "wb") as f:
@@ -139,13 +139,19 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark.registry import AGENTS, TASKS, load_builtins, load_entry_point, resolve_agent
+    from benchmark.core.registry import (
+        AGENTS,
+        TASKS,
+        load_builtins,
+        load_entry_point,
+        resolve_agent,
+    )
 
     load_builtins()
     spec = TASKS.get(args.task)
     agent_spec, variant = resolve_agent(args.agent)
     if agent_spec.trainable:
-        from benchmark.errors import UsageError
+        from benchmark.core.errors import UsageError
 
         raise UsageError(
             f"record takes a reference agent (random, blind, oracle), not '{args.agent}'"

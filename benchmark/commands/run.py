@@ -13,10 +13,10 @@ import os
 import sys
 import time
 
-from benchmark import config as config_mod
-from benchmark import graphics
-from benchmark.errors import UnknownNameError, UsageError
-from benchmark.registry import (
+from benchmark.core import config as config_mod
+from benchmark.core import graphics
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.registry import (
     AGENTS,
     PROFILES,
     TASKS,
@@ -176,7 +176,7 @@ def _set_aside_if_nothing_to_resume(run, quiet: bool = False) -> None:
     import datetime as dt
     import shutil
 
-    from benchmark.runs import release_lock
+    from benchmark.core.runs import release_lock
 
     try:
         if run.finished or any(run.path.glob("checkpoint*.pt")):
@@ -244,7 +244,7 @@ def main(args: argparse.Namespace) -> int:
     TASKS.load(task.name)
 
     from benchmark import reporting
-    from benchmark.runs import Run, results_root, run_id
+    from benchmark.core.runs import Run, results_root, run_id
 
     if cfg.trainer == "ddppo" and int(os.environ.get("RANK", "0")) != 0:
         # DD-PPO workers other than rank 0 train but record nothing and do not evaluate.

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmark.errors import UsageError
+from benchmark.core.errors import UsageError
 
 NAME = "speed"
 HELP = "each training loop's rate (demos, DAgger, BC, eval, rearrange, PPO) beside its limit"
@@ -73,7 +73,7 @@ def machine(threads: int = 0) -> dict[str, int]:
 def write(rows: Sequence[Any], out_dir: Path, *, sizes: str, command: str,
           threads: int = 0) -> list[Path]:  # fmt: skip
     """``speed.csv`` (the rows plus machine columns) and ``speed.md`` under ``out_dir``."""
-    from benchmark.runs import atomic_write_bytes, git_commit
+    from benchmark.core.runs import atomic_write_bytes, git_commit
 
     info, commit = machine(threads), git_commit()
     csv, md = out_dir / "speed.csv", out_dir / "speed.md"
@@ -99,7 +99,7 @@ def write(rows: Sequence[Any], out_dir: Path, *, sizes: str, command: str,
 
 def main(args: argparse.Namespace) -> int:
     from benchmark import speed
-    from benchmark.runs import results_root
+    from benchmark.core.runs import results_root
 
     figures = speed.check_figures(args.only or speed.FIGURES)  # before anything runs
     if args.threads < 0:

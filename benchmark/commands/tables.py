@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from benchmark.registry import PROFILES, load_builtins
+from benchmark.core.registry import PROFILES, load_builtins
 
 NAME = "tables"
 HELP = "regenerate the paper's tables from recorded runs (ours beside the paper's numbers)"

@@ -6,8 +6,8 @@ import gymnasium
 import pytest
 
 from baselines.agents import VARIANTS, build, nav_observation_space, parameter_count
-from benchmark.errors import UnknownNameError
-from benchmark.registry import AGENTS, load_builtins
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.registry import AGENTS, load_builtins
 
 ACTIONS = gymnasium.spaces.Discrete(4)
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from baselines.matchers import OpenCVSIFTMatcher, TorchSIFTMatcher, build_matcher
-from benchmark.seeding import rng
+from benchmark.core.seeding import rng
 
 SIZE = 128
 SHIFT = (6, 10)  # (dx, dy) of the crop

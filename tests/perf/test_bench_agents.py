@@ -25,7 +25,7 @@ import torch
 
 from baselines.agents import build, nav_observation_space, sample_observation
 from baselines.matchers import OpenCVSIFTMatcher, TorchSIFTMatcher
-from benchmark.seeding import rng
+from benchmark.core.seeding import rng
 
 BATCH = 32
 SIZE = 128

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from benchmark.errors import UnknownNameError, UsageError
+from benchmark.core.errors import UnknownNameError, UsageError
 from tasks import episodes as E
 from tasks.geometry import OccupancyGrid
 from tasks.houses import generate_house

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmark.errors import UnknownNameError
+from benchmark.core.errors import UnknownNameError
 from tasks.houses import DATASETS, bank, generate_house, num_scenes
 
 

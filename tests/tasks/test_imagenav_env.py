@@ -15,7 +15,7 @@ from gymnasium.utils.env_checker import check_env
 
 import tasks  # noqa: F401 - registers the gymnasium ids
 from baselines.reference import OracleAgent
-from benchmark.errors import UnknownNameError, UsageError
+from benchmark.core.errors import UnknownNameError, UsageError
 from tasks import episodes as E
 from tasks.imagenav import (
     FORWARD,

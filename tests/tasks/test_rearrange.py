@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 
-from benchmark import graphics
-from benchmark.errors import GraphicsUnavailableError, UsageError
+from benchmark.core import graphics
+from benchmark.core.errors import GraphicsUnavailableError, UsageError
 from tasks import rearrange_metrics as m
 
 # ManiSkill 3.0.1 calls np.isnan on a torch action every control step (numpy 2 deprecation).
@@ -138,7 +138,7 @@ def test_rearrange_missing_vulkan_is_one_line_error(rearrange, monkeypatch):
 
 def test_rearrange_registered_and_import_stays_cheap():
     code = (
-        "import sys, tasks; from benchmark.registry import TASKS; import gymnasium; "
+        "import sys, tasks; from benchmark.core.registry import TASKS; import gymnasium; "
         "s = TASKS.get('rearrange'); "
         "assert s.renderer == 'vulkan' and s.gym_id == 'fgbench/Rearrange-v0'; "
         "assert s.entry_point == 'tasks.rearrange:RearrangeEnv'; "

@@ -20,7 +20,7 @@ import glob
 import os
 import re
 
-from benchmark.errors import GraphicsUnavailableError
+from benchmark.core.errors import GraphicsUnavailableError
 
 SETUP_HINT = "run 'sudo bash scripts/setup-system.sh' to install Mesa EGL and lavapipe Vulkan"
 _ICD_DIRS = ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d", "/usr/local/share/vulkan/icd.d")

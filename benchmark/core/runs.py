@@ -32,8 +32,8 @@ from typing import Any
 
 import pandas as pd
 
-from benchmark import config as config_mod
-from benchmark.errors import UsageError
+from benchmark.core import config as config_mod
+from benchmark.core.errors import UsageError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = (

@@ -15,7 +15,7 @@ Example:
     >>> reg.get("w9")
     Traceback (most recent call last):
     ...
-    benchmark.errors.UnknownNameError: unknown widget 'w9'; valid widgets: w1
+    benchmark.core.errors.UnknownNameError: unknown widget 'w9'; valid widgets: w1
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Generic, Protocol, TypeVar
 
-from benchmark.errors import DuplicateNameError, NotAvailableError, UnknownNameError
+from benchmark.core.errors import DuplicateNameError, NotAvailableError, UnknownNameError
 
 
 def load_entry_point(entry_point: str) -> Any:

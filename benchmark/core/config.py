@@ -12,7 +12,7 @@ Example:
     >>> apply_overrides(cfg, {"ppo.learning_rate": "1"})
     Traceback (most recent call last):
     ...
-    benchmark.errors.UnknownNameError: unknown --set key 'ppo.learning_rate'; valid --set keys: ...
+    benchmark.core.errors.UnknownNameError: unknown --set key 'ppo.learning_rate'; valid ...
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-from benchmark.errors import UnknownNameError, UsageError
+from benchmark.core.errors import UnknownNameError, UsageError
 
 
 @dataclass
