@@ -49,7 +49,7 @@ def _cfg() -> c.RunConfig:
 def test_a_live_run_is_locked_and_a_dead_one_is_not(results_dir):
     holder = subprocess.Popen(
         [sys.executable, "-c",
-         "import time; from benchmark import config as c; from benchmark.core.runs import Run;"
+         "import time; from benchmark.core import config as c; from benchmark.core.runs import Run;"
          "Run.open(c.RunConfig(task='imagenav', agent='oracle', trainer='none', "
          "profile='smoke')); print('ready', flush=True); time.sleep(60)"],
         stdout=subprocess.PIPE, text=True,
