@@ -103,3 +103,9 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
         atomic_write_bytes(target, object())  # type: ignore[arg-type]
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
+
+
+def test_repo_root_is_the_repository():
+    from benchmark.core.runs import REPO_ROOT
+
+    assert (REPO_ROOT / "pyproject.toml").exists() and (REPO_ROOT / "results" / "paper").is_dir()

@@ -35,7 +35,7 @@ import pandas as pd
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 PACKAGES = (
     "torch", "numpy", "gymnasium", "miniworld", "mani-skill", "sapien", "lerobot",
     "pandas", "opencv-python", "kornia", "mcap", "rliable",
