@@ -32,6 +32,7 @@ temporary directory (episode files too, unless ``data_dir`` is given).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import os
 import tempfile
@@ -40,7 +41,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.registry import TASKS, load_entry_point
@@ -393,6 +393,20 @@ class _Report:
                      f"{rate / bound:.2f} of its model bound")  # fmt: skip
 
 
+@contextlib.contextmanager
+def _env_var(name: str, value: str):
+    """Set environment variable ``name`` for the block, then restore it."""
+    before = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = before
+
+
 def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads: int = 0,
             data_dir: str | None = None, progress: bool = True) -> list[Row]:  # fmt: skip
     """The rows of ``figures`` (names in :data:`FIGURES`), with every limit they are
@@ -411,7 +425,7 @@ def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads
         graphics.require("vulkan")
     with (
         tempfile.TemporaryDirectory(prefix="fgbench-speed-") as tmp,
-        mock.patch.dict(os.environ, {"FGBENCH_DATA": data_dir or str(Path(tmp) / "data")}),
+        _env_var("FGBENCH_DATA", data_dir or str(Path(tmp) / "data")),
     ):
         report, before = _Report(Path(tmp), sizes), torch.get_num_threads()
         bar = Progress(len(figures), "speed", enabled=progress, unit="figure")

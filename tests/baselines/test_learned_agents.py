@@ -84,6 +84,14 @@ def test_policy_agent_temperature_sharpens_sampling_and_masks_apply():
     assert 0.3 < np.mean(np.array(warm) == 1) < 0.7 and set(cold) == {1}
     assert draws(PolicyAgent(policy, deterministic=False), {}) == warm  # seeded per episode
     masked = {"action_mask": np.array([True, False, True, True])}
-    assert 1 not in draws(PolicyAgent(policy, deterministic=False, temperature=0.05), masked)
+    # cold sampling would always pick 1; masked, it spreads over the allowed (equal) logits
+    assert set(draws(PolicyAgent(policy, deterministic=False, temperature=0.05), masked)) == {
+        0,
+        2,
+        3,
+    }
+    greedy = PolicyAgent(policy)
+    greedy.reset(None, seed=0)
+    assert greedy.act(obs, {}) == 1 and greedy.act(obs, masked) != 1
     with pytest.raises(ValueError, match="temperature"):
         PolicyAgent(policy, temperature=0.0)
