@@ -1,10 +1,11 @@
 """Evaluate an agent on a task's evaluation splits: one row per episode.
 
-The task's env class says what to evaluate: ``eval_plan(dataset, split, per_level)`` lists
-the episodes (navigation: ``tasks.episodes.eval_episodes``, generated deterministically if
-missing, ``cfg.eval.episodes_per_difficulty`` per difficulty), each with its ``reset``
-options; ``config_kwargs`` builds the env from the run config; ``EVAL_COLUMNS`` are the
-metrics copied from the last ``info`` of an episode into its row. Each episode is
+The task contract (``tasks/contract.py``) says what to evaluate: ``eval_plan(dataset,
+split, per_level)`` lists the episodes (navigation: ``tasks.episodes.eval_episodes``,
+generated deterministically if missing, ``cfg.eval.episodes_per_difficulty`` per
+difficulty), each with its ``reset`` options; the env is built by ``contract.make`` as for
+training; ``METRICS`` are the columns of a row, copied from the last ``info`` of the
+episode (or from its plan entry) and typed by their kind. Each episode is
 reset with the seed ``stable_seed(cfg.seed, task, dataset, split, episode_id)``, so rows do
 not depend on the order episodes run in or on the number of workers: episodes are run
 grouped by scene (a scene switch rebuilds the MiniWorld world) and put back in order.
@@ -17,7 +18,7 @@ import multiprocessing as mp
 import pickle
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import pandas as pd
 
@@ -25,16 +26,19 @@ from benchmark.core.config import RunConfig
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.registry import TaskSpec, load_entry_point
 from benchmark.core.seeding import stable_seed
+from tasks import contract
 
-#: Navigation's columns (``ImageNavEnv.EVAL_COLUMNS`` plus identity and geodesic start).
-COLUMNS = (
-    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control", "success", "spl",
-    "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
-    "collisions", "return", "geodesic_distance", "path_length", "seed",
-)  # fmt: skip
-_IDENTITY = ("task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control")
 #: Controls a learned agent can be evaluated under (``eval.controls``).
 CONTROLS = ("shuffled-goal",)
+
+
+class TaskRef(NamedTuple):
+    """What workers need of a ``TaskSpec`` (whose kwargs mappingproxy does not pickle)."""
+
+    name: str
+    entry_point: str
+    gym_id: str
+    kwargs: dict
 
 
 def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
@@ -83,7 +87,7 @@ def _plan(cfg: RunConfig, entry_point: str, dataset: str, split: str) -> list[di
     return cls.eval_plan(dataset, split, per, difficulties=cfg.eval.difficulties)
 
 
-def shuffled_goals(cfg: RunConfig, task: tuple, dataset: str, split: str, plan) -> list:
+def shuffled_goals(cfg: RunConfig, task: TaskRef, dataset: str, split: str, plan) -> list:
     """The shuffled-goal control's goal image for each episode of ``plan``: the goal of
     the episode half the list away, moved on until it comes from another scene (so the
     donor goal never shows the episode's own scene). Deterministic from the plan alone."""
@@ -110,14 +114,11 @@ def shuffled_goals(cfg: RunConfig, task: tuple, dataset: str, split: str, plan) 
     return [goals[j] for j in donors]
 
 
-def _make_env(cfg: RunConfig, task: tuple, dataset: str, split: str, episodes):
-    _, entry_point, task_kwargs = task
-    cls = load_entry_point(entry_point)
-    extra = cls.config_kwargs(cfg, dataset=dataset, split=split, training=False, plan=episodes)
-    return cls(**{**task_kwargs, **extra})
+def _make_env(cfg: RunConfig, task: TaskRef, dataset: str, split: str, episodes):
+    return contract.make(task, cfg, dataset=dataset, split=split, training=False, plan=episodes)
 
 
-def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
+def _run_jobs(state: dict, cfg, task: TaskRef, make_agent, jobs) -> list[dict]:
     """Run (dataset, split, index, seed) jobs, keeping one env per split in ``state``."""
     rows = []
     for dataset, split, index, seed, goal in jobs:
@@ -126,7 +127,7 @@ def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
             for old in [k for k in state if isinstance(k, tuple)]:
                 state.pop(old).close()
             state.pop("plan", None)
-            state["plan"] = _plan(cfg, task[1], dataset, split)
+            state["plan"] = _plan(cfg, task.entry_point, dataset, split)
             state[key] = _make_env(cfg, task, dataset, split, state["plan"])
         if "agent" not in state:
             state["agent"] = make_agent()
@@ -136,7 +137,7 @@ def _run_jobs(state: dict, cfg, task: tuple, make_agent, jobs) -> list[dict]:
     return rows
 
 
-def _worker_init(cfg, task: tuple, make_agent) -> None:
+def _worker_init(cfg, task: TaskRef, make_agent) -> None:
     import torch
 
     torch.set_num_threads(1)  # the workers share the cores: no oversubscription
@@ -173,13 +174,13 @@ def evaluate(
             comes back (``benchmark/speed.py`` times evaluation by it).
 
     Returns:
-        One row per episode (columns :data:`COLUMNS`), ordered by split, difficulty and
-        episode; identical for the same ``cfg`` whatever the number of workers.
+        One row per episode (columns ``tasks.contract.columns`` of the task), ordered by
+        split, difficulty and episode; identical for the same ``cfg`` whatever the number
+        of workers.
     """
     from tqdm import tqdm
 
-    # A plain tuple: TaskSpec.kwargs is a mappingproxy, which cannot be pickled to workers.
-    task = (task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
+    task = TaskRef(task_spec.name, task_spec.entry_point, task_spec.gym_id, dict(task_spec.kwargs))
     if control and control not in CONTROLS:
         raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
     jobs, meta = [], {}
@@ -234,7 +235,7 @@ def evaluate(
                 _collect(batch)
     bar.close()
     by_key = {r["_key"]: r for r in rows}
-    metric_cols = load_entry_point(task_spec.entry_point).EVAL_COLUMNS
+    cls = load_entry_point(task_spec.entry_point)
     out = []
     for dataset, split, index, seed, _ in jobs:
         ep, _ = meta[(dataset, split, index)]
@@ -242,16 +243,9 @@ def evaluate(
         row = {"task": task_spec.name, "dataset": dataset, "split": split,
                "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
                "scene_id": ep["scene_id"], "control": control}  # fmt: skip
-        for col in metric_cols:
-            v = r.get(col, float("nan"))
-            row[col] = int(v) if col in _INTEGER else float(v)
-        if "geodesic_distance" in ep["info"]:
-            row["geodesic_distance"] = float(ep["info"]["geodesic_distance"])
+        for m in cls.METRICS:
+            v = (ep["info"] if m.source == "plan" else r).get(m.name, float("nan"))
+            row[m.name] = int(v) if m.kind == "count" else float(v)
         row["seed"] = int(seed)
         out.append(row)
-    columns = list(COLUMNS) if "spl" in metric_cols else [*_IDENTITY, *metric_cols, "seed"]
-    return pd.DataFrame(out, columns=columns)
-
-
-_INTEGER = ("num_steps", "collisions", "num_decisions", "num_misplaced_start",
-            "num_physics_steps")  # fmt: skip
+    return pd.DataFrame(out, columns=contract.columns(cls))

@@ -1,7 +1,10 @@
 """The three run profiles: smoke (CI), mini (CPU-scale reproduction), paper.
 
 A profile is a set of ``--set``-style overrides on top of the paper defaults in
-``benchmark/core/config.py``; ``paper`` overrides nothing. Register new profiles here.
+``benchmark/core/config.py``; ``paper`` overrides nothing. ``overrides`` reach every task,
+``env_overrides`` the tasks of one env section (``NavEnvConfig``: the navigation tasks,
+``tasks/configs.py``), ``task_overrides`` one task; each key is checked against every task
+it reaches when the profile is registered. Register new profiles here.
 """
 
 from __future__ import annotations
@@ -26,15 +29,9 @@ PROFILES.register(
         ),
         overrides=MappingProxyType(
             {
-                # The small-world rung (`rooms`, 1-2 rooms) with a curriculum of easy
-                # (1.5-3 m) goals, 64x64 (~12x cheaper than 128 px on CPU). README "The `mini`
-                # protocol and its deviations" gives each deviation and its measurement.
+                # 64x64 (~12x cheaper than 128 px on CPU). README "The `mini` protocol and
+                # its deviations" gives each deviation and its measurement.
                 "env.resolution": 64,
-                "env.train_dataset": "rooms",
-                "env.train_difficulties": ("easy",),
-                "env.max_episode_steps": 40,
-                "env.eval_max_episode_steps": 100,
-                "env.train_episodes_per_scene": 150,
                 # PPO, if asked for with --trainer ppo: 1M steps (the paper: 500M).
                 "ppo.num_envs": 2,
                 "train.total_steps": 1_000_000,
@@ -72,6 +69,21 @@ PROFILES.register(
                 "eval.workers": 2,
             }
         ),
+        env_overrides=MappingProxyType(
+            {
+                # Navigation: the small-world rung (`rooms`, 1-2 rooms) with a curriculum of
+                # easy (1.5-3 m) goals.
+                "NavEnvConfig": MappingProxyType(
+                    {
+                        "env.train_dataset": "rooms",
+                        "env.train_difficulties": ("easy",),
+                        "env.max_episode_steps": 40,
+                        "env.eval_max_episode_steps": 100,
+                        "env.train_episodes_per_scene": 150,
+                    }
+                )
+            }
+        ),
         trainers=MappingProxyType(
             {t: "dagger" for t in ("imagenav", "imagenav-pano", "imagenav-perturbed")}
         ),
@@ -86,11 +98,6 @@ PROFILES.register(
                 "rearrange": MappingProxyType(
                     {
                         "env.resolution": 128,
-                        "env.max_episode_steps": 200,
-                        "env.eval_max_episode_steps": 200,
-                        "env.train_dataset": "houses",
-                        "env.train_difficulties": (),
-                        "env.train_episodes_per_scene": 500,
                         "il.demos": 1600,
                         "il.demo_noise": 0.15,
                         "il.class_weighting": "none",
@@ -119,11 +126,6 @@ PROFILES.register(
         overrides=MappingProxyType(
             {
                 "env.resolution": 64,
-                "env.max_episode_steps": 40,
-                # hard episodes need ~55 oracle steps: a lower cap would fail them
-                "env.eval_max_episode_steps": 100,
-                "env.train_episodes_per_scene": 30,
-                "env.train_scenes": 4,
                 "ppo.num_envs": 2,
                 "ppo.num_steps": 16,
                 "train.total_steps": 64,
@@ -134,6 +136,19 @@ PROFILES.register(
                 "il.epochs": 1,
                 "il.dagger_iterations": 1,
                 "il.dagger_episodes": 2,
+            }
+        ),
+        env_overrides=MappingProxyType(
+            {
+                "NavEnvConfig": MappingProxyType(
+                    {
+                        "env.max_episode_steps": 40,
+                        # hard episodes need ~55 oracle steps: a lower cap would fail them
+                        "env.eval_max_episode_steps": 100,
+                        "env.train_episodes_per_scene": 30,
+                        "env.train_scenes": 4,
+                    }
+                )
             }
         ),
     )

@@ -7,17 +7,20 @@ from typing import Any
 import pandas as pd
 
 from benchmark import stats
+from benchmark.core.registry import TASKS, load_entry_point
 from benchmark.core.runs import Run
+from tasks import contract
 
-SUMMARY_METRICS = ("success", "spl", "soft_spl", "fixed_strict", "energy_remaining")
-#: Metrics shown as ratios, not percentages (rearrangement's E: energy remaining).
-RATIO_METRICS = ("energy_remaining",)
+
+def _task_class(task: str) -> type:
+    return load_entry_point(TASKS.get(task).entry_point)
 
 
 def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) -> dict[str, Any]:
-    """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished)."""
+    """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished); the
+    summary metrics are the task contract's (``tasks/contract.py``)."""
     run.write_episodes(episodes)
-    metrics = [m for m in SUMMARY_METRICS if m in episodes.columns]
+    metrics = list(contract.summary_metrics(_task_class(run.cfg.task)))
     by = ("dataset", "split", "control") if "control" in episodes.columns else ("dataset", "split")
     table = stats.aggregate(episodes, metrics=metrics, by=by, seed=run.cfg.seed)
     summary = {
@@ -37,13 +40,14 @@ def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) 
 
 def summary_frame(summary: dict[str, Any]) -> pd.DataFrame:
     """A printable frame: one row per (dataset, split, difficulty), metrics as 'mean [CI]'."""
+    ratios = contract.ratio_metrics(_task_class(summary["task"]))
     rows = []
     for agg in summary["aggregates"]:
         row = {k: agg[k] for k in ("dataset", "split", "difficulty", "episodes") if k in agg}
         if agg.get("control"):  # e.g. shuffled-goal: the agent with another episode's goal
             row["split"] = f"{row['split']} ({agg['control']})"
         for m in summary["metrics"]:
-            scale, digits = (1.0, 2) if m in RATIO_METRICS else (100.0, 1)
+            scale, digits = (1.0, 2) if m in ratios else (100.0, 1)
             row[m.upper()] = stats.format_ci(
                 agg[m], agg[f"{m}_lo"], agg[f"{m}_hi"], scale=scale, digits=digits
             )

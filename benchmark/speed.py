@@ -207,13 +207,11 @@ def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
     decisions that ``record(cfg, ..., episodes, tag=tag, noise=il.demo_noise)`` takes with
     one recorder (same seeds; the oracle's label, DART's random one with that noise), from
     the end of the first episode (the env's first renders) to the last."""
-    import gymnasium
-
-    from baselines.trainers.envs import env_kwargs
+    from baselines.trainers.envs import make_env
     from benchmark.core.seeding import rng, stable_seed
 
     task = TASKS.get(cfg.task)
-    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    env = make_env(task, cfg)
     base, noise, decisions, start = env.unwrapped, cfg.il.demo_noise, 0, 0.0
     try:
         for ep in range(episodes):
@@ -235,15 +233,14 @@ def ppo_model_bound(cfg, steps: int) -> float:
     """Env steps/s PPO could reach if only its model cost time: per step, one rollout
     forward at batch ``num_envs`` (per env) and ``ppo_epoch`` BC-style training steps (per
     sample, at the minibatch's size), for the policy PPO builds (GRU, previous action)."""
-    import gymnasium
     import torch
 
     from baselines.agents import build, sample_observation
-    from baselines.trainers.envs import env_kwargs
+    from baselines.trainers.envs import make_env
     from benchmark.core.registry import resolve_agent
 
     task, p = TASKS.get(cfg.task), cfg.ppo
-    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    env = make_env(task, cfg)
     spaces = (env.observation_space, env.action_space)
     env.close()
     spec, variant = resolve_agent(cfg.agent)

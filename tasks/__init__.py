@@ -2,7 +2,9 @@
 
 Every task is registered twice: in the suite's registry (short name used by
 ``benchmark run --task``) and with gymnasium (``gymnasium.make("fgbench/ImageNav-v0")``).
-Entry points are lazy strings, so importing this package imports no simulator.
+Entry points are lazy strings, so importing this package imports no simulator. Each
+task's env class implements the task contract (``tasks/contract.py``); its ``env`` section
+of the run config is ``env_config`` (``tasks/configs.py``).
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import gymnasium
 
 from benchmark.core.registry import register_task
 
+_NAV_ENV = "tasks.configs:NavEnvConfig"
 _NAV_SPLITS = (("houses", "val"), ("houses-large", "val"), ("houses-novel", "val"))
 
 _TASKS = (
@@ -21,6 +24,7 @@ _TASKS = (
         description="ImageNav on procedural MiniWorld houses: 1 RGB camera, goal at the goal pose",
         renderer="egl",
         eval_splits=_NAV_SPLITS,
+        env_config=_NAV_ENV,
     ),
     dict(
         name="imagenav-pano",
@@ -29,6 +33,7 @@ _TASKS = (
         description="panoramic ImageNav: front/left/right/back cameras, goal = front view",
         renderer="egl",
         eval_splits=_NAV_SPLITS,
+        env_config=_NAV_ENV,
     ),
     dict(
         name="imagenav-perturbed",
@@ -37,6 +42,7 @@ _TASKS = (
         description="ImageNav, perturbed goal camera: height U(0.8,1.5) m, pitch +-5, HFOV 60-120",
         renderer="egl",
         eval_splits=(("houses", "val"),),
+        env_config=_NAV_ENV,
     ),
     dict(
         name="rearrange",
@@ -45,7 +51,7 @@ _TASKS = (
         description="ManiSkill3 tabletop rearrangement: Panda restores the goal image's layout",
         renderer="vulkan",
         eval_splits=(("tabletop", "val"),),
-        train_dataset="tabletop",
+        env_config="tasks.configs:RearrangeEnvConfig",
         # The paper's rearrangement baseline is imitation-trained (DAgger; docs/reference.md §4).
         default_trainer="dagger",
     ),

@@ -24,6 +24,7 @@ from gymnasium import spaces
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.seeding import rng
 from tasks import episodes as E
+from tasks.contract import Metric
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
 from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
@@ -144,11 +145,13 @@ class ImageNavEnv(gymnasium.Env):
         self._fields = GeodesicCache()
         self.episode: dict | None = None
 
-    # --- the suite's runner -----------------------------------------------------------
-    SUMMARY_METRICS = ("success", "spl", "soft_spl")
-    EVAL_COLUMNS = (
-        "success", "spl", "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success",
-        "num_steps", "collisions", "return", "path_length",
+    # --- the task contract (tasks/contract.py) ---------------------------------------
+    METRICS = (
+        Metric("success", "rate", summary=True), Metric("spl", "rate", summary=True),
+        Metric("soft_spl", "rate", summary=True), Metric("distance_to_goal"),
+        Metric("angle_to_goal"), Metric("angle_success", "rate"), Metric("num_steps", "count"),
+        Metric("collisions", "count"), Metric("return"),
+        Metric("geodesic_distance", source="plan"), Metric("path_length"),
     )  # fmt: skip
 
     @classmethod

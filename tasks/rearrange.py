@@ -46,6 +46,7 @@ from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.graphics import configure_vulkan_icd, require_vulkan
 from benchmark.core.seeding import rng, stable_seed
 from tasks import rearrange_metrics as metrics
+from tasks.contract import Metric
 
 # A missing asset then raises (the download fails offline) instead of waiting on stdin,
 # and SAPIEN's Vulkan loader is pointed at lavapipe before SAPIEN first loads it.
@@ -335,20 +336,23 @@ class RearrangeEnv(gymnasium.Env):
         self.done_action = 2 * NUM_CELLS
         self._seed, self._live = 0, False
 
-    # --- the suite's runner ---------------------------------------------------------
-    SUMMARY_METRICS = ("success", "fixed_strict", "energy_remaining")
-    EVAL_COLUMNS = (
-        "success", "fixed_strict", "energy_remaining", "energy_start", "energy_end",
-        "num_decisions", "num_misplaced_start", "num_physics_steps", "return",
+    # --- the task contract (tasks/contract.py) -------------------------------------
+    METRICS = (
+        Metric("success", "rate", summary=True), Metric("fixed_strict", "rate", summary=True),
+        Metric("energy_remaining", "ratio", summary=True), Metric("energy_start"),
+        Metric("energy_end"), Metric("num_decisions", "count"),
+        Metric("num_misplaced_start", "count"), Metric("num_physics_steps", "count"),
+        Metric("return"),
     )  # fmt: skip
 
     @classmethod
     def config_kwargs(
         cls, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
     ) -> dict:
-        """Constructor arguments for a run config (the decision limit is the task's own)."""
+        """Constructor arguments for a run config (``tasks.configs.RearrangeEnvConfig``)."""
         del training, plan
-        return {"resolution": cfg.env.resolution, "split": split, "dataset": dataset}
+        return {"resolution": cfg.env.resolution, "max_decisions": cfg.env.max_decisions,
+                "split": split, "dataset": dataset}  # fmt: skip
 
     @classmethod
     def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict[str, Any]]:

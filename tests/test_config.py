@@ -122,4 +122,5 @@ def test_profile_trainer_defaults():
     assert mini.trainer == "dagger" and mini.env.train_difficulties == ("easy",)
     assert resolve("imagenav", "mini", trainer="ppo").trainer == "ppo"  # --trainer wins
     rearrange = resolve("rearrange", "mini")
-    assert rearrange.trainer == "dagger" and rearrange.env.train_difficulties == ()
+    assert rearrange.trainer == "dagger" and type(rearrange.env).__name__ == "RearrangeEnvConfig"
+    assert not hasattr(rearrange.env, "train_difficulties")  # navigation's keys are not its own

@@ -8,18 +8,51 @@ Registered only by the tests that import it (never in the suite's registry).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from benchmark.core.config import EnvConfig
 from benchmark.core.registry import TASKS, TaskSpec
+from tasks.contract import Metric
 
 COLOURS = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0]], dtype=np.uint8)
 GYM_ID = "fgbench-test/ToyGoal-v0"
 
 
+@dataclass
+class ToyEnvConfig(EnvConfig):
+    """The toy task's ``env`` section."""
+
+    max_episode_steps: int = 10
+    train_dataset: ClassVar[str] = "toy"
+
+    @property
+    def train_step_cap(self) -> int:
+        return self.max_episode_steps
+
+
 class ToyGoalEnv(gymnasium.Env):
     metadata = {"render_modes": []}  # noqa: RUF012
+    METRICS = (Metric("success", "rate", summary=True), Metric("num_steps", "count"))
+
+    @classmethod
+    def config_kwargs(cls, cfg: Any, *, dataset: str, split: str, training: bool,
+                      plan: list | None = None) -> dict:  # fmt: skip
+        del training, plan
+        return {"resolution": cfg.env.resolution, "max_episode_steps": cfg.env.max_episode_steps,
+                "split": split, "dataset": dataset}  # fmt: skip
+
+    @classmethod
+    def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict]:
+        return [{"episode_id": f"toy-{i}", "scene_id": "toy", "info": {"difficulty": "all"},
+                 "reset": {}} for i in range(per_level)]  # fmt: skip
+
+    def dart_action(self, gen: np.random.Generator) -> int:
+        return int(gen.integers(1, 4))
 
     def __init__(self, resolution: int = 64, max_episode_steps: int = 10, split: str = "train",
                  dataset: str = "toy"):  # fmt: skip
@@ -63,7 +96,7 @@ def register_toy() -> TaskSpec:
     if GYM_ID not in gymnasium.registry:
         gymnasium.register(GYM_ID, entry_point="tests.toy_tasks:ToyGoalEnv")
     if "toy" not in TASKS:
-        TASKS.register(
-            TaskSpec("toy", "tests.toy_tasks:ToyGoalEnv", "test-only colour goal", GYM_ID, "none")
-        )
+        spec = TaskSpec("toy", "tests.toy_tasks:ToyGoalEnv", "test-only colour goal", GYM_ID,
+                        "none", env_config="tests.toy_tasks:ToyEnvConfig")  # fmt: skip
+        TASKS.register(spec)
     return TASKS.get("toy")

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import torch
 
 from baselines import checkpoint as ckpt
@@ -26,7 +25,7 @@ from baselines.agents import pick_device
 from baselines.policy_agent import load_agent
 from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
-from baselines.trainers.envs import env_kwargs
+from baselines.trainers.envs import make_env
 from benchmark.core import config as config_mod
 from benchmark.core.registry import TASKS, resolve_agent
 from benchmark.core.runs import atomic_write_json
@@ -42,14 +41,13 @@ def data_root() -> Path:
 def demo_key(cfg: config_mod.RunConfig) -> str:
     """Name of the oracle demos a run learns from: readable fields plus a hash of the whole
     ``env`` section (difficulty bins, scenes, scene grouping all change the demos)."""
-    task = TASKS.get(cfg.task)
     fields = {k: v for k, v in config_mod.to_dict(cfg)["env"].items() if not k.startswith("eval_")}
     env = hashlib.blake2b(json.dumps(fields, sort_keys=True).encode(), digest_size=4).hexdigest()
     noise = f"-dart{cfg.il.demo_noise:g}" if cfg.il.demo_noise else ""
     shards = f"-{cfg.il.record_workers}proc" if cfg.il.record_workers > 1 else ""
     return (
-        f"{cfg.task}-{task.train_dataset or cfg.env.train_dataset}-{cfg.env.resolution}px-"
-        f"{cfg.il.demos}ep-{cfg.env.max_episode_steps}steps-seed{cfg.seed}{noise}{shards}-env{env}"
+        f"{cfg.task}-{cfg.env.train_dataset}-{cfg.env.resolution}px-"
+        f"{cfg.il.demos}ep-{cfg.env.train_step_cap}steps-seed{cfg.seed}{noise}{shards}-env{env}"
     )
 
 
@@ -62,7 +60,7 @@ class ImitationSession:
         self.cfg, self.run, self.progress = cfg, run, progress
         torch.manual_seed(stable_seed("il-init", cfg.seed))
         task = TASKS.get(cfg.task)
-        env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+        env = make_env(task, cfg)
         self.spaces = (env.observation_space, env.action_space)
         env.close()
         spec, variant = resolve_agent(cfg.agent)

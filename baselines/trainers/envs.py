@@ -20,18 +20,18 @@ from benchmark.core.seeding import stable_seed
 
 
 def env_kwargs(task: TaskSpec, cfg: config_mod.RunConfig, split: str) -> dict[str, Any]:
-    """Constructor arguments of ``task``'s env for training on ``split`` (the env class
-    maps the run config to its own arguments: ``config_kwargs``)."""
-    from benchmark.core.registry import load_entry_point
+    """Constructor arguments of ``task``'s env for training on ``split`` (the task
+    contract's ``config_kwargs``: ``tasks/contract.py``)."""
+    from tasks.contract import make_kwargs
 
-    env_cls = load_entry_point(task.entry_point)
-    kwargs = dict(task.kwargs)
-    if hasattr(env_cls, "config_kwargs"):
-        dataset = task.train_dataset or cfg.env.train_dataset
-        kwargs.update(env_cls.config_kwargs(cfg, dataset=dataset, split=split, training=True))
-    else:  # plain gymnasium envs (tests)
-        kwargs.update(resolution=cfg.env.resolution, max_episode_steps=cfg.env.max_episode_steps)
-    return kwargs
+    return make_kwargs(task, cfg, dataset=cfg.env.train_dataset, split=split, training=True)
+
+
+def make_env(task: TaskSpec, cfg: config_mod.RunConfig, split: str = "train") -> gymnasium.Env:
+    """One training env of ``task`` in this process (``tasks.contract.make``)."""
+    from tasks.contract import make
+
+    return make(task, cfg, dataset=cfg.env.train_dataset, split=split, training=True)
 
 
 def make_vector_env(

@@ -24,7 +24,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -32,7 +31,7 @@ import torch.nn.functional as F
 from baselines.policy_agent import PolicyAgent
 from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
-from baselines.trainers.envs import env_kwargs
+from baselines.trainers.envs import make_env
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
@@ -155,7 +154,7 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
 
     load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)
-    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    env = make_env(task, cfg)
     base = env.unwrapped
     oracle = OracleAgent()
     agent = None

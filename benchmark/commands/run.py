@@ -98,6 +98,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "env.train_episodes_per_scene": (1, None),
     "env.train_scenes": (1, None),
     "env.train_scene_repeat_episodes": (1, None),
+    "env.max_decisions": (1, None),
     "ppo.lr": (1e-12, None),
     "ppo.eps": (1e-12, None),
     "ppo.clip_param": (1e-12, None),
@@ -201,7 +202,10 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
     from benchmark.evaluation import CONTROLS, eval_splits
     from tasks.houses import DATASETS
 
+    keys = config_mod.settable_keys(cfg)
     for key, (lo, hi) in RANGES.items():
+        if key.startswith("env.") and key not in keys:  # another task's env section
+            continue
         value = _field(cfg, key)
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             rule = (f">= {lo:g}" if hi is None else f"<= {hi:g}" if lo is None
@@ -216,7 +220,7 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
     if cfg.il.class_weighting not in ("none", "inv_sqrt"):
         raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
                                where="in il.class_weighting")  # fmt: skip
-    train = task.train_dataset or cfg.env.train_dataset
+    train = getattr(cfg.env, "train_dataset", None)
     if train in DATASETS:
         bins = DATASETS[train].difficulties
         for d in cfg.env.train_difficulties:

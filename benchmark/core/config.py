@@ -28,28 +28,17 @@ from benchmark.core.errors import UnknownNameError, UsageError
 
 @dataclass
 class EnvConfig:
-    """Observation and episode settings (docs/reference.md §1; docs/architecture.md "Tasks")."""
+    """The ``env`` section every task has; a task's own section subclasses it (its
+    ``TaskSpec.env_config``: ``tasks/configs.py``), so ``--set env.KEY`` accepts exactly
+    the fields of the task's section (docs/architecture.md, "The task contract")."""
 
     resolution: int = 128
     """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
-    max_episode_steps: int = 1000
-    """Step cap while training (FGPrompt ppo config: 1000)."""
-    eval_max_episode_steps: int = 500
-    """Step cap while evaluating (FGPrompt eval config: 500)."""
-    train_dataset: str = "houses"
-    """Procedural scene dataset for training (the Gibson analog)."""
-    train_episodes_per_scene: int = 9000
-    """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
-    train_scenes: int = 72
-    """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
-    train_difficulties: tuple[str, ...] = ()
-    """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
-    the paper. A curriculum of short goals for CPU-scale imitation (docs/reference.md §8)."""
-    train_scene_repeat_episodes: int = 10
-    """Consecutive training episodes drawn from one scene before switching. habitat's
-    episode iterator also groups episodes by scene (it switches after
-    ``max_scene_repeat_steps: 10000`` steps, i.e. hundreds of episodes); a scene switch here
-    costs ~0.4 s against ~25 ms for a same-scene reset."""
+
+    @property
+    def train_step_cap(self) -> int:
+        """The step (or decision) cap of a training episode; names demo caches."""
+        raise NotImplementedError(f"{type(self).__name__} has no training step cap")
 
 
 @dataclass
@@ -148,11 +137,24 @@ class RunConfig:
     seed: int = 0
     device: str = "auto"
     """'auto' picks CUDA when present, else CPU."""
-    env: EnvConfig = field(default_factory=EnvConfig)
+    env: EnvConfig = field(default=None)  # type: ignore[assignment]
+    """The task's own env section (``TaskSpec.env_config``), built from the task name."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     il: ImitationConfig = field(default_factory=ImitationConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def __post_init__(self) -> None:
+        if self.env is None:
+            self.env = env_config_class(self.task)()
+
+
+def env_config_class(task: str) -> type[EnvConfig]:
+    """The env section class of ``task`` (its ``TaskSpec.env_config`` entry point)."""
+    from benchmark.core.registry import TASKS, load_builtins, load_entry_point
+
+    load_builtins()
+    return load_entry_point(TASKS.get(task).env_config)
 
 
 #: Keys whose (tuple) values must come from a fixed set.
@@ -163,16 +165,18 @@ _IDENTITY = ("task", "agent", "trainer", "profile", "seed")
 
 
 def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
-    """All dotted keys that ``--set`` accepts, with their types."""
+    """All dotted keys that ``--set`` accepts for ``cfg``, with their types: the ``env``
+    keys are those of its task's env section. Without ``cfg``: the keys every task has."""
     cls = type(cfg) if cfg is not None else RunConfig
     hints = typing.get_type_hints(cls)
     keys: dict[str, type] = {}
     for f in dataclasses.fields(cls):
         if not prefix and f.name in _IDENTITY:
             continue
-        hint = hints[f.name]
-        if dataclasses.is_dataclass(hint):
-            keys.update(settable_keys(hint(), prefix + f.name + "."))
+        hint, value = hints[f.name], getattr(cfg, f.name, None) if cfg is not None else None
+        if dataclasses.is_dataclass(value) or dataclasses.is_dataclass(hint):
+            section = value if value is not None else hint()
+            keys.update(settable_keys(section, prefix + f.name + "."))
         else:
             keys[prefix + f.name] = hint
     return keys
@@ -228,11 +232,12 @@ def _parse_str(key: str, raw: str, hint: Any, is_tuple: bool) -> Any:
 
 def apply_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
     """Return a copy of ``cfg`` with dotted-key overrides applied and type-checked."""
-    keys = settable_keys()
+    keys = settable_keys(cfg)
     new = _deepcopy(cfg)
     for key, raw in overrides.items():
         if key not in keys:
-            raise UnknownNameError("--set key", key, keys)
+            where = f"for task '{cfg.task}'" if key.startswith("env.") else ""
+            raise UnknownNameError("--set key", key, keys, where=where)
         value = parse_value(key, raw, keys[key])
         *path, leaf = key.split(".")
         target = new
@@ -257,10 +262,19 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return dataclasses.asdict(cfg)
 
 
+#: The one ``env`` section every task shared before each task had its own: a run recorded
+#: then stores all of them, so a reloaded record drops those its task's section lacks.
+LEGACY_ENV_KEYS = ("max_episode_steps", "eval_max_episode_steps", "train_dataset",
+                   "train_episodes_per_scene", "train_scenes", "train_difficulties",
+                   "train_scene_repeat_episodes")  # fmt: skip
+
+
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
     base = RunConfig(**{k: data[k] for k in _IDENTITY})
-    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in _IDENTITY}
+    own = settable_keys(base)
+    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in _IDENTITY
+            and (k in own or k.removeprefix("env.") not in LEGACY_ENV_KEYS)}  # fmt: skip
     return apply_overrides(base, rest)
 
 
@@ -279,7 +293,7 @@ def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-def _deepcopy(cfg: RunConfig) -> RunConfig:
+def _deepcopy(cfg: RunConfig) -> RunConfig:  # the sections are flat: one level of copies
     return dataclasses.replace(
         cfg,
         **{

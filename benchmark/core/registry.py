@@ -27,7 +27,12 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Generic, Protocol, TypeVar
 
-from benchmark.core.errors import DuplicateNameError, NotAvailableError, UnknownNameError
+from benchmark.core.errors import (
+    DuplicateNameError,
+    NotAvailableError,
+    UnknownNameError,
+    UsageError,
+)
 
 
 def load_entry_point(entry_point: str) -> Any:
@@ -66,8 +71,8 @@ class TaskSpec:
         renderer: ``"egl"`` (MiniWorld/OpenGL) or ``"vulkan"`` (ManiSkill/SAPIEN).
         eval_splits: ``(dataset, split)`` pairs evaluated by ``benchmark run``.
         kwargs: default constructor arguments.
-        train_dataset: the dataset trained on, when the task fixes it (rearrange:
-            ``tabletop``); None = ``env.train_dataset`` of the run config (navigation).
+        env_config: ``"module:Class"`` of the task's ``env`` section of the run config
+            (a subclass of ``benchmark.core.config.EnvConfig``: ``tasks/configs.py``).
         default_trainer: the trainer ``benchmark run`` uses when none is given.
     """
 
@@ -78,7 +83,7 @@ class TaskSpec:
     renderer: str = "egl"
     eval_splits: tuple[tuple[str, str], ...] = ()
     kwargs: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
-    train_dataset: str | None = None
+    env_config: str = "benchmark.core.config:EnvConfig"
     default_trainer: str = "ppo"
 
     def __post_init__(self) -> None:
@@ -135,14 +140,21 @@ class ProfileSpec:
     task_overrides: Mapping[str, Mapping[str, Any]] = field(
         default_factory=lambda: MappingProxyType({})
     )
-    """Task name -> overrides applied after ``overrides`` (a task's own budget)."""
+    """Task name -> overrides applied last (a task's own budget)."""
+    env_overrides: Mapping[str, Mapping[str, Any]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    """Env section class name (``NavEnvConfig``: every navigation task) -> overrides
+    applied after ``overrides``, before ``task_overrides``: keys of that section only."""
     trainers: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     """Task name -> the trainer a run uses under this profile when ``--trainer`` is not
     given (default: the task's ``default_trainer``)."""
 
     def resolved(self, task: str) -> dict[str, Any]:
         """The overrides of this profile for ``task``."""
-        return {**self.overrides, **self.task_overrides.get(task, {})}
+        section = TASKS.get(task).env_config.rpartition(":")[2]
+        return {**self.overrides, **self.env_overrides.get(section, {}),
+                **self.task_overrides.get(task, {})}  # fmt: skip
 
 
 S = TypeVar("S", bound=_Spec)
@@ -196,7 +208,18 @@ class Registry(Generic[S]):
 TASKS: Registry[TaskSpec] = Registry("task")
 AGENTS: Registry[AgentSpec] = Registry("agent")
 TRAINERS: Registry[TrainerSpec] = Registry("trainer")
-PROFILES: Registry[ProfileSpec] = Registry("profile")
+
+
+class _Profiles(Registry[ProfileSpec]):
+    """Profiles are checked against every task when registered (once the tasks are)."""
+
+    def register(self, spec: ProfileSpec) -> ProfileSpec:
+        if _loaded:
+            check_profile(spec)
+        return super().register(spec)
+
+
+PROFILES: Registry[ProfileSpec] = _Profiles("profile")
 
 _BUILTIN_MODULES = ("benchmark.profiles", "tasks", "baselines", "baselines.trainers")
 _loaded = False
@@ -210,6 +233,27 @@ def load_builtins() -> None:
     for module in _BUILTIN_MODULES:
         importlib.import_module(module)
     _loaded = True
+    for profile in PROFILES:
+        check_profile(profile)
+
+
+def check_profile(profile: ProfileSpec) -> None:
+    """Every override of ``profile`` must be a valid ``--set`` for each task it reaches
+    (a key of another task's env section is a bug in the profile, found at load time)."""
+    from benchmark.core import config
+
+    sections = {t.env_config.rpartition(":")[2] for t in TASKS}
+    for kind, names, valid in (("tasks", set(profile.task_overrides), set(TASKS.names())),
+                               ("env sections", set(profile.env_overrides), sections)):  # fmt: skip
+        if names - valid:
+            raise ValueError(f"profile '{profile.name}' overrides unknown {kind}: "
+                             f"{sorted(names - valid)} (valid: {sorted(valid)})")  # fmt: skip
+    for task in TASKS.names():
+        try:
+            config.apply_overrides(config.RunConfig(task=task, agent="random"),
+                                   profile.resolved(task))  # fmt: skip
+        except UsageError as err:
+            raise ValueError(f"profile '{profile.name}', task '{task}': {err}") from None
 
 
 def resolve_agent(name: str) -> tuple[AgentSpec, str]:

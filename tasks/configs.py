@@ -1,0 +1,58 @@
+"""Each task's ``env`` section of the run config (LeRobot's per-env config classes are the
+model): ``--set env.KEY=...`` accepts exactly the fields of the section of the run's task,
+and a key of another task's section is an error naming the task. A task names its section
+in its registration (``TaskSpec.env_config``, ``tasks/__init__.py``); the base class,
+with the image resolution every task has, is ``benchmark.core.config.EnvConfig``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from benchmark.core.config import EnvConfig
+
+
+@dataclass
+class NavEnvConfig(EnvConfig):
+    """Navigation's ``env`` section (imagenav, imagenav-pano, imagenav-perturbed):
+    observation and episode settings (docs/reference.md §1; docs/architecture.md "Tasks")."""
+
+    max_episode_steps: int = 1000
+    """Step cap while training (FGPrompt ppo config: 1000)."""
+    eval_max_episode_steps: int = 500
+    """Step cap while evaluating (FGPrompt eval config: 500)."""
+    train_dataset: str = "houses"
+    """Procedural scene dataset for training (the Gibson analog)."""
+    train_episodes_per_scene: int = 9000
+    """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
+    train_scenes: int = 72
+    """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
+    train_difficulties: tuple[str, ...] = ()
+    """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
+    the paper. A curriculum of short goals for CPU-scale imitation (docs/reference.md §8)."""
+    train_scene_repeat_episodes: int = 10
+    """Consecutive training episodes drawn from one scene before switching. habitat's
+    episode iterator also groups episodes by scene (it switches after
+    ``max_scene_repeat_steps: 10000`` steps, i.e. hundreds of episodes); a scene switch here
+    costs ~0.4 s against ~25 ms for a same-scene reset."""
+
+    @property
+    def train_step_cap(self) -> int:
+        return self.max_episode_steps
+
+
+@dataclass
+class RearrangeEnvConfig(EnvConfig):
+    """Rearrangement's ``env`` section (tasks/rearrange.py): decision-level episodes on the
+    ``tabletop`` layouts, the same decision cap when training and evaluating."""
+
+    max_decisions: int = 12
+    """Decisions per episode, training and evaluating, before it is truncated (an oracle
+    needs at most 7: a pick and a place per misplaced object, then done)."""
+    train_dataset: ClassVar[str] = "tabletop"
+    """The layouts trained on: the task has only ``tabletop`` (train/val streams)."""
+
+    @property
+    def train_step_cap(self) -> int:
+        return self.max_decisions

@@ -1,0 +1,85 @@
+"""The task contract (tasks/contract.py) and the per-task env sections (tasks/configs.py)."""
+
+from __future__ import annotations
+
+import json
+from types import MappingProxyType
+
+import pytest
+
+from benchmark.core import config as c
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.registry import (
+    PROFILES,
+    TASKS,
+    ProfileSpec,
+    check_profile,
+    load_builtins,
+    load_entry_point,
+)
+from tasks import contract
+
+
+@pytest.mark.parametrize("task", ["imagenav", "imagenav-pano", "imagenav-perturbed", "rearrange"])
+def test_every_task_implements_the_contract(task):
+    load_builtins()
+    cls = load_entry_point(TASKS.get(task).entry_point)
+    assert contract.problems(cls) == []
+    assert contract.summary_metrics(cls)[0] == "success"
+    cols = contract.columns(cls)
+    assert cols[: len(contract.ROW_IDENTITY)] == list(contract.ROW_IDENTITY) and cols[-1] == "seed"
+    assert len(set(cols)) == len(cols)
+
+
+def test_problems_names_what_is_missing():
+    class Half:
+        METRICS = (contract.Metric("spl", "rate", summary=True),)
+
+    found = contract.problems(Half)
+    assert "no config_kwargs" in found and "no summary metric 'success'" in found
+    assert any("no expert" in p for p in found)
+    with pytest.raises(ValueError, match="kind must be one of"):
+        contract.Metric("x", "percent")
+
+
+def test_each_task_has_its_own_env_section():
+    load_builtins()
+    nav, rearrange = c.RunConfig(task="imagenav", agent="ef"), c.RunConfig(task="rearrange",
+                                                                          agent="ef")  # fmt: skip
+    assert type(nav.env).__name__ == "NavEnvConfig" and nav.env.train_step_cap == 1000
+    assert type(rearrange.env).__name__ == "RearrangeEnvConfig"
+    assert rearrange.env.train_step_cap == 12 and rearrange.env.train_dataset == "tabletop"
+    assert c.apply_overrides(rearrange, {"env.max_decisions": "9"}).env.max_decisions == 9
+    with pytest.raises(UnknownNameError, match=r"'env\.max_episode_steps' for task 'rearrange'"):
+        c.apply_overrides(rearrange, {"env.max_episode_steps": "40"})
+    with pytest.raises(UnknownNameError, match=r"'env\.max_decisions' for task 'imagenav'"):
+        c.apply_overrides(nav, {"env.max_decisions": "9"})
+    assert "env.max_decisions" not in c.settable_keys(nav)
+
+
+def test_a_record_from_the_shared_env_section_still_loads():
+    """Runs recorded before per-task sections store navigation's env keys for every task."""
+    load_builtins()
+    data = c.to_dict(c.RunConfig(task="rearrange", agent="ef"))
+    data["env"].update(max_episode_steps=200, train_dataset="houses", train_difficulties=[])
+    assert c.from_dict(json.loads(json.dumps(data))) == c.RunConfig(task="rearrange", agent="ef")
+    data["env"]["max_decisoins"] = 3  # not a legacy key: still an error
+    with pytest.raises(UnknownNameError, match="max_decisoins"):
+        c.from_dict(data)
+
+
+def test_profiles_are_checked_against_every_task_they_reach():
+    load_builtins()
+    for profile in PROFILES:
+        check_profile(profile)  # the built-in ones are valid
+    bad = ProfileSpec("bad", "nav key for every task",
+                      overrides=MappingProxyType({"env.max_episode_steps": 40}))  # fmt: skip
+    with pytest.raises(ValueError, match=r"profile 'bad', task 'rearrange'.*max_episode_steps"):
+        PROFILES.register(bad)
+    assert "bad" not in PROFILES
+    typo = ProfileSpec("typo", "", env_overrides=MappingProxyType({"NavConfig": {}}))
+    with pytest.raises(ValueError, match="unknown env sections: \\['NavConfig'\\]"):
+        check_profile(typo)
+    mini = PROFILES.get("mini")
+    assert mini.resolved("imagenav")["env.train_dataset"] == "rooms"
+    assert "env.train_dataset" not in mini.resolved("rearrange")
