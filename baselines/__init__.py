@@ -8,8 +8,7 @@ goal is needed.
 
 from __future__ import annotations
 
-from types import MappingProxyType as _ro
-
+from baselines.variants import descriptions
 from benchmark.core.registry import register_agent
 
 # --- reference agents (no training) -------------------------------------------------
@@ -38,62 +37,34 @@ register_agent(
     name="baseline",
     entry_point="baselines.agents:build",
     description="late fusion: separate goal and observation ResNet9, embeddings concatenated",
-    variants=_ro({"default": "ResNet9 (paper)", "r18": "ResNet18", "r50": "ResNet50"}),
+    variants=descriptions("baseline"),
     param_counter=_COUNT,
 )
 register_agent(
     name="tied",
     entry_point="baselines.agents:build",
     description="late fusion with one shared encoder for goal and observation",
+    variants=descriptions("tied"),
     param_counter=_COUNT,
 )
 register_agent(
     name="ef",
     entry_point="baselines.agents:build",
     description="FGPrompt-EF early fusion: goal and observation stacked before one ResNet",
-    variants=_ro(
-        {
-            "default": "channel concat, ResNet9 (paper)",
-            "edge": "edge concat (side by side)",
-            "stack3d": "3D stack: a depth axis and 3D convolutions",
-            "r18": "channel concat, ResNet18",
-            "r50": "channel concat, ResNet50",
-        }
-    ),
+    variants=descriptions("ef"),
     param_counter=_COUNT,
 )
 register_agent(
     name="mf",
     entry_point="baselines.agents:build",
     description="FGPrompt-MF mid fusion: FiLM of observation stages by goal activations",
-    variants=_ro(
-        {
-            "default": "fine-grained/high-res. FiLM (1x1 convs) on stage 1 (paper's MF)",
-            "depth1": "FiLM on the first stage only (= default)",
-            "depth2": "FiLM on the first 2 stages",
-            "depth4": "FiLM on all 4 stages (the released code's film_layers)",
-            "layer1": "a single FiLM layer at stage 1",
-            "layer2": "a single FiLM layer at stage 2",
-            "layer3": "a single FiLM layer at stage 3",
-            "layer4": "a single FiLM layer at stage 4",
-            "semantic": "semantic mapping: pooled goal activations per stage",
-            "semantic-last": "semantic mapping from the last-layer goal embedding",
-            "attention": "self-attention in place of FiLM (supp. D)",
-        }
-    ),
+    variants=descriptions("mf"),
     param_counter=_COUNT,
 )
 register_agent(
     name="sf",
     entry_point="baselines.agents:build",
     description="skip fusion: late fusion plus keypoint matches (SIFT; paper: SuperGlue)",
-    variants=_ro(
-        {
-            "default": "match positions (x0,y0,x1,y1), OpenCV SIFT",
-            "descriptors": "matched descriptors",
-            "both": "positions and descriptors",
-            "torch": "match positions, batched torch (kornia) SIFT",
-        }
-    ),
+    variants=descriptions("sf"),
     param_counter=_COUNT,
 )

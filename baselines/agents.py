@@ -1,8 +1,8 @@
 """Build the learned agents (baseline, tied, ef, mf, sf) and their ablation variants.
 
-Each variant is a fixed set of fusion-block arguments taken from the paper's tables; the
-registry entry in ``baselines/__init__.py`` holds the one-line descriptions and
-``benchmark list`` shows :func:`parameter_count` next to them.
+Each variant is a fixed set of fusion-block arguments taken from the paper's tables
+(``baselines/variants.py``, which also holds the one-line descriptions the registry
+shows); ``benchmark list`` shows :func:`parameter_count` next to them.
 
 Example:
     >>> import gymnasium
@@ -26,62 +26,14 @@ from baselines.fusion.late import LateFusion
 from baselines.fusion.mid import MidFusion
 from baselines.fusion.skip import SkipFusion
 from baselines.policy import Obs, Policy
+from baselines.variants import VARIANTS as _TABLE
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.seeding import rng
 
-_ALL = (0, 1, 2, 3)
-# family -> variant -> fusion arguments (paper table in the comment).
+#: family -> variant -> fusion arguments (the table, with descriptions and the paper's
+#: tables each comes from, is ``baselines/variants.py``).
 VARIANTS: MappingProxyType[str, MappingProxyType[str, dict[str, Any]]] = MappingProxyType(
-    {
-        # Tables "Comparison of goal prompting methods", "Does joint modeling work?".
-        "baseline": MappingProxyType(
-            {
-                "default": {"backbone": "resnet9"},
-                "r18": {"backbone": "resnet18"},
-                "r50": {"backbone": "resnet50"},
-            }
-        ),
-        "tied": MappingProxyType({"default": {"backbone": "resnet9", "tied": True}}),
-        # Table "How to perform early fusion?"; EF-R50 is the released 94.2% SR checkpoint.
-        "ef": MappingProxyType(
-            {
-                "default": {"mode": "channel", "backbone": "resnet9"},
-                "edge": {"mode": "edge", "backbone": "resnet9"},
-                "stack3d": {"mode": "stack3d", "backbone": "resnet9"},
-                "r18": {"mode": "channel", "backbone": "resnet18"},
-                "r50": {"mode": "channel", "backbone": "resnet50"},
-            }
-        ),
-        # Tables "How to map activation into affine factors?", "How deep should the Mid
-        # Fusion perform?", supp. Tables 3 (fusion layer), 4 (semantic), 5 (attention).
-        "mf": MappingProxyType(
-            {
-                # The paper's MF ("Ours" in its MF tables, 77.3 SR = depth 1 = layer 1)
-                # fuses the first stage; the released config's film_layers [0,1,2,3] is depth4.
-                "default": {"layers": (0,), "mapping": "fghr"},
-                "depth1": {"layers": (0,), "mapping": "fghr"},
-                "depth2": {"layers": (0, 1), "mapping": "fghr"},
-                "depth4": {"layers": _ALL, "mapping": "fghr"},
-                "layer1": {"layers": (0,), "mapping": "fghr"},
-                "layer2": {"layers": (1,), "mapping": "fghr"},
-                "layer3": {"layers": (2,), "mapping": "fghr"},
-                "layer4": {"layers": (3,), "mapping": "fghr"},
-                "semantic": {"layers": _ALL, "mapping": "semantic"},
-                "semantic-last": {"layers": _ALL, "mapping": "semantic-last"},
-                # supp. D: queries from "the first layer of the goal encoder".
-                "attention": {"layers": (0,), "mapping": "attention"},
-            }
-        ),
-        # Table "Comparison of goal prompting methods" and supp. Table 2.
-        "sf": MappingProxyType(
-            {
-                "default": {"representation": "position", "matcher": "opencv"},
-                "descriptors": {"representation": "descriptors", "matcher": "opencv"},
-                "both": {"representation": "both", "matcher": "opencv"},
-                "torch": {"representation": "position", "matcher": "torch"},
-            }
-        ),
-    }
+    {f: MappingProxyType({v: row.kwargs for v, row in rows.items()}) for f, rows in _TABLE.items()}
 )
 
 _FUSION: dict[str, type[Fusion]] = {

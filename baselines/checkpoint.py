@@ -21,13 +21,13 @@ from benchmark.core.errors import UsageError
 from benchmark.core.runs import atomic_write_bytes
 
 FORMAT = "fgbench-checkpoint-v1"
-IDENTITY = ("task", "agent", "trainer")
+CHECKPOINT_IDENTITY = ("task", "agent", "trainer")
 
 
 def save(path: Path, *, config: dict[str, Any], policy: torch.nn.Module, **state: Any) -> None:
     payload = {
         "format": FORMAT,
-        "identity": {k: config[k] for k in IDENTITY},
+        "identity": {k: config[k] for k in CHECKPOINT_IDENTITY},
         "config": config,
         "policy": policy.state_dict(),
         **state,
@@ -51,7 +51,9 @@ def load(path: Path, *, expect: dict[str, Any] | None = None) -> dict[str, Any]:
     if expect is not None:
         got = payload["identity"]
         diff = [
-            f"{k}: {got.get(k)!r} != {expect[k]!r}" for k in IDENTITY if got.get(k) != expect[k]
+            f"{k}: {got.get(k)!r} != {expect[k]!r}"
+            for k in CHECKPOINT_IDENTITY
+            if got.get(k) != expect[k]
         ]
         if diff:
             raise UsageError(f"checkpoint {path} belongs to another run ({'; '.join(diff)})")

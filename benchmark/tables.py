@@ -139,12 +139,12 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
 
 def _profile_trainer(profile: str, task: str) -> str | None:
     """The trainer a run of ``task`` uses under ``profile`` by default (None: unknown)."""
-    from benchmark.core.registry import PROFILES, TASKS, load_builtins
+    from benchmark.core.registry import PROFILES, TASKS, default_trainer, load_builtins
 
     load_builtins()
     if profile not in PROFILES.names() or task not in TASKS.names():
         return None
-    return PROFILES.get(profile).trainers.get(task) or TASKS.get(task).default_trainer
+    return default_trainer(profile, task)
 
 
 def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:

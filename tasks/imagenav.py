@@ -21,9 +21,11 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from benchmark.core.config import EvalConfig
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.seeding import rng
 from tasks import episodes as E
+from tasks.configs import NavEnvConfig
 from tasks.contract import Metric
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
@@ -36,10 +38,10 @@ ANGLE_SUCCESS = math.radians(25.0)
 """ZER's view-match angle threshold."""
 SLACK = -0.01
 SUCCESS_REWARD = 10.0
-TRAIN_EPISODES_PER_SCENE = 9000
-"""Paper supp. "Dataset details": 9k episodes per training scene."""
-EVAL_PER_DIFFICULTY = 1000
-"""Paper: 1k episodes per level per evaluation split."""
+TRAIN_EPISODES_PER_SCENE = NavEnvConfig.train_episodes_per_scene
+"""Paper supp. "Dataset details": 9k episodes per training scene (the run config's default)."""
+EVAL_PER_DIFFICULTY = EvalConfig.episodes_per_difficulty
+"""Paper: 1k episodes per level per evaluation split (the run config's default)."""
 
 
 def wrap_angle(a: float) -> float:

@@ -51,6 +51,29 @@ def demo_key(cfg: config_mod.RunConfig) -> str:
     )
 
 
+def recorded(
+    cfg: config_mod.RunConfig,
+    root: Path,
+    episodes: int,
+    tag: str,
+    *,
+    run: Any = None,
+    progress: bool = True,
+    **kwargs: Any,
+) -> demo_io.DemoTensors:
+    """The dataset at ``root``, recorded first (``imitation.record``) unless a finished
+    recording is there (``complete.json``, written last); an interrupted one is redone.
+    The recording's stats go into ``run``'s curve, if given."""
+    if not (root / "complete.json").exists():
+        if root.exists():
+            shutil.rmtree(root)  # an interrupted recording: redo it
+        stats = imitation.record(cfg, root, episodes, tag=tag, progress=progress, **kwargs)
+        atomic_write_json(root / "complete.json", stats)
+        if run is not None:
+            run.append_curve({"stage": f"record-{tag}", **stats})
+    return demo_io.load(root, f"fgbench/{cfg.task}-{tag}")
+
+
 class ImitationSession:
     """``round``: 0 = nothing trained, 1 = BC done, 1 + k = k DAgger rounds done."""
 
@@ -84,17 +107,8 @@ class ImitationSession:
 
     # --- data -------------------------------------------------------------------------
     def _recorded(self, root: Path, episodes: int, tag: str, **kwargs: Any) -> demo_io.DemoTensors:
-        repo_id = f"fgbench/{self.cfg.task}-{tag}"
-        if not (root / "complete.json").exists():
-            if root.exists():
-                shutil.rmtree(root)  # an interrupted recording: redo it
-            stats = imitation.record(
-                self.cfg, root, episodes, tag=tag, progress=self.progress, **kwargs
-            )
-            atomic_write_json(root / "complete.json", stats)
-            if self.run is not None:
-                self.run.append_curve({"stage": f"record-{tag}", **stats})
-        return demo_io.load(root, repo_id)
+        return recorded(self.cfg, root, episodes, tag, run=self.run, progress=self.progress,
+                        **kwargs)  # fmt: skip
 
     def demos(self) -> demo_io.DemoTensors:
         """The oracle demos plus every DAgger round already finished (on resume)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -42,19 +43,16 @@ def main(args: argparse.Namespace) -> int:
     if out.exists() and not args.overwrite:
         raise UsageError(f"dataset {out} exists; pass --overwrite to replace it")
     graphics.require(task.renderer)
-    from baselines.trainers import demos as demo_io
-    from baselines.trainers import imitation
-    from benchmark.core.runs import atomic_write_json
+    from baselines.trainers.common import recorded
 
     if out.exists():
         import shutil
 
         shutil.rmtree(out)
     start = time.perf_counter()
-    stats = imitation.record(cfg, out, args.episodes, tag="demos", noise=cfg.il.demo_noise,
-                             progress=not args.no_progress)  # fmt: skip
-    atomic_write_json(out / "complete.json", stats)
-    data = demo_io.load(out, f"fgbench/{cfg.task}-demos")
+    data = recorded(cfg, out, args.episodes, "demos", noise=cfg.il.demo_noise,
+                    progress=not args.no_progress)  # fmt: skip
+    stats = json.loads((out / "complete.json").read_text())
     print(
         f"wrote {stats['episodes']} episodes / {stats['frames']} frames to {out} in "
         f"{time.perf_counter() - start:.1f} s ({stats['frames_per_s']:.1f} frames/s, oracle SR "

@@ -21,6 +21,7 @@ from benchmark.core.registry import (
     PROFILES,
     TASKS,
     TRAINERS,
+    default_trainer,
     load_builtins,
     resolve_agent,
 )
@@ -69,7 +70,7 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     agent_spec, variant = resolve_agent(args.agent)
     profile = PROFILES.get(args.profile)
     if agent_spec.trainable:
-        trainer = args.trainer or profile.trainers.get(task.name) or task.default_trainer
+        trainer = args.trainer or default_trainer(profile.name, task.name)
         TRAINERS.get(trainer)
     else:
         if args.trainer not in (None, "none"):

@@ -161,7 +161,7 @@ def env_config_class(task: str) -> type[EnvConfig]:
 CHOICES = {"env.train_difficulties": ("easy", "medium", "hard")}
 
 # Fields fixed by the command line itself, not by --set.
-_IDENTITY = ("task", "agent", "trainer", "profile", "seed")
+RUN_FIELDS = ("task", "agent", "trainer", "profile", "seed")
 
 
 def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
@@ -171,7 +171,7 @@ def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
     hints = typing.get_type_hints(cls)
     keys: dict[str, type] = {}
     for f in dataclasses.fields(cls):
-        if not prefix and f.name in _IDENTITY:
+        if not prefix and f.name in RUN_FIELDS:
             continue
         hint, value = hints[f.name], getattr(cfg, f.name, None) if cfg is not None else None
         if dataclasses.is_dataclass(value) or dataclasses.is_dataclass(hint):
@@ -271,9 +271,9 @@ LEGACY_ENV_KEYS = ("max_episode_steps", "eval_max_episode_steps", "train_dataset
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
-    base = RunConfig(**{k: data[k] for k in _IDENTITY})
+    base = RunConfig(**{k: data[k] for k in RUN_FIELDS})
     own = settable_keys(base)
-    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in _IDENTITY
+    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in RUN_FIELDS
             and (k in own or k.removeprefix("env.") not in LEGACY_ENV_KEYS)}  # fmt: skip
     return apply_overrides(base, rest)
 

@@ -271,6 +271,13 @@ def resolve_agent(name: str) -> tuple[AgentSpec, str]:
     return spec, variant
 
 
+def default_trainer(profile: str, task: str) -> str:
+    """The trainer a learned agent's run of ``task`` uses under ``profile`` when no
+    ``--trainer`` is given: the profile's choice for the task, else the task's own."""
+    load_builtins()
+    return PROFILES.get(profile).trainers.get(task) or TASKS.get(task).default_trainer
+
+
 def register_task(**kwargs: Any) -> TaskSpec:
     return TASKS.register(TaskSpec(**kwargs))
 
