@@ -36,9 +36,12 @@ from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
+# The installed packages a run's results can depend on, recorded in its meta.json. rliable
+# (the optional `analysis` extra) is not among them: no code path uses it yet, and once the
+# tables use it, it is the tables', not a run's, dependency.
 PACKAGES = (
     "torch", "numpy", "gymnasium", "miniworld", "mani-skill", "sapien", "lerobot",
-    "pandas", "opencv-python", "kornia", "mcap", "rliable",
+    "pandas", "opencv-python", "kornia", "mcap",
 )  # fmt: skip
 
 
