@@ -76,22 +76,40 @@ def test_bc_then_resume_does_not_refit(toy, results_dir):
     assert all(torch.equal(before[k], after[k]) for k in before)
 
 
-def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir):
-    from baselines.trainers import common, dagger, demos
+def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir, monkeypatch):
+    from baselines.trainers import common, dagger, demos, imitation
 
-    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})
+    class ScriptedLearner(imitation.PolicyAgent):
+        """The trained policy runs as usual, but its proposal is replaced by a known script:
+        the no-op 2 (which the oracle never takes), then FORWARD, in turn. It never STOPs,
+        and in 8 steps it shows all 4 colours, so the goal's, which the oracle labels STOP."""
+
+        def reset(self, env, seed):
+            super().reset(env, seed)
+            self.t = 0
+
+        def act(self, obs, info):
+            super().act(obs, info)
+            self.t += 1
+            return 2 if self.t % 2 else 1
+
+    monkeypatch.setattr(imitation, "PolicyAgent", ScriptedLearner)
+    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})  # beta0 = 0: the policy drives
     run = Run.open(cfg)
     dagger.train(cfg, run, progress=False)
     root = common.data_root() / "runs" / run.id / "dagger1"
     stats = json.loads((root / "complete.json").read_text())
-    assert stats["episodes"] == 4
     data = demos.load(root, "fgbench/toy-dagger1")
-    # beta = 0: the policy drove; the labels are still the oracle's, so they differ somewhere
-    # unless the policy already is the oracle (then every label equals the executed action).
-    labels, executed = data.action.numpy(), data.executed.numpy()
-    assert set(np.unique(labels)) <= {0, 1}
-    assert len(labels) == int(data.lengths.sum())
-    assert (labels != executed).any() or stats["success_rate"] == 1.0
+    # The script drove every step (no oracle action executed): no STOP, so each episode runs
+    # to max_episode_steps (8) and fails.
+    assert stats["episodes"] == 4 and stats["success_rate"] == 0.0
+    assert data.lengths.tolist() == [8] * 4
+    assert data.executed.tolist() == [2, 1] * 16
+    # Every state is labelled by the oracle, recomputed here from the recorded frames
+    # (solid colours): STOP (0) where the view shows the goal colour, else FORWARD (1).
+    at_goal = (data.rgb[:, 0, 0] == data.goal[:, 0, 0]).all(-1)
+    assert torch.equal(data.action, (~at_goal).long())
+    assert (data.action == 0).view(4, 8).sum(1).tolist() == [2] * 4  # each passes the goal
     assert "dagger1" in (run.path / "curve.csv").read_text()
 
 
