@@ -30,9 +30,23 @@ def test_oracle_rows_and_determinism():
 
 
 def test_random_agent_rarely_succeeds():
+    """210 episodes (5 per val scene and difficulty; ~6 s, episodes cached): the random
+    agent's success rate is at most 5%, where the oracle's is 100% (test above).
+
+    Why 5%: the agent STOPs with probability 1/4 a step (mean 4 steps, FORWARD moves 0.25 m)
+    and every start is >= 1.5 m (geodesic) from the goal, 0.5 m outside the 1 m success
+    radius: an easy start needs >= 2 FORWARDs toward the goal before STOP, a medium one 8.
+    Measured: 0 of these 210, 1 of 420 at 140 per difficulty (0.24%); at that rate 11 or
+    more successes in 210 has probability ~1e-11. A success that ignores the distance
+    (100%), or a 2 m success radius (10%), fails it."""
     load_builtins()
-    df = evaluate(_cfg("random"), TASKS.get("imagenav"), RandomAgent, progress=False)
-    assert df["success"].sum() == 0 and (df["num_steps"] >= 1).all()
+    cfg = _cfg("random")
+    cfg.env.resolution, cfg.eval.episodes_per_difficulty = 16, 70
+    df = evaluate(cfg, TASKS.get("imagenav"), RandomAgent, progress=False)
+    assert len(df) == 210 and df["success"].mean() <= 0.05
+    # and it did call STOP (else "rarely succeeds" would hold vacuously): no episode ran to
+    # the step limit; P(no STOP in 200 random steps) = 0.75**200 ~ 1e-25.
+    assert (df["num_steps"] < cfg.env.eval_max_episode_steps).all()
 
 
 def test_rearrange_through_the_runner():
