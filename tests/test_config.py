@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import pytest
 
 from benchmark.core import config as c
@@ -13,24 +16,79 @@ def base():
     return c.RunConfig(task="imagenav", agent="ef")
 
 
+REFERENCE = Path(__file__).resolve().parents[1] / "docs" / "reference.md"
+# docs/reference.md §1, "**PPO**:" list: each item's label -> the config key it sets.
+PPO_ITEMS = {
+    "lr": "ppo.lr", "eps": "ppo.eps", "clip": "ppo.clip_param", "ppo_epoch": "ppo.ppo_epoch",
+    "num_mini_batch": "ppo.num_mini_batch", "num_steps": "ppo.num_steps",
+    "value coefficient": "ppo.value_loss_coef", "entropy": "ppo.entropy_coef",
+    "max_grad_norm": "ppo.max_grad_norm", "gamma": "ppo.gamma", "GAE tau": "ppo.tau",
+    "DD-PPO sync_frac": "ppo.sync_frac", "learning-rate decay": "ppo.use_linear_lr_decay",
+}  # fmt: skip
+# Items where the suite departs from the released config on purpose: label -> (key, the
+# released value as §1 prints it, the suite's default). total steps: the paper's text
+# trains 500M steps for the main table (README, benchmark/profiles.py), its config 1e9.
+DEVIATIONS = {"total steps": ("train.total_steps", "1e9", 500_000_000)}
+
+
+def _reference_paragraph(head: str) -> str:
+    """The ``**head**:`` paragraph of docs/reference.md §1, on one line."""
+    section = REFERENCE.read_text().split("\n## 1. ", 1)[1].split("\n## 2. ", 1)[0]
+    return " ".join(section.split(f"**{head}**:", 1)[1].split("\n\n", 1)[0].split())
+
+
+def _reference_defaults() -> dict[str, str]:
+    """Config key -> the value docs/reference.md §1 gives for it, as printed there."""
+    ppo_list, rest = _reference_paragraph("PPO").split(". ", 1)
+    out, deviations = {}, {}
+    for item in ppo_list.split(", "):  # "label value", "value label" or "no label"
+        m = re.fullmatch(r"(?P<label>[A-Za-z_ -]+) (?P<value>[-+0-9.e]+)", item) or re.fullmatch(
+            r"(?P<value>[-+0-9.e]+) (?P<label>[A-Za-z_ -]+)", item
+        )
+        if item.startswith("no "):  # "no learning-rate decay"
+            label, value = item[3:], "false"
+        elif m:
+            label, value = m["label"], m["value"]
+        else:
+            raise AssertionError(f"docs/reference.md §1: cannot read PPO item {item!r}")
+        if label in DEVIATIONS:
+            deviations[label] = value
+            continue
+        assert label in PPO_ITEMS, f"docs/reference.md §1 PPO item {label!r}: map it to a key"
+        out[PPO_ITEMS[label]] = value
+    assert deviations == {k: v[1] for k, v in DEVIATIONS.items()}, "a deviation changed"
+    out["ppo.num_envs"] = re.search(r"runs (\d+) environments per GPU", rest)[1]
+    obs = _reference_paragraph("Observations")
+    out["env.resolution"] = re.search(r"(\d+)x\1 RGB", obs)[1]
+    steps = re.search(r"At most (\d+) steps per episode in training and (\d+) in evaluation", obs)
+    out["env.max_episode_steps"], out["env.eval_max_episode_steps"] = steps[1], steps[2]
+    return out
+
+
 def test_paper_defaults_match_reference():
-    cfg = base()
-    # docs/reference.md §1: FGPrompt's PPO settings.
-    p = cfg.ppo
-    assert (p.lr, p.eps, p.clip_param, p.ppo_epoch, p.num_mini_batch) == (2.5e-4, 1e-5, 0.2, 2, 2)
-    assert (p.num_steps, p.value_loss_coef, p.entropy_coef, p.max_grad_norm) == (
-        128,
-        0.5,
-        0.01,
-        0.2,
-    )
-    assert (p.gamma, p.tau, p.sync_frac, p.use_linear_lr_decay) == (0.99, 0.95, 0.6, False)
-    assert (cfg.env.resolution, cfg.env.max_episode_steps, cfg.env.eval_max_episode_steps) == (
-        128,
-        1000,
-        500,
-    )
-    assert cfg.train.total_steps == 500_000_000
+    """What a ``--profile paper`` run resolves to is what docs/reference.md §1 transcribes
+    from FGPrompt's released config (parsed from the doc, not restated here), and every PPO
+    setting the suite has is cited there."""
+    import argparse
+
+    from benchmark.commands.run import resolve_config
+
+    load_builtins()
+    paper = PROFILES.get("paper")
+    assert paper.resolved("imagenav") == {} and not paper.trainers  # overrides nothing
+    ns = argparse.Namespace(task="imagenav", agent="ef", trainer=None, profile="paper", seed=0,
+                            overrides=[])  # fmt: skip
+    cfg = resolve_config(ns)
+    assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ppo", profile="paper")
+    have = c.flatten(c.to_dict(cfg))
+    reference = _reference_defaults()
+    assert {k for k in have if k.startswith("ppo.")} <= set(reference)
+    for key, printed in reference.items():
+        # The printed value read as `--set key=printed` would: it must leave the default as is.
+        value = c.flatten(c.to_dict(c.apply_overrides(cfg, {key: printed})))[key]
+        assert value == have[key], f"{key}: default {have[key]!r}, reference.md §1 {printed}"
+    for key, _, ours in DEVIATIONS.values():
+        assert have[key] == ours
 
 
 def test_overrides_parse_types_and_copy():
