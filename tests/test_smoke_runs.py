@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import select
 import signal
 import subprocess
 import sys
@@ -78,22 +80,58 @@ def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
     assert (run / "summary.json").exists()
 
 
+def _read_until(proc, pattern: bytes, timeout: float) -> bytes:
+    """The child's output (stdout and stderr merged) up to the first match of ``pattern``;
+    read in raw chunks, as tqdm redraws its bar with carriage returns, not newlines. Fails
+    if the child exits first or nothing matches within ``timeout`` seconds."""
+    fd, out, deadline = proc.stdout.fileno(), b"", time.monotonic() + timeout
+    while not re.search(pattern, out):
+        left = deadline - time.monotonic()
+        tail = out.decode(errors="replace")[-2000:]
+        assert left > 0, f"no {pattern!r} within {timeout:.0f} s:\n{tail}"
+        if select.select([fd], [], [], left)[0]:
+            chunk = os.read(fd, 65536)
+            assert chunk, f"the run ended before {pattern!r}:\n{tail}"
+            out += chunk
+    return out
+
+
+def _group(pgid: int) -> dict[int, int]:
+    """pid -> parent pid of the processes in process group ``pgid`` (read from /proc)."""
+    out = {}
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{entry}/stat") as fh:
+                fields = fh.read().rsplit(")", 1)[1].split()  # after "(comm)": state ppid pgrp
+        except OSError:  # exited meanwhile
+            continue
+        if int(fields[2]) == pgid:
+            out[int(entry)] = int(fields[1])
+    return out
+
+
 def test_sigterm_stops_the_evaluation_workers_too(isolated, tmp_path):
     env = {**os.environ, "FGBENCH_RESULTS": str(isolated), "FGBENCH_DATA": str(tmp_path / "d")}
     args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "blind",
             "--profile", "smoke", "--set", "eval.workers=2", "--set", "eval.splits=houses/val",
             "--set", "eval.episodes_per_difficulty=40"]  # fmt: skip
-    pipe = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
-    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, start_new_session=True, **pipe)
-    lines = []
-    for line in proc.stdout:  # the run directory line comes before evaluation starts
-        lines.append(line)
-        if line.startswith("run "):
-            break
-    time.sleep(8)  # workers up and evaluating
-    assert proc.poll() is None, "".join(lines)
+    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+    try:
+        # Evaluating: the progress bar counts a first batch of the 120 episodes done by the
+        # two pool workers (which start in ~10-20 s on a busy 2-core machine).
+        _read_until(proc, rb"eval imagenav:[^\r\n]*\| *[1-9]\d*/120 ", timeout=180)
+        assert proc.poll() is None
+        # The pool's 2 workers: forked by multiprocessing's forkserver, a child of the run.
+        group = _group(proc.pid)
+        workers = [pid for pid, parent in group.items() if parent in group and parent != proc.pid]
+        assert len(workers) == 2, group
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
     os.kill(proc.pid, signal.SIGTERM)  # the main process only, not its process group
-    out = proc.communicate(timeout=60)[0]
+    out = proc.communicate(timeout=60)[0].decode(errors="replace")
     assert proc.returncode == 128 + signal.SIGTERM and "error: terminated" in out
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline:
