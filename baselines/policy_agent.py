@@ -5,7 +5,10 @@ adapter keeps the recurrent state, the previous action and the goal cache of one
 episode, so that a trained policy is evaluated exactly as it acts in a rollout: the goal
 is encoded once per episode. Greedy by default (the suite's documented evaluation
 protocol); ``deterministic=False`` samples (at ``temperature``) from a generator seeded
-per episode. Where the
+per episode. A policy trained with class-weighted cross-entropy (``il.class_weighting``)
+overstates the rare actions by their weights (the weighted loss is minimised by
+p(a|x) proportional to w_a p(a|x)); ``logit_offset = -log w`` undoes that at decoding
+(``eval.undo_class_weighting``; the logit adjustment of Menon et al., ICLR 2021). Where the
 task's ``info`` carries an ``action_mask`` (rearrange: the decisions that can change the
 scene), the agent chooses only among the allowed actions.
 """
@@ -42,11 +45,17 @@ class PolicyAgent:
     """Wraps a :class:`baselines.policy.Policy` for the evaluator."""
 
     def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0,
-                 temperature: float = 1.0):  # fmt: skip
+                 temperature: float = 1.0, logit_offset=None):  # fmt: skip
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
         self.policy = policy.eval()
         self.deterministic, self.temperature = deterministic, float(temperature)
+        self.offset = None
+        if logit_offset is not None:
+            self.offset = torch.as_tensor(logit_offset, dtype=torch.float32, device=policy.device)
+            if self.offset.shape != (policy.num_actions,):
+                raise ValueError(f"logit_offset has shape {tuple(self.offset.shape)}, the policy "
+                                 f"{policy.num_actions} actions")  # fmt: skip
         self.seed = seed
         self._hidden = self._prev = self._goal = None
         self._mask = torch.zeros(1)
@@ -63,7 +72,8 @@ class PolicyAgent:
     def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
         batch = {k: v[None] for k, v in obs_to_tensors(obs, self.policy.device).items()}
         out = self.policy(batch, self._hidden, self._prev, self._mask, self._goal)
-        logits = masked_logits(out.logits, info.get("action_mask"))
+        logits = out.logits if self.offset is None else out.logits + self.offset
+        logits = masked_logits(logits, info.get("action_mask"))
         if self.deterministic:
             action = logits.argmax(-1)
         else:
@@ -79,10 +89,28 @@ class PolicyAgent:
         self._prev = torch.full((1,), int(action), dtype=torch.long, device=self.policy.device)
 
 
+def decoding(cfg: Any) -> dict[str, Any]:
+    """How a run config's learned agent picks actions: :func:`load_agent`'s keywords."""
+    return {"deterministic": cfg.eval.deterministic, "temperature": cfg.eval.temperature,
+            "undo_class_weighting": cfg.eval.undo_class_weighting}  # fmt: skip
+
+
+def class_weight_offset(weights) -> list[float] | None:
+    """``-log w`` for class weights ``w`` (None when the policy was trained unweighted)."""
+    if weights is None:
+        return None
+    return [-float(np.log(w)) for w in weights]
+
+
 def load_agent(
-    path: str | Path, deterministic: bool = True, seed: int = 0, temperature: float = 1.0
+    path: str | Path,
+    deterministic: bool = True,
+    seed: int = 0,
+    temperature: float = 1.0,
+    undo_class_weighting: bool = False,
 ) -> PolicyAgent:
-    """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers)."""
+    """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers).
+    ``undo_class_weighting`` applies the checkpoint's ``class_weights`` offset, if any."""
     from baselines.agents import build
     from benchmark.core.registry import load_builtins, resolve_agent
 
@@ -93,4 +121,6 @@ def load_agent(
     obs_space, action_space = payload["spaces"]  # gymnasium spaces pickle
     policy = build(spec.name, variant, obs_space, action_space, **payload.get("build_kwargs", {}))
     ckpt.load_policy_state(policy, payload["policy"], path)
-    return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature)
+    offset = class_weight_offset(payload.get("class_weights")) if undo_class_weighting else None
+    return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature,
+                       logit_offset=offset)  # fmt: skip

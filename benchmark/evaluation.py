@@ -149,6 +149,27 @@ def _worker_run(jobs) -> list[dict]:
     return _run_jobs(w["state"], w["cfg"], w["task"], w["make_agent"], jobs)
 
 
+def schedule(
+    jobs: list[tuple], scene_of: Callable[[tuple], str], workers: int, size: int = 4
+) -> list[list[tuple]]:
+    """The batches of ``jobs`` (``(dataset, split, index, ...)``) in the order they are
+    handed out. Jobs are sorted by (dataset, split, scene, index), since a scene switch
+    rebuilds the world (~0.2-1 s), and cut into batches of ``size``. With k > 1 workers
+    the sorted list is cut into k contiguous parts whose batches are interleaved, so a
+    worker that takes the next free batch mostly stays within one part and switches
+    scenes rarely. Every job is in exactly one batch."""
+    order = sorted(jobs, key=lambda j: (j[0], j[1], scene_of(j), j[2]))
+    batches = [order[i : i + size] for i in range(0, len(order), size)]
+    if workers <= 1 or len(batches) <= 1:
+        return batches
+    per = -(-len(batches) // workers)
+    parts = [[j for b in batches[i : i + per] for j in b] for i in range(0, len(batches), per)]
+    small = [[p[i : i + size] for i in range(0, len(p), size)] for p in parts]
+    shortest = min(len(s) for s in small)
+    interleaved = [b for group in zip(*small, strict=False) for b in group]
+    return interleaved + [b for s in small for b in s[shortest:]]
+
+
 def evaluate(
     cfg: RunConfig,
     task_spec: TaskSpec,
@@ -191,9 +212,6 @@ def evaluate(
             seed = stable_seed(cfg.seed, task_spec.name, dataset, split, ep["episode_id"])
             jobs.append((dataset, split, index, seed, goals[index]))
             meta[(dataset, split, index)] = (ep, len(jobs) - 1)
-    # Group by scene: a scene switch rebuilds the world (~0.2-1 s).
-    order = sorted(jobs, key=lambda j: (j[0], j[1], meta[j[:3]][0]["scene_id"], j[2]))
-    chunks = [order[i : i + 4] for i in range(0, len(order), 4)]
     workers = max(1, int(cfg.eval.workers))
     if workers > 1:
         try:
@@ -201,6 +219,7 @@ def evaluate(
         except (pickle.PicklingError, AttributeError, TypeError):
             warnings.warn("make_agent is not picklable: evaluating in one process", stacklevel=2)
             workers = 1
+    batches = schedule(jobs, lambda j: meta[j[:3]][0]["scene_id"], workers)
     desc = f"eval {task_spec.name}" + (f" ({control})" if control else "")
     bar = tqdm(total=len(jobs), desc=desc, unit="ep", disable=not progress)
     rows, successes = [], 0.0
@@ -217,21 +236,15 @@ def evaluate(
     if workers == 1:
         state: dict = {}
         try:
-            for chunk in chunks:
-                _collect(_run_jobs(state, cfg, task, make_agent, chunk))
+            for batch in batches:
+                _collect(_run_jobs(state, cfg, task, make_agent, batch))
         finally:
             for key in [k for k in state if isinstance(k, tuple)]:
                 state[key].close()
     else:
-        # Split contiguously (by scene) so that each worker switches scenes rarely.
-        per = -(-len(chunks) // workers)
-        parts = [[j for c in chunks[i : i + per] for j in c] for i in range(0, len(chunks), per)]
-        small = [[p[i : i + 4] for i in range(0, len(p), 4)] for p in parts]
-        interleaved = [c for group in zip(*small, strict=False) for c in group]
-        interleaved += [c for p in small for c in p[len(min(small, key=len)) :]]
         ctx = mp.get_context("forkserver")  # fork hangs after rendering (docs/reference.md §7)
         with ctx.Pool(workers, _worker_init, (cfg, task, make_agent)) as pool:
-            for batch in pool.imap_unordered(_worker_run, interleaved):
+            for batch in pool.imap_unordered(_worker_run, batches):
                 _collect(batch)
     bar.close()
     by_key = {r["_key"]: r for r in rows}

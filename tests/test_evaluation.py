@@ -143,3 +143,23 @@ def test_one_and_two_workers_give_identical_rows(make_agent):
     two = evaluate(cfg, TASKS.get("imagenav"), make_agent, progress=False)
     assert len(one) == 4
     pd.testing.assert_frame_equal(one, two)
+
+
+def test_schedule_covers_every_job_once_and_keeps_scenes_together():
+    from benchmark.evaluation import schedule
+
+    # 3 scenes x 7 episodes, listed out of order
+    jobs = [("d", "val", i, 0, None) for i in (20, 3, 14, 0, 7, *range(1, 3), *range(4, 7),
+                                               *range(8, 14), *range(15, 20))]  # fmt: skip
+    scene = {j: f"s{j[2] // 7}" for j in jobs}
+    one = schedule(jobs, scene.get, 1)
+    assert [j[2] for b in one for j in b] == list(range(21))  # sorted by scene, then index
+    assert all(len(b) == 4 for b in one[:-1]) and len(one[-1]) == 1
+    for workers in (2, 3, 5, 40):
+        batches = schedule(jobs, scene.get, workers)
+        flat = sorted(j[2] for b in batches for j in b)
+        assert flat == list(range(21))  # each job exactly once
+        assert all(0 < len(b) <= 4 for b in batches)
+    two = schedule(jobs, scene.get, 2)
+    # the first two batches come from the two halves: workers start in different scenes
+    assert scene[two[0][0]] == "s0" and scene[two[1][0]] == "s1"

@@ -202,3 +202,16 @@ def test_same_seed_same_dagger_curve_and_weights(toy, results_dir, tmp_path):
         runs.append((curve[sorted(curve.columns)], ckpt.load(run.path / "checkpoint.pt")["policy"]))
     pd.testing.assert_frame_equal(runs[0][0], runs[1][0])
     assert all(torch.equal(runs[0][1][k], runs[1][1][k]) for k in runs[0][1])
+
+
+def test_class_weights_are_recorded_and_undone_at_decoding(toy, results_dir):
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import bc
+
+    cfg = toy_cfg(**{"il.class_weighting": "inv_sqrt", "eval.undo_class_weighting": "true"})
+    make_agent = bc.train(cfg, Run.open(cfg), progress=False)
+    weights = ckpt.load(Run.open(cfg, resume=True).path / "checkpoint.pt")["class_weights"]
+    # the toy oracle labels only STOP and FORWARD: the never-seen actions weigh the most
+    assert len(weights) == 4 and weights[2] == weights[3] > max(weights[0], weights[1])
+    agent = make_agent()
+    assert torch.allclose(agent.offset, -torch.tensor(weights).log())

@@ -22,7 +22,7 @@ import torch
 
 from baselines import checkpoint as ckpt
 from baselines.agents import pick_device
-from baselines.policy_agent import load_agent
+from baselines.policy_agent import class_weight_offset, decoding, load_agent
 from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
 from baselines.trainers.envs import make_env
@@ -92,6 +92,7 @@ class ImitationSession:
         self.policy.to(pick_device(cfg.device))
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.il.lr)
         self.round = 0
+        self.class_weights: list[float] | None = None  # of the last fit (il.class_weighting)
         self.config_dict = config_mod.to_dict(cfg)
         self.ckpt_path = run.path / "checkpoint.pt" if run is not None else None
         self.own_dir = data_root() / "runs" / (run.id if run is not None else "unrecorded")
@@ -104,6 +105,7 @@ class ImitationSession:
             ckpt.load_policy_state(self.policy, payload["policy"], self.ckpt_path)
             self.optimizer.load_state_dict(payload["optimizer"])
             self.round = payload["round"]
+            self.class_weights = payload.get("class_weights")
 
     # --- data -------------------------------------------------------------------------
     def _recorded(self, root: Path, episodes: int, tag: str, **kwargs: Any) -> demo_io.DemoTensors:
@@ -121,6 +123,7 @@ class ImitationSession:
         return demo_io.DemoTensors.cat(parts) if len(parts) > 1 else parts[0]
 
     def rollouts(self, it: int, beta: float) -> demo_io.DemoTensors:
+        undo = self.cfg.eval.undo_class_weighting  # the rollout policy acts as evaluated
         return self._recorded(
             self.own_dir / f"dagger{it + 1}",
             self.cfg.il.dagger_episodes,
@@ -128,13 +131,15 @@ class ImitationSession:
             policy=self.policy,
             build=(self.spaces, self.build_kwargs),
             beta=beta,
+            logit_offset=class_weight_offset(self.class_weights) if undo else None,
         )
 
     # --- training ---------------------------------------------------------------------
     def fit(self, data, *, epochs: int, stage: str, next_round: int | None = None) -> None:
-        imitation.fit(self.policy, data, self.cfg.il, seed=self.cfg.seed, epochs=epochs,
-                      run=self.run, stage=stage, progress=self.progress,
-                      optimizer=self.optimizer)  # fmt: skip
+        result = imitation.fit(self.policy, data, self.cfg.il, seed=self.cfg.seed, epochs=epochs,
+                               run=self.run, stage=stage, progress=self.progress,
+                               optimizer=self.optimizer)  # fmt: skip
+        self.class_weights = result["class_weights"]
         if next_round is not None:
             self.round = next_round
         self.save()
@@ -150,6 +155,7 @@ class ImitationSession:
             round=self.round,
             spaces=self.spaces,
             build_kwargs=self.build_kwargs,
+            class_weights=self.class_weights,
         )
 
     def finish(self) -> Callable[[], Any]:
@@ -158,5 +164,5 @@ class ImitationSession:
             return lambda: None
         if self.run is not None:
             self.run.write_json("imitation.json", {"demo_key": demo_key(self.cfg)})
-        return functools.partial(load_agent, str(self.ckpt_path), self.cfg.eval.deterministic,
-                                 self.cfg.seed, self.cfg.eval.temperature)  # fmt: skip
+        return functools.partial(load_agent, str(self.ckpt_path), seed=self.cfg.seed,
+                                 **decoding(self.cfg))  # fmt: skip

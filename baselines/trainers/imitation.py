@@ -51,6 +51,7 @@ def record(
     build: tuple[Any, dict[str, Any]] | None = None,
     beta: float = 1.0,
     noise: float = 0.0,
+    logit_offset: list[float] | None = None,
     progress: bool = True,
     on_episode: Callable[[int, int], None] | None = None,
 ) -> dict[str, float]:
@@ -70,7 +71,7 @@ def record(
         if build is None:
             raise ValueError("record(policy=...) needs build=(spaces, build kwargs)")
         state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
-        learner = (cfg.agent, state, build)
+        learner = (cfg.agent, state, build, logit_offset)
     roots = [Path(root) / f"shard-{k}" for k in range(workers)] if workers > 1 else [Path(root)]
     jobs = [(cfg, roots[k], tag, range(k, episodes, workers), learner, beta, noise)
             for k in range(workers)]  # fmt: skip
@@ -163,7 +164,7 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
         spaces, kwargs = learner[2]
         policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
         policy.load_state_dict(learner[1])
-        agent = PolicyAgent(policy, deterministic=False, seed=cfg.seed)
+        agent = PolicyAgent(policy, deterministic=False, seed=cfg.seed, logit_offset=learner[3])
     space = env.observation_space
     writer = demo_io.DemoWriter(
         root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
@@ -355,4 +356,5 @@ def fit(
         bar.update(epoch + 1, acc=acc, val_acc=val_acc, sps=row["samples_per_s"])
     bar.close()
     policy.load_state_dict(best[1])
-    return {**row, "best_val_acc": best[0]}
+    cw = None if weights is None else [float(w) for w in weights]
+    return {**row, "best_val_acc": best[0], "class_weights": cw}

@@ -20,7 +20,7 @@ import torch
 
 from baselines import checkpoint as ckpt
 from baselines.agents import pick_device
-from baselines.policy_agent import load_agent, obs_to_tensors
+from baselines.policy_agent import decoding, load_agent, obs_to_tensors
 from baselines.trainers import ppo_math as pm
 from baselines.trainers.distributed import (
     DistContext,
@@ -47,8 +47,8 @@ def train(
     train_policy(cfg, run, progress=progress, dist_ctx=dist_ctx)
     if run is None:
         return lambda: None
-    return functools.partial(load_agent, str(run.path / "checkpoint.pt"), cfg.eval.deterministic,
-                             cfg.seed, cfg.eval.temperature)  # fmt: skip
+    return functools.partial(load_agent, str(run.path / "checkpoint.pt"), seed=cfg.seed,
+                             **decoding(cfg))  # fmt: skip
 
 
 def train_policy(

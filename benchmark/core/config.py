@@ -116,6 +116,10 @@ class EvalConfig:
     temperature: float = 1.0
     """Sampling (deterministic=False): the policy's logits are divided by this (< 1 sharpens
     towards greedy while still breaking the loops greedy decoding falls into)."""
+    undo_class_weighting: bool = False
+    """Decode a policy trained with ``il.class_weighting`` from its unweighted probabilities:
+    logits - log(class weight) (``baselines/policy_agent.py``); also how DAgger's rollout
+    policy acts. A no-op for policies trained without class weights (PPO)."""
     workers: int = 1
     splits: tuple[str, ...] = ()
     """Override the task's evaluation splits, as 'dataset/split' strings; () = the task's."""

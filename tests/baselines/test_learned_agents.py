@@ -95,3 +95,29 @@ def test_policy_agent_temperature_sharpens_sampling_and_masks_apply():
     assert greedy.act(obs, {}) == 1 and greedy.act(obs, masked) != 1
     with pytest.raises(ValueError, match="temperature"):
         PolicyAgent(policy, temperature=0.0)
+
+
+def test_undoing_class_weights_rescales_the_sampled_probabilities():
+    """With weights w the offset -log w divides each action's odds by its weight: an action
+    weighted 4x as much as the others is sampled 4x less often relative to them."""
+    import numpy as np
+    import torch
+
+    from baselines.policy_agent import PolicyAgent, class_weight_offset
+
+    space = nav_observation_space(64)
+    policy = build("ef", "default", space, ACTIONS, device="cpu", memory="none", prev_action=False)
+    with torch.no_grad():  # uniform logits: every action 1/4
+        policy.actor.bias.zero_()
+        policy.actor.weight.zero_()
+    obs = {k: np.zeros(s.shape, dtype=np.uint8) for k, s in space.items()}
+    offset = class_weight_offset([4.0, 1.0, 1.0, 1.0])
+    assert offset[0] == pytest.approx(-np.log(4.0)) and offset[1] == 0.0
+    assert class_weight_offset(None) is None
+    agent = PolicyAgent(policy, deterministic=False, logit_offset=offset)
+    agent.reset(None, seed=0)
+    picks = np.array([agent.act(obs, {}) for _ in range(4000)])
+    # p(0) = (1/4) / (1/4 + 3) = 1/13 ~ 0.077 (uncorrected: 0.25)
+    assert abs(np.mean(picks == 0) - 1 / 13) < 0.02
+    with pytest.raises(ValueError, match="logit_offset"):
+        PolicyAgent(policy, logit_offset=[0.0, 0.0])
