@@ -12,8 +12,9 @@ What a task provides, in one place:
   ``env`` section of the run config (``TaskSpec.env_config``, :mod:`tasks.configs`;
   ``--set env.KEY=...`` accepts exactly its fields);
   ``config_kwargs(cfg, dataset=, split=, training=, plan=)`` maps a run config to the
-  constructor's arguments. Training and evaluation both build the env through
-  :func:`make` below, from those arguments.
+  constructor's arguments. Training and evaluation both build the env from
+  :func:`make_kwargs` through gymnasium's registry (:func:`make` in one process,
+  ``tasks/vector.py`` in vectorised workers).
 * **The evaluation plan**: ``eval_plan(dataset, split, per_level[, difficulties])`` lists
   the episodes of a split, each a dict with ``episode_id``, ``scene_id``,
   ``info["difficulty"]`` and the ``reset`` options that replay it.
