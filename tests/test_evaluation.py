@@ -8,7 +8,14 @@ import pytest
 from baselines.reference import OracleAgent, RandomAgent
 from benchmark.core.config import RunConfig
 from benchmark.core.registry import TASKS, load_builtins
-from benchmark.evaluation import COLUMNS, evaluate
+from benchmark.evaluation import evaluate
+
+#: Navigation's rows, in the order every recorded episodes.parquet has them.
+COLUMNS = (
+    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control", "success", "spl",
+    "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
+    "collisions", "return", "geodesic_distance", "path_length", "seed",
+)  # fmt: skip
 
 
 def _cfg(agent: str) -> RunConfig:

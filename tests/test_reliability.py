@@ -17,8 +17,11 @@ from benchmark.core.runs import Run, release_lock
 
 
 def test_every_range_names_a_settable_key():
-    keys = c.settable_keys()
-    assert set(RANGES) <= set(keys) | {"seed"}
+    from benchmark.core.registry import TASKS, load_builtins
+
+    load_builtins()  # env keys are per task: a range must name a key of some task's section
+    keys = set().union(*(c.settable_keys(c.RunConfig(task=t, agent="ef")) for t in TASKS.names()))
+    assert set(RANGES) <= keys | {"seed"}
 
 
 @pytest.mark.parametrize(

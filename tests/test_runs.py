@@ -76,7 +76,7 @@ def test_unfinished_run_needs_resume_and_same_config(results_dir):
     again = Run.open(cfg(**{"eval.episodes_per_difficulty": "7"}), resume=True)
     assert again.read_json("config.json")["eval"]["episodes_per_difficulty"] == 7
     with pytest.raises(UsageError, match="nothing to resume"):
-        Run.open(c.RunConfig(task="x", agent="y"), resume=True)
+        Run.open(c.RunConfig(task="imagenav", agent="random", seed=7), resume=True)
     with pytest.raises(UsageError, match="exclude"):
         Run.open(cfg(), resume=True, overwrite=True)
 
