@@ -26,7 +26,7 @@ import sapien
 from mani_skill.agents.controllers.utils.kinematics import Kinematics
 
 if TYPE_CHECKING:  # the env module imports ManiSkill; this one is imported by it
-    from tasks.rearrange import FGBenchRearrangeEnv
+    from tasks.rearrange_scene import FGBenchRearrangeEnv
 
 DOWN = (0.0, 1.0, 0.0, 0.0)
 """TCP orientation (quaternion w, x, y, z in the robot base frame): pointing down, fingers

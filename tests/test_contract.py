@@ -8,12 +8,12 @@ from types import MappingProxyType
 import pytest
 
 from benchmark.core import config as c
+from benchmark.core.config import check_profile
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.registry import (
     PROFILES,
     TASKS,
     ProfileSpec,
-    check_profile,
     load_builtins,
     load_entry_point,
 )

@@ -23,6 +23,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+from benchmark.core import registry
 from benchmark.core.errors import UnknownNameError, UsageError
 
 
@@ -155,10 +156,8 @@ class RunConfig:
 
 def env_config_class(task: str) -> type[EnvConfig]:
     """The env section class of ``task`` (its ``TaskSpec.env_config`` entry point)."""
-    from benchmark.core.registry import TASKS, load_builtins, load_entry_point
-
-    load_builtins()
-    return load_entry_point(TASKS.get(task).env_config)
+    registry.load_builtins()
+    return registry.load_entry_point(registry.TASKS.get(task).env_config)
 
 
 #: Keys whose (tuple) values must come from a fixed set.
@@ -306,3 +305,23 @@ def _deepcopy(cfg: RunConfig) -> RunConfig:  # the sections are flat: one level 
             if dataclasses.is_dataclass(getattr(cfg, f.name))
         },
     )
+
+
+def check_profile(profile: registry.ProfileSpec) -> None:
+    """Every override of ``profile`` must be a valid ``--set`` for each task it reaches
+    (a key of another task's env section is a bug in the profile, found at load time)."""
+    tasks = registry.TASKS
+    sections = {t.env_config.rpartition(":")[2] for t in tasks}
+    for kind, names, valid in (("tasks", set(profile.task_overrides), set(tasks.names())),
+                               ("env sections", set(profile.env_overrides), sections)):  # fmt: skip
+        if names - valid:
+            raise ValueError(f"profile '{profile.name}' overrides unknown {kind}: "
+                             f"{sorted(names - valid)} (valid: {sorted(valid)})")  # fmt: skip
+    for task in tasks.names():
+        try:
+            apply_overrides(RunConfig(task=task, agent="random"), profile.resolved(task))
+        except UsageError as err:
+            raise ValueError(f"profile '{profile.name}', task '{task}': {err}") from None
+
+
+registry.PROFILE_CHECKS.append(check_profile)

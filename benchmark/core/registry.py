@@ -22,17 +22,12 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Generic, Protocol, TypeVar
 
-from benchmark.core.errors import (
-    DuplicateNameError,
-    NotAvailableError,
-    UnknownNameError,
-    UsageError,
-)
+from benchmark.core.errors import DuplicateNameError, NotAvailableError, UnknownNameError
 
 
 def load_entry_point(entry_point: str) -> Any:
@@ -215,13 +210,20 @@ class _Profiles(Registry[ProfileSpec]):
 
     def register(self, spec: ProfileSpec) -> ProfileSpec:
         if _loaded:
-            check_profile(spec)
+            for check in PROFILE_CHECKS:
+                check(spec)
         return super().register(spec)
 
 
 PROFILES: Registry[ProfileSpec] = _Profiles("profile")
 
-_BUILTIN_MODULES = ("benchmark.profiles", "tasks", "baselines", "baselines.trainers")
+# benchmark.core.config adds the profile check (it needs the run config, which needs the
+# registry: the hook keeps the import one-way).
+_BUILTIN_MODULES = ("benchmark.core.config", "benchmark.profiles", "tasks", "baselines",
+                    "baselines.trainers")  # fmt: skip
+#: Called with every profile once the built-ins are registered, and with each profile
+#: registered after that: ``benchmark.core.config.check_profile``.
+PROFILE_CHECKS: list[Callable[[ProfileSpec], None]] = []
 _loaded = False
 
 
@@ -234,26 +236,8 @@ def load_builtins() -> None:
         importlib.import_module(module)
     _loaded = True
     for profile in PROFILES:
-        check_profile(profile)
-
-
-def check_profile(profile: ProfileSpec) -> None:
-    """Every override of ``profile`` must be a valid ``--set`` for each task it reaches
-    (a key of another task's env section is a bug in the profile, found at load time)."""
-    from benchmark.core import config
-
-    sections = {t.env_config.rpartition(":")[2] for t in TASKS}
-    for kind, names, valid in (("tasks", set(profile.task_overrides), set(TASKS.names())),
-                               ("env sections", set(profile.env_overrides), sections)):  # fmt: skip
-        if names - valid:
-            raise ValueError(f"profile '{profile.name}' overrides unknown {kind}: "
-                             f"{sorted(names - valid)} (valid: {sorted(valid)})")  # fmt: skip
-    for task in TASKS.names():
-        try:
-            config.apply_overrides(config.RunConfig(task=task, agent="random"),
-                                   profile.resolved(task))  # fmt: skip
-        except UsageError as err:
-            raise ValueError(f"profile '{profile.name}', task '{task}': {err}") from None
+        for check in PROFILE_CHECKS:
+            check(profile)
 
 
 def resolve_agent(name: str) -> tuple[AgentSpec, str]:
