@@ -124,3 +124,48 @@ def load_agent(
     offset = class_weight_offset(payload.get("class_weights")) if undo_class_weighting else None
     return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature,
                        logit_offset=offset)  # fmt: skip
+
+
+class BatchActor:
+    """Sampled actions in ``k`` episode slots at once from one policy, one forward pass per
+    step (DAgger's rollouts, ``baselines/trainers/rollouts.py``). Each slot acts as a
+    :class:`PolicyAgent` with ``deterministic=False`` would: its own recurrent state,
+    previous action, goal-cache row (re-encoded where a slot starts an episode) and
+    generator seeded per episode; only the batched pass's float rounding differs."""
+
+    def __init__(self, policy: torch.nn.Module, k: int, seed: int = 0, temperature: float = 1.0,
+                 logit_offset=None):  # fmt: skip
+        self.one = PolicyAgent(policy, False, seed, temperature, logit_offset)  # checks, offset
+        self.policy, self.k = self.one.policy, k
+        self.hidden = policy.initial_hidden(k)
+        self.prev = torch.zeros(k, dtype=torch.long, device=policy.device)
+        self.masks = torch.zeros(k, device=policy.device)
+        self.goal = None
+        self.gens = [torch.Generator() for _ in range(k)]
+
+    def reset(self, slot: int, seed: int) -> None:
+        """Slot ``slot`` starts the episode with seed ``seed``."""
+        self.hidden[:, slot] = 0.0
+        self.prev[slot], self.masks[slot] = 0, 0.0
+        self.gens[slot].manual_seed(stable_seed("policy-agent", self.one.seed, seed))
+
+    @torch.no_grad()
+    def act(self, obs: list[dict[str, np.ndarray]], infos: list[dict[str, Any]]) -> list[int]:
+        """One action per slot (``obs[i]``, ``infos[i]`` of slot i)."""
+        batch = {k: torch.as_tensor(np.stack([o[k] for o in obs])).to(self.policy.device)
+                 for k in obs[0]}  # fmt: skip
+        out = self.policy(batch, self.hidden, self.prev, self.masks, self.goal)
+        logits = out.logits if self.one.offset is None else out.logits + self.one.offset
+        logits, actions = logits.float().cpu(), []
+        for i in range(self.k):  # as PolicyAgent.act: mask, then temperature, then sample
+            row = masked_logits(logits[i : i + 1], infos[i].get("action_mask"))
+            probs = torch.softmax(row / self.one.temperature, -1)
+            actions.append(int(torch.multinomial(probs, 1, generator=self.gens[i])))
+        self.hidden, self.goal = out.hidden, out.goal_cache
+        self.prev = torch.as_tensor(actions, device=self.policy.device)
+        self.masks = torch.ones(self.k, device=self.policy.device)
+        return actions
+
+    def executed(self, slot: int, action: int) -> None:
+        """The action slot ``slot`` really executed (DAgger mixes in the oracle)."""
+        self.prev[slot] = int(action)

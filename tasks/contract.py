@@ -13,7 +13,7 @@ What a task provides, in one place:
   ``--set env.KEY=...`` accepts exactly its fields);
   ``config_kwargs(cfg, dataset=, split=, training=, plan=)`` maps a run config to the
   constructor's arguments. Training and evaluation both build the env from
-  :func:`make_kwargs` through gymnasium's registry (:func:`make` in one process,
+  :func:`make_kwargs` with :func:`construct` (:func:`make` in one process,
   ``tasks/vector.py`` in vectorised workers).
 * **The evaluation plan**: ``eval_plan(dataset, split, per_level[, difficulties])`` lists
   the episodes of a split, each a dict with ``episode_id``, ``scene_id``,
@@ -137,15 +137,21 @@ def make_kwargs(
     return {**dict(task.kwargs), **extra}
 
 
+def construct(entry_point: str, kwargs: dict[str, Any]):
+    """The env class at ``entry_point`` built with ``kwargs``, unwrapped: the task enforces
+    its own step cap and writes its end-of-episode metrics into the last ``info``.
+    (``gymnasium.make`` would take ``max_episode_steps`` for its own ``TimeLimit``
+    wrapper, and a truncated episode's last ``info`` would then lack the metrics.)"""
+    from benchmark.core.registry import load_entry_point
+
+    return load_entry_point(entry_point)(**kwargs)
+
+
 def make(
     task: Any, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
 ):
-    """The task's env for a run config, built the one way training (``tasks/vector.py``)
-    and evaluation both use: gymnasium's registry (``task.gym_id``) with
-    :func:`make_kwargs`. Returns the gymnasium-wrapped env (``.unwrapped`` is the task)."""
-    import gymnasium
-
-    if task.gym_id not in gymnasium.registry:  # e.g. a test task, in a worker process
-        gymnasium.register(id=task.gym_id, entry_point=task.entry_point)
+    """The task's env for a run config, built the one way training (``tasks/vector.py``,
+    by its gymnasium id's entry point) and evaluation both use: :func:`construct` with
+    :func:`make_kwargs`."""
     kwargs = make_kwargs(task, cfg, dataset=dataset, split=split, training=training, plan=plan)
-    return gymnasium.make(task.gym_id, disable_env_checker=True, **kwargs)
+    return construct(task.entry_point, kwargs)

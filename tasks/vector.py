@@ -20,8 +20,11 @@ import gymnasium
 
 def _make(gym_id: str, kwargs: dict[str, Any]) -> gymnasium.Env:
     import tasks  # noqa: F401 - registers the gymnasium ids in the worker process
+    from tasks.contract import construct
 
-    return gymnasium.make(gym_id, disable_env_checker=True, **kwargs)
+    # The registered class itself, as evaluation builds it (tasks.contract.construct).
+    entry_point = gymnasium.spec(gym_id).entry_point
+    return entry_point(**kwargs) if callable(entry_point) else construct(entry_point, kwargs)
 
 
 def make_vector_env(

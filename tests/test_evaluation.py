@@ -36,6 +36,27 @@ def test_oracle_rows_and_determinism():
     pd.testing.assert_frame_equal(df, again)
 
 
+class ForwardAgent:
+    """Never STOPs: every episode runs into the step cap."""
+
+    def reset(self, env, seed):
+        pass
+
+    def act(self, obs, info):
+        return 1
+
+
+def test_a_truncated_episode_still_carries_the_task_metrics():
+    """The env enforces its own cap (no gymnasium TimeLimit around it), so the last info of
+    an episode that ran out of steps has every metric: a row has no NaN."""
+    load_builtins()
+    cfg = _cfg("random")
+    cfg.env.eval_max_episode_steps = 6
+    df = evaluate(cfg, TASKS.get("imagenav"), ForwardAgent, progress=False)
+    assert (df["num_steps"] == 6).all() and (df["success"] == 0.0).all()
+    assert not df.drop(columns=["control"]).isna().any().any()
+
+
 def test_random_agent_rarely_succeeds():
     """210 episodes (5 per val scene and difficulty; ~6 s, episodes cached): the random
     agent's success rate is at most 5%, where the oracle's is 100% (test above).
