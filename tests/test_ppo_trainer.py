@@ -102,3 +102,32 @@ def test_ddppo_refuses_without_torchrun(toy, results_dir, monkeypatch):
     monkeypatch.delenv("RANK", raising=False)
     with pytest.raises(UsageError, match="torchrun"):
         ddppo.train(toy_cfg(), None, progress=False)
+
+
+def test_collect_rollout_shapes_carry_and_early_stop(toy):
+    from collections import deque
+
+    from baselines.agents import build
+    from baselines.trainers.envs import make_vector_env
+    from baselines.trainers.ppo import Carry, collect_rollout
+    from benchmark.core.registry import TASKS
+
+    cfg = toy_cfg()
+    envs = make_vector_env(TASKS.get("toy"), cfg, split="train", num_envs=2)
+    try:
+        policy = build("ef", "default", envs.single_observation_space, envs.single_action_space,
+                       device="cpu")  # fmt: skip
+        obs, _ = envs.reset(seed=0)
+        carry = Carry(obs, policy.initial_hidden(2), torch.zeros(2, dtype=torch.long),
+                      torch.zeros(2))  # fmt: skip
+        recent: deque = deque(maxlen=100)
+        roll = collect_rollout(policy, envs, carry, 12, recent)
+        assert roll.obs["rgb"].shape == (12, 2, 64, 64, 3) and roll.seq["r"].shape == (12, 2)
+        assert torch.equal(roll.seq["masks"][0], torch.zeros(2))  # the first step starts episodes
+        assert torch.equal(roll.seq["prev"][1:], roll.seq["act"][:-1])  # prev = last action
+        assert torch.equal(carry.prev, roll.seq["act"][-1]) and len(recent) >= 2  # cap 8 < 12
+        assert not torch.equal(roll.hidden0, carry.hidden)  # the carry moved on
+        short = collect_rollout(policy, envs, carry, 12, recent, stop=lambda t: t >= 3)
+        assert short.seq["act"].shape == (3, 2)  # stopped early (DD-PPO preemption)
+    finally:
+        envs.close()

@@ -13,7 +13,8 @@ import functools
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -105,49 +106,32 @@ def train_policy(
 
     n = p.num_envs
     obs, _ = envs.reset(seed=stable_seed("ppo-envs", cfg.seed, rank, update))
-    hidden = policy.initial_hidden(n)
-    prev = torch.zeros(n, dtype=torch.long, device=device)
-    masks = torch.zeros(n, device=device)
-    goal = None
+    carry = Carry(obs, policy.initial_hidden(n), torch.zeros(n, dtype=torch.long, device=device),
+                  torch.zeros(n, device=device))  # fmt: skip
     recent: deque[dict[str, float]] = deque(maxlen=100)
     bar = Progress(cfg.train.total_steps, "ppo", enabled=progress and rank == 0, initial=step)
     next_checkpoint = (step // cfg.train.checkpoint_interval + 1) * cfg.train.checkpoint_interval
     started, step0 = time.perf_counter(), step
     try:
         while step < cfg.train.total_steps:
-            policy.eval()
-            buf: dict[str, list] = {
-                k: [] for k in ("obs", "prev", "masks", "act", "logp", "v", "r")
-            }
-            hidden0 = hidden.clone()
-            for t in range(p.num_steps):
-                if preempt is not None and preempt.should_stop(update, t, p.num_steps):
-                    break
-                obs_t = obs_to_tensors(obs, device)
-                with torch.no_grad():
-                    actions, logp, value, hidden, goal = policy.act(
-                        obs_t, hidden, prev, masks, goal_cache=goal
-                    )
-                obs, reward, term, trunc, infos = envs.step(actions.cpu().numpy())
-                done = np.logical_or(term, trunc)
-                for k, v in zip(buf, (obs_t, prev, masks, actions, logp, value), strict=False):
-                    buf[k].append(v)
-                buf["r"].append(torch.as_tensor(reward, dtype=torch.float32, device=device))
-                recent.extend(episode_infos(infos, done))
-                masks = torch.as_tensor(~done, dtype=torch.float32, device=device)
-                prev = actions
+            stop = None
+            if preempt is not None:  # DD-PPO: the stragglers' rollouts end early
+
+                def stop(t: int, u: int = update) -> bool:
+                    return preempt.should_stop(u, t, p.num_steps)
+
+            roll = collect_rollout(policy, envs, carry, p.num_steps, recent, stop)
             if preempt is not None:
                 preempt.finished(update)
-            T = len(buf["r"])
-            seq_obs = {k: torch.stack([o[k] for o in buf["obs"]]) for k in buf["obs"][0]}
-            seq = {k: torch.stack(buf[k]) for k in ("prev", "masks", "act", "logp", "v", "r")}
+            T = roll.seq["r"].shape[0]
             with torch.no_grad():
-                next_value = policy(obs_to_tensors(obs, device), hidden, prev, masks, goal).value
-            returns, adv = pm.gae(
-                seq["r"], seq["v"], seq["masks"], next_value, masks, p.gamma, p.tau
-            )
+                next_value = policy(obs_to_tensors(carry.obs, device), carry.hidden, carry.prev,
+                                    carry.masks, carry.goal).value  # fmt: skip
+            returns, adv = pm.gae(roll.seq["r"], roll.seq["v"], roll.seq["masks"], next_value,
+                                  carry.masks, p.gamma, p.tau)  # fmt: skip
             adv = pm.normalize_advantages(adv)
-            losses = _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world)
+            losses = _update(policy, optimizer, p, roll.obs, roll.seq, roll.hidden0, returns, adv,
+                             gen, world)  # fmt: skip
             if world > 1:
                 sync_running_stats(policy, world)
             step += T * n * world
@@ -166,7 +150,55 @@ def train_policy(
     return policy
 
 
-_BUFFERS = ("obs", "prev", "masks", "act", "logp", "v", "r")
+@dataclass
+class Carry:
+    """What one rollout hands the next: the envs' latest observation and the policy's
+    recurrent state, previous action, episode masks and goal cache."""
+
+    obs: Any
+    hidden: torch.Tensor
+    prev: torch.Tensor
+    masks: torch.Tensor
+    goal: Any = None
+
+
+class Rollout(NamedTuple):
+    """``T`` steps of ``N`` envs: observations (T, N, ...) and ``prev``, ``masks``, ``act``,
+    ``logp``, ``v``, ``r`` (T, N); ``hidden0`` is the policy state at the first step."""
+
+    obs: dict[str, torch.Tensor]
+    seq: dict[str, torch.Tensor]
+    hidden0: torch.Tensor
+
+
+def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
+                    stop: Callable[[int], bool] | None = None) -> Rollout:  # fmt: skip
+    """Step the vector env ``envs`` ``num_steps`` times with the policy's sampled actions
+    (fewer when ``stop(t)`` says so: DD-PPO's preemption), from ``carry``, which it
+    advances; finished episodes' infos go into ``recent``."""
+    policy.eval()
+    device = carry.hidden.device
+    buf: dict[str, list] = {k: [] for k in ("obs", "prev", "masks", "act", "logp", "v", "r")}
+    hidden0 = carry.hidden.clone()
+    for t in range(num_steps):
+        if stop is not None and stop(t):
+            break
+        obs_t = obs_to_tensors(carry.obs, device)
+        with torch.no_grad():
+            actions, logp, value, carry.hidden, carry.goal = policy.act(
+                obs_t, carry.hidden, carry.prev, carry.masks, goal_cache=carry.goal
+            )
+        carry.obs, reward, term, trunc, infos = envs.step(actions.cpu().numpy())
+        done = np.logical_or(term, trunc)
+        for k, v in zip(buf, (obs_t, carry.prev, carry.masks, actions, logp, value), strict=False):
+            buf[k].append(v)
+        buf["r"].append(torch.as_tensor(reward, dtype=torch.float32, device=device))
+        recent.extend(episode_infos(infos, done))
+        carry.masks = torch.as_tensor(~done, dtype=torch.float32, device=device)
+        carry.prev = actions
+    obs = {k: torch.stack([o[k] for o in buf["obs"]]) for k in buf["obs"][0]}
+    seq = {k: torch.stack(buf[k]) for k in ("prev", "masks", "act", "logp", "v", "r")}
+    return Rollout(obs, seq, hidden0)
 
 
 def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world):
