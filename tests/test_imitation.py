@@ -77,28 +77,23 @@ def test_bc_then_resume_does_not_refit(toy, results_dir):
 
 
 def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir, monkeypatch):
-    from baselines.trainers import common, dagger, demos, rollouts
+    from baselines.trainers import common, dagger, demos, imitation
 
-    class ScriptedLearner(rollouts.BatchActor):
-        """The trained policy runs as usual, but its proposals are replaced by a known script:
-        the no-op 2 (which the oracle never takes), then FORWARD, in turn, per episode slot.
-        It never STOPs, and in 8 steps it shows all 4 colours, so the goal's, which the oracle
-        labels STOP."""
+    class ScriptedLearner(imitation.PolicyAgent):
+        """The trained policy runs as usual, but its proposal is replaced by a known script:
+        the no-op 2 (which the oracle never takes), then FORWARD, in turn. It never STOPs,
+        and in 8 steps it shows all 4 colours, so the goal's, which the oracle labels STOP."""
 
-        def __init__(self, *args, **kwargs):
-            super().__init__(*args, **kwargs)
-            self.t = [0] * self.k
+        def reset(self, env, seed):
+            super().reset(env, seed)
+            self.t = 0
 
-        def reset(self, slot, seed):
-            super().reset(slot, seed)
-            self.t[slot] = 0
+        def act(self, obs, info):
+            super().act(obs, info)
+            self.t += 1
+            return 2 if self.t % 2 else 1
 
-        def act(self, obs, infos):
-            super().act(obs, infos)
-            self.t = [t + 1 for t in self.t]
-            return [2 if t % 2 else 1 for t in self.t]
-
-    monkeypatch.setattr(rollouts, "BatchActor", ScriptedLearner)
+    monkeypatch.setattr(imitation, "PolicyAgent", ScriptedLearner)
     cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})  # beta0 = 0: the policy drives
     run = Run.open(cfg)
     dagger.train(cfg, run, progress=False)

@@ -28,10 +28,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from baselines.policy_agent import PolicyAgent
 from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import make_env
-from baselines.trainers.rollouts import record_policy_episodes
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
@@ -149,9 +149,7 @@ def _record_shard_queued(queue, *job) -> None:
 
 def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float):
     """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
-    success) per episode. ``learner`` = (agent, state_dict, build spec, logit offset) or
-    None: oracle demos (DART-noised) in one env; DAgger's mixture of the learner and the
-    oracle in ``rollouts.ENVS_PER_RECORDER`` envs with batched forwards."""
+    success) per episode. ``learner`` = (agent, state_dict, build spec) or None."""
     from baselines.agents import build
     from benchmark.core.registry import load_builtins
 
@@ -160,20 +158,17 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
     env = make_env(task, cfg)
     base = env.unwrapped
     oracle = OracleAgent()
-    space = env.observation_space
-    writer = demo_io.DemoWriter(
-        root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
-    )
-    if learner is not None:  # DAgger: k envs, one batched policy forward per step
-        env.close()
+    agent = None
+    if learner is not None:
         spec, variant = resolve_agent(learner[0])
         spaces, kwargs = learner[2]
         policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
         policy.load_state_dict(learner[1])
-        yield from record_policy_episodes(cfg, lambda: make_env(task, cfg), writer, tag,
-                                          indices, policy, beta, noise, learner[3])  # fmt: skip
-        writer.finalize()
-        return
+        agent = PolicyAgent(policy, deterministic=False, seed=cfg.seed, logit_offset=learner[3])
+    space = env.observation_space
+    writer = demo_io.DemoWriter(
+        root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
+    )
     # The task's own noise (``dart_action``), else a random non-first action.
     n_actions = int(env.action_space.n)
     dart = getattr(base, "dart_action", lambda gen: int(gen.integers(1, n_actions)))
@@ -183,11 +178,19 @@ def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, nois
             mix = rng("dagger-mix", cfg.seed, tag, ep)
             obs, info = env.reset(seed=seed)
             oracle.reset(base, seed)
+            if agent is not None:
+                agent.reset(base, seed)
             done, start = False, writer.frames
             while not done:
-                label = act = oracle.act(obs, info)
+                label = oracle.act(obs, info)
+                act = label
+                if agent is not None:
+                    proposal = agent.act(obs, info)
+                    act = label if mix.random() < beta else proposal
                 if noise > 0 and mix.random() < noise:  # DART: the task's random action
                     act = dart(mix)
+                if agent is not None:
+                    agent.executed(act)
                 writer.add(obs, label, act, cfg.task)
                 obs, _, term, trunc, info = env.step(act)
                 done = term or trunc
