@@ -109,3 +109,18 @@ def test_repo_root_is_the_repository():
     from benchmark.core.runs import REPO_ROOT
 
     assert (REPO_ROOT / "pyproject.toml").exists() and (REPO_ROOT / "results" / "paper").is_dir()
+
+
+def test_resume_tolerates_the_old_shared_env_section_but_not_training_eval_keys(results_dir):
+    import json
+
+    rearrange = c.RunConfig(task="rearrange", agent="ef", trainer="dagger", profile="smoke")
+    run = Run.open(rearrange)
+    stored = json.loads((run.path / "config.json").read_text())
+    stored["env"].update(max_episode_steps=40, train_dataset="houses", train_difficulties=[])
+    (run.path / "config.json").write_text(json.dumps(stored))  # as recorded before
+    Run.open(rearrange, resume=True)  # the navigation keys it never used are no difference
+    nav = cfg()
+    Run.open(nav)
+    with pytest.raises(UsageError, match=r"differs in eval\.undo_class_weighting"):
+        Run.open(cfg(**{"eval.undo_class_weighting": "true"}), resume=True)

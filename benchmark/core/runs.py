@@ -50,6 +50,10 @@ def results_root() -> Path:
     return Path(os.environ.get("FGBENCH_RESULTS", REPO_ROOT / "results"))
 
 
+#: ``eval.*`` settings that also act during training (so a resume may not change them).
+TRAINING_EVAL_KEYS = ("eval.undo_class_weighting",)
+
+
 def run_id(cfg: config_mod.RunConfig) -> str:
     agent = cfg.agent.replace(":", "-")
     return f"{cfg.task}__{agent}__{cfg.trainer}__{cfg.profile}__seed{cfg.seed}"
@@ -181,6 +185,11 @@ class Run:
                 f"cannot resume {self.id}: {stored_path} is unreadable ({err})"
             ) from None
         now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
+        # A record written with the one shared env section holds navigation's keys for
+        # every task: those the task's own section lacks are not a difference.
+        for key in config_mod.LEGACY_ENV_KEYS:
+            if key not in now.get("env", {}):
+                stored.get("env", {}).pop(key, None)
         diff = sorted(
             k
             for k in set(config_mod.flatten(stored)) | set(config_mod.flatten(now))
@@ -192,7 +201,9 @@ class Run:
         steps = "train.total_steps"
         old_steps = config_mod.flatten(stored).get(steps)
         longer = steps in diff and (old_steps is None or now["train"]["total_steps"] > old_steps)
-        training = [k for k in diff if not k.startswith("eval.") and not (k == steps and longer)]
+        # eval.undo_class_weighting also sets how DAgger's rollout policy acts: training.
+        training = [k for k in diff if (not k.startswith("eval.") or k in TRAINING_EVAL_KEYS)
+                    and not (k == steps and longer)]  # fmt: skip
         if training:
             raise UsageError(
                 f"cannot resume {self.id}: its recorded config differs in {', '.join(training)}; "
