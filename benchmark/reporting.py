@@ -7,20 +7,16 @@ from typing import Any
 import pandas as pd
 
 from benchmark import stats
-from benchmark.core.registry import TASKS, load_entry_point
+from benchmark.core.registry import TASKS
 from benchmark.core.runs import Run
 from tasks import contract
-
-
-def _task_class(task: str) -> type:
-    return load_entry_point(TASKS.get(task).entry_point)
 
 
 def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) -> dict[str, Any]:
     """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished); the
     summary metrics are the task contract's (``tasks/contract.py``)."""
     run.write_episodes(episodes)
-    metrics = list(contract.summary_metrics(_task_class(run.cfg.task)))
+    metrics = list(contract.summary_metrics(TASKS.load(run.cfg.task)))
     by = ("dataset", "split", "control") if "control" in episodes.columns else ("dataset", "split")
     table = stats.aggregate(episodes, metrics=metrics, by=by, seed=run.cfg.seed)
     summary = {
@@ -40,7 +36,7 @@ def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) 
 
 def summary_frame(summary: dict[str, Any]) -> pd.DataFrame:
     """A printable frame: one row per (dataset, split, difficulty), metrics as 'mean [CI]'."""
-    ratios = contract.ratio_metrics(_task_class(summary["task"]))
+    ratios = contract.ratio_metrics(TASKS.load(summary["task"]))
     rows = []
     for agg in summary["aggregates"]:
         row = {k: agg[k] for k in ("dataset", "split", "difficulty", "episodes") if k in agg}

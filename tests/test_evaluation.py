@@ -40,7 +40,7 @@ class ForwardAgent:
     """Never STOPs: every episode runs into the step cap."""
 
     def reset(self, env, seed):
-        pass
+        del env, seed  # nothing to remember between episodes
 
     def act(self, obs, info):
         return 1

@@ -66,7 +66,9 @@ def test_load_missing_module_is_not_available():
 
 def test_spec_validation():
     with pytest.raises(ValueError, match="renderer"):
-        TaskSpec("t", "m:a", "d", renderer="opengl")
+        TaskSpec("t", "m:a", "d", renderer="opengl", env_config="m:C")
+    with pytest.raises(ValueError, match="env_config must name its env section"):
+        TaskSpec("t", "m:a", "d")
     with pytest.raises(ValueError, match="default"):
         AgentSpec("a", "m:a", "d", variants={"x": "y"})
     with pytest.raises(ValueError, match="':'"):

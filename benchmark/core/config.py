@@ -29,17 +29,14 @@ from benchmark.core.errors import UnknownNameError, UsageError
 
 @dataclass
 class EnvConfig:
-    """The ``env`` section every task has; a task's own section subclasses it (its
+    """The ``env`` field every task has. A task's own section subclasses it (its
     ``TaskSpec.env_config``: ``tasks/configs.py``), so ``--set env.KEY`` accepts exactly
-    the fields of the task's section (docs/architecture.md, "The task contract")."""
+    the fields of the task's section (docs/architecture.md, "The task contract"), and
+    adds what the trainers read: ``train_dataset`` and ``train_step_cap`` (the step or
+    decision cap of a training episode)."""
 
     resolution: int = 128
     """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
-
-    @property
-    def train_step_cap(self) -> int:
-        """The step (or decision) cap of a training episode; names demo caches."""
-        raise NotImplementedError(f"{type(self).__name__} has no training step cap")
 
 
 @dataclass
@@ -272,12 +269,19 @@ LEGACY_ENV_KEYS = ("max_episode_steps", "eval_max_episode_steps", "train_dataset
                    "train_scene_repeat_episodes")  # fmt: skip
 
 
+def without_legacy_env(data: dict[str, Any], env: EnvConfig) -> dict[str, Any]:
+    """A recorded config dict without the shared section's keys that ``env`` (the task's
+    own section) lacks: a record from before per-task sections, read as written now."""
+    fields = {f.name for f in dataclasses.fields(env)}
+    drop = [k for k in data.get("env", {}) if k in LEGACY_ENV_KEYS and k not in fields]
+    return {**data, "env": {k: v for k, v in data.get("env", {}).items() if k not in drop}}
+
+
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
     base = RunConfig(**{k: data[k] for k in RUN_FIELDS})
-    own = settable_keys(base)
-    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in RUN_FIELDS
-            and (k in own or k.removeprefix("env.") not in LEGACY_ENV_KEYS)}  # fmt: skip
+    data = without_legacy_env(data, base.env)
+    rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in RUN_FIELDS}
     return apply_overrides(base, rest)
 
 

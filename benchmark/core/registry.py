@@ -78,10 +78,13 @@ class TaskSpec:
     renderer: str = "egl"
     eval_splits: tuple[tuple[str, str], ...] = ()
     kwargs: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
-    env_config: str = "benchmark.core.config:EnvConfig"
+    env_config: str = ""
     default_trainer: str = "ppo"
 
     def __post_init__(self) -> None:
+        if ":" not in self.env_config:
+            raise ValueError(f"task '{self.name}': env_config must name its env section "
+                             "('module:Class', a benchmark.core.config.EnvConfig)")  # fmt: skip
         if self.renderer not in ("egl", "vulkan", "none"):
             raise ValueError(f"task '{self.name}': renderer must be egl, vulkan or none")
 

@@ -185,21 +185,14 @@ class Run:
                 f"cannot resume {self.id}: {stored_path} is unreadable ({err})"
             ) from None
         now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
-        # A record written with the one shared env section holds navigation's keys for
-        # every task: those the task's own section lacks are not a difference.
-        for key in config_mod.LEGACY_ENV_KEYS:
-            if key not in now.get("env", {}):
-                stored.get("env", {}).pop(key, None)
-        diff = sorted(
-            k
-            for k in set(config_mod.flatten(stored)) | set(config_mod.flatten(now))
-            if config_mod.flatten(stored).get(k) != config_mod.flatten(now).get(k)
-        )
+        old = config_mod.flatten(config_mod.without_legacy_env(stored, self.cfg.env))
+        new = config_mod.flatten(now)
+        diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         # Evaluation settings act after training: a resumed run may change them (it is then
         # evaluated under the new ones, and config.json says so), and it may extend its step
         # budget (train.total_steps, never lowered); anything else must match.
         steps = "train.total_steps"
-        old_steps = config_mod.flatten(stored).get(steps)
+        old_steps = old.get(steps)
         longer = steps in diff and (old_steps is None or now["train"]["total_steps"] > old_steps)
         # eval.undo_class_weighting also sets how DAgger's rollout policy acts: training.
         training = [k for k in diff if (not k.startswith("eval.") or k in TRAINING_EVAL_KEYS)
