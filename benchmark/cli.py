@@ -8,6 +8,7 @@ Every user error is printed as one line and exits with code 2 (see ``benchmark.c
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import signal
 import sys
@@ -26,6 +27,7 @@ COMMANDS = (
     "benchmark.commands.contact_sheet",
     "benchmark.commands.probe",
     "benchmark.commands.speed",
+    "benchmark.commands.soak",
 )
 
 
@@ -51,6 +53,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: OS errors that mean "this place cannot be written" (full disk, quota, file size limit,
+#: read-only file system, permissions): the user's to fix, so one line, not a traceback.
+WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM)
+
+
+def write_error(err: OSError) -> str:
+    """One line for an OS write error, naming the file."""
+    where = f" {err.filename}" if err.filename else ""
+    return (f"cannot write{where}: {err.strerror or err} (errno {errno.errorcode[err.errno]}); "
+            "free space or make it writable, or write elsewhere (--out, FGBENCH_RESULTS, "
+            "FGBENCH_DATA); recorded runs were not changed")  # fmt: skip
+
+
 def _terminated(signum: int, frame: object) -> None:
     # SIGTERM as an exception, so that `with Pool(...)` and `finally: env.close()` stop the
     # evaluation and environment worker processes instead of leaving them running.
@@ -69,6 +84,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
+    except OSError as err:
+        if err.errno not in WRITE_ERRNOS:
+            raise
+        print(f"error: {write_error(err)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

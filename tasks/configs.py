@@ -41,6 +41,13 @@ class NavEnvConfig(EnvConfig):
     def train_step_cap(self) -> int:
         return self.max_episode_steps
 
+    def check_split(self, dataset: str, split: str) -> None:
+        """Raise a one-line error unless ``dataset/split`` is an episode split of a
+        navigation dataset (``val-b`` included)."""
+        from tasks.episodes import resolve_split
+
+        resolve_split(dataset, split)
+
 
 @dataclass
 class RearrangeEnvConfig(EnvConfig):
@@ -56,3 +63,17 @@ class RearrangeEnvConfig(EnvConfig):
     @property
     def train_step_cap(self) -> int:
         return self.max_decisions
+
+    def check_split(self, dataset: str, split: str) -> None:
+        """Raise a one-line error unless ``dataset/split`` is ``tabletop/train|val``."""
+        from benchmark.core.errors import UnknownNameError
+
+        if dataset != self.train_dataset:
+            raise UnknownNameError("dataset", dataset, (self.train_dataset,),
+                                   where="for task rearrange")  # fmt: skip
+        if split not in SPLITS:
+            raise UnknownNameError("split", split, SPLITS, where="for task rearrange")
+
+
+SPLITS = ("train", "val")
+"""The layout streams of ``tabletop`` (tasks/rearrange_scene.py uses the same)."""

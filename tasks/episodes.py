@@ -50,7 +50,7 @@ def resolve_split(dataset_name: str, split: str) -> tuple[str, str]:
     spec = dataset(dataset_name)
     valid = [*spec.splits, *(f"{s}-b" for s in spec.splits if s != "train")]
     if split not in valid:
-        raise UnknownNameError(f"split of dataset '{dataset_name}'", split, valid)
+        raise UnknownNameError("split", split, valid, where=f"of dataset '{dataset_name}'")
     return (split[:-2], "b") if split.endswith("-b") else (split, "a")
 
 

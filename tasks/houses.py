@@ -175,7 +175,7 @@ def num_scenes(dataset_name: str, split: str) -> int:
     """Number of scenes of a split; unknown datasets or splits raise UnknownNameError."""
     spec = dataset(dataset_name)
     if split not in spec.splits:
-        raise UnknownNameError(f"split of dataset '{dataset_name}'", split, spec.splits)
+        raise UnknownNameError("split", split, spec.splits, where=f"of dataset '{dataset_name}'")
     return spec.splits[split]
 
 

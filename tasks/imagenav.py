@@ -354,8 +354,10 @@ class ImageNavEnv(gymnasium.Env):
         info = self._info(collided)
         d, angle = info["distance_to_goal"], info["angle_to_goal"]
         potential = zer_potential(d, angle)
-        reward = SLACK + (self._potential - potential)
-        self._potential = potential
+        reward = SLACK
+        if math.isfinite(potential):  # off the navigable component d is inf: no shaping
+            reward += self._potential - potential  # (the last finite potential carries over)
+            self._potential = potential
         terminated = action == STOP
         success = terminated and d < SUCCESS_DISTANCE
         if success:

@@ -19,6 +19,7 @@ from benchmark.core.errors import UnknownNameError
 from benchmark.core.graphics import configure_vulkan_icd
 from benchmark.core.seeding import rng
 from tasks import rearrange_metrics as metrics
+from tasks.configs import SPLITS
 
 # A missing asset then raises (the download fails offline) instead of waiting on stdin,
 # and SAPIEN's Vulkan loader is pointed at lavapipe before SAPIEN first loads it.
@@ -51,7 +52,6 @@ PALETTE = (
     (0.85, 0.10, 0.10), (0.10, 0.65, 0.15), (0.10, 0.25, 0.85), (0.95, 0.80, 0.10),
     (0.80, 0.15, 0.75), (0.10, 0.75, 0.80), (0.95, 0.95, 0.95), (0.12, 0.12, 0.12),
 )  # fmt: skip
-SPLITS = ("train", "val")
 HOME_TCP = (-0.27, 0.0, 0.18)
 """Where decisions end: behind the grid, so neither arm nor held object hides a cell (the
 camera looks from the far side), yet the held object is in view."""

@@ -14,6 +14,7 @@ import pytest
         "benchmark.core.registry",
         "benchmark.core.config",
         "benchmark.core.seeding",
+        "benchmark.core.argtypes",
         "benchmark.stats",
     ],
 )

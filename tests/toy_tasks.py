@@ -97,6 +97,7 @@ def register_toy() -> TaskSpec:
         gymnasium.register(GYM_ID, entry_point="tests.toy_tasks:ToyGoalEnv")
     if "toy" not in TASKS:
         spec = TaskSpec("toy", "tests.toy_tasks:ToyGoalEnv", "test-only colour goal", GYM_ID,
-                        "none", env_config="tests.toy_tasks:ToyEnvConfig")  # fmt: skip
+                        "none", eval_splits=(("toy", "val"),),
+                        env_config="tests.toy_tasks:ToyEnvConfig")  # fmt: skip
         TASKS.register(spec)
     return TASKS.get("toy")

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,8 @@ from benchmark.core.errors import UsageError
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_DISABLE_PROGRESS_BARS", "1")  # one bar per command is ours
+# ...and lerobot's own enable_progress_bars() then warns on every load: not the user's to fix.
+warnings.filterwarnings("ignore", message="Cannot enable progress bars", category=UserWarning)
 FPS = 10  # navigation runs at no fixed rate; lerobot needs one for timestamps
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)  # lerobot's DEFAULT_QUANTILES
 IMAGE_KEYS = ("observation.image", "observation.goal")

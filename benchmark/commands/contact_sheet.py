@@ -10,15 +10,18 @@ from __future__ import annotations
 import argparse
 import os
 
+from benchmark.core.argtypes import at_least, new_file, resolution
+
 NAME = "contact-sheet"
 HELP = "write a PNG of sample observations and goal images per dataset (results/figures/)"
 SPLITS = (("houses", "train"), ("houses", "val"), ("houses-large", "val"), ("houses-novel", "val"))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default=os.path.join("results", "figures", "contact_sheet.png"))
-    parser.add_argument("--episodes", type=int, default=3, help="episodes per dataset row")
-    parser.add_argument("--resolution", type=int, default=128)
+    parser.add_argument("--out", type=new_file, default=None,
+                        help="PNG file (default: results/figures/contact_sheet.png)")  # fmt: skip
+    parser.add_argument("--episodes", type=at_least(1), default=3, help="episodes per dataset row")
+    parser.add_argument("--resolution", type=resolution, default=128)
 
 
 def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
@@ -72,6 +75,9 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    path = contact_sheet(args.out, args.episodes, args.resolution)
+    from benchmark.core.runs import results_root
+
+    out = args.out or results_root() / "figures" / "contact_sheet.png"
+    path = contact_sheet(str(out), args.episodes, args.resolution)
     print(f"wrote {path}")
     return 0

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from benchmark.commands.run import resolve_config
 from benchmark.core import graphics
+from benchmark.core.argtypes import at_least, new_dir
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import TASKS
 
@@ -18,19 +19,18 @@ HELP = "record oracle demonstrations of a task's training split as a LeRobotData
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True)
-    parser.add_argument("--episodes", type=int, required=True)
+    parser.add_argument("--episodes", type=at_least(1), required=True)
     parser.add_argument("--profile", default="paper", help="resolution/step cap come from it")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=at_least(0), default=0)
     parser.add_argument("--set", dest="overrides", action="append", default=[],
                         metavar="KEY=VALUE")  # fmt: skip
-    parser.add_argument("--out", default=None, help="dataset directory (default: data/imitation)")
+    parser.add_argument("--out", type=new_dir, default=None,
+                        help="dataset directory (default: data/imitation)")  # fmt: skip
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     parser.add_argument("--no-progress", action="store_true")
 
 
 def main(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
-        raise UsageError(f"--episodes must be >= 1, got {args.episodes}")
     # The same checks and resolution as `benchmark run`, for the oracle (the demonstrator).
     spec = argparse.Namespace(task=args.task, agent="oracle", trainer=None,
                               profile=args.profile, seed=args.seed,

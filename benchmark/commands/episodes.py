@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from benchmark.core.argtypes import at_least, new_dir
+
 NAME = "episodes"
 HELP = "generate ImageNav episodes for a dataset split (json.gz, habitat ImageNav fields)"
 
@@ -18,34 +20,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", default="train", help="train, val or val-b")
     parser.add_argument(
         "--per-scene",
-        type=int,
+        type=at_least(3),
         default=None,
-        help="episodes per scene, a third per difficulty (default: train "
+        help="episodes per scene (>= 3), a third per difficulty (default: train "
         "9000, paper; eval splits: 1000 per difficulty over the split)",
     )
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes")
-    parser.add_argument("--scenes", type=int, default=None, help="only the first N scenes")
-    parser.add_argument("--root", default=None, help="data directory (default $FGBENCH_DATA)")
+    parser.add_argument("--workers", type=at_least(1), default=2, help="parallel processes")
+    parser.add_argument("--scenes", type=at_least(1), default=None, help="only the first N scenes")
+    parser.add_argument("--root", type=new_dir, default=None,
+                        help="data directory (default $FGBENCH_DATA)")  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
     import math
 
-    from benchmark.core.errors import UsageError
     from tasks import episodes as E
     from tasks.houses import dataset
 
     scene_split, _ = E.resolve_split(args.dataset, args.split)
     n_scenes = dataset(args.dataset).splits[scene_split]
-    if args.per_scene is not None and args.per_scene < 3:
-        raise UsageError("--per-scene must be at least 3 (one episode per difficulty)")
     if args.per_scene is None:
         per = 3000 if scene_split == "train" else math.ceil(1000 / n_scenes)
     else:
         per = args.per_scene // 3
     scenes = range(min(n_scenes, args.scenes or n_scenes))
     start = time.perf_counter()
-    E.ensure_episodes(args.dataset, args.split, per, scenes, workers=args.workers, root=args.root)
+    E.ensure_episodes(args.dataset, args.split, per, scenes, workers=args.workers,
+                      root=str(args.root) if args.root else None)  # fmt: skip
     wall = time.perf_counter() - start
     total = 3 * per * len(scenes)
     print(

@@ -12,6 +12,7 @@ import argparse
 import shlex
 import sys
 
+from benchmark.core.argtypes import at_least, resolution
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import AGENTS, load_builtins, resolve_agent
 
@@ -25,11 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="agent[:variant] of a learned agent (repeatable), or 'all'",
     )  # fmt: skip
     parser.add_argument("--dataset", default="rooms", help="scenes (default: rooms)")
-    parser.add_argument("--pairs", type=int, default=4000, help="training pairs")
-    parser.add_argument("--val-pairs", type=int, default=1000, help="held-out pairs (val scenes)")
-    parser.add_argument("--epochs", type=int, default=4)
-    parser.add_argument("--resolution", type=int, default=64)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--pairs", type=at_least(1), default=4000, help="training pairs")
+    parser.add_argument("--val-pairs", type=at_least(1), default=1000,
+                        help="held-out pairs (val scenes)")  # fmt: skip
+    parser.add_argument("--epochs", type=at_least(1), default=4)
+    parser.add_argument("--resolution", type=resolution, default=64)
+    parser.add_argument("--seed", type=at_least(0), default=0)
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -50,11 +52,6 @@ def _agents(names: list[str]) -> list[str]:
 
 def main(args: argparse.Namespace) -> int:
     agents = _agents(args.agent)
-    for key in ("pairs", "val_pairs", "epochs"):
-        if getattr(args, key) < 1:
-            raise UsageError(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}")
-    if args.resolution < 32:
-        raise UsageError(f"--resolution must be >= 32, got {args.resolution}")
     from tasks.houses import dataset as dataset_spec
 
     spec = dataset_spec(args.dataset)

@@ -14,6 +14,11 @@ import base64
 import io
 import json
 import math
+import os
+from pathlib import Path
+
+from benchmark.core.argtypes import at_least, new_file, resolution
+from benchmark.core.errors import UsageError
 
 NAME = "record"
 HELP = "record agent episodes (images, poses, actions, rewards) to an MCAP file"
@@ -50,13 +55,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--agent", default="oracle", help="a reference agent: random, blind, oracle"
     )
-    parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--out", required=True, help="output .mcap file")
+    parser.add_argument("--episodes", type=at_least(1), default=3)
+    parser.add_argument("--out", type=new_file, required=True, help="output .mcap file")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     parser.add_argument("--dataset", default="houses")
     parser.add_argument("--split", default="val")
-    parser.add_argument("--resolution", type=int, default=128)
-    parser.add_argument("--max-steps", type=int, default=500)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--resolution", type=resolution, default=128)
+    parser.add_argument("--max-steps", type=at_least(1), default=500)
+    parser.add_argument("--seed", type=at_least(0), default=0)
 
 
 def _png(img) -> str:
@@ -79,14 +85,31 @@ def _stamp(t_ns: int) -> dict:
 
 
 def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = False) -> int:
-    """Write ``episodes`` episodes of ``agent`` in ``env`` to ``out``; returns messages written."""
+    """Write ``episodes`` episodes of ``agent`` in ``env`` to ``out``; returns messages written.
+
+    The file is written beside ``out`` under a temporary name and renamed when complete, so
+    an interrupted recording never leaves a truncated MCAP file at ``out``.
+    """
+    import tempfile
+
+    fd, tmp = tempfile.mkstemp(dir=Path(out).parent, prefix=f".{Path(out).name}.", suffix=".tmp")
+    try:
+        count = _write(fd, env, agent, episodes, seed, progress)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return count
+
+
+def _write(fd: int, env, agent, episodes: int, seed: int, progress: bool) -> int:
     from mcap.writer import Writer
     from tqdm import tqdm
 
     from benchmark.core.seeding import stable_seed
 
     count = 0
-    with open(out, "wb") as f:
+    with os.fdopen(fd, "wb") as f:
         writer = Writer(f)
         writer.start(profile="", library="fgprompt-bench")
         ids = {n: writer.register_schema(n, "jsonschema", json.dumps(s).encode())
@@ -150,9 +173,15 @@ def main(args: argparse.Namespace) -> int:
     load_builtins()
     spec = TASKS.get(args.task)
     agent_spec, variant = resolve_agent(args.agent)
+    navigation = [t.name for t in TASKS if t.env_config.endswith(":NavEnvConfig")]
+    if spec.name not in navigation:
+        raise UsageError(
+            f"record writes navigation episodes (poses, camera views); task "
+            f"'{spec.name}' is not one; navigation tasks: {', '.join(navigation)}"
+        )
+    if args.out.exists() and not args.overwrite:
+        raise UsageError(f"{args.out} exists; pass --overwrite to replace it")
     if agent_spec.trainable:
-        from benchmark.core.errors import UsageError
-
         raise UsageError(
             f"record takes a reference agent (random, blind, oracle), not '{args.agent}'"
         )

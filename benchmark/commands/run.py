@@ -15,6 +15,7 @@ import time
 
 from benchmark.core import config as config_mod
 from benchmark.core import graphics
+from benchmark.core.argtypes import RESOLUTION
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.registry import (
     AGENTS,
@@ -93,7 +94,7 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
 #: field's own (checked by ``config.parse_value``). A value outside fails before anything runs.
 RANGES: dict[str, tuple[float | None, float | None]] = {
     "seed": (0, None),
-    "env.resolution": (32, 1024),
+    "env.resolution": RESOLUTION,
     "env.max_episode_steps": (1, None),
     "env.eval_max_episode_steps": (1, None),
     "env.train_episodes_per_scene": (1, None),
@@ -192,9 +193,18 @@ def _set_aside_if_nothing_to_resume(run, quiet: bool = False) -> None:
         print(f"warning: could not move the failed attempt {run.path} aside: {err}",
               file=sys.stderr)  # fmt: skip
         return
-    if not quiet:
-        print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}",
-              file=sys.stderr)  # fmt: skip
+    if not quiet:  # on stdout: stderr keeps the one line that says what went wrong
+        print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}")
+
+
+def _check_checkpoints(path, cfg: config_mod.RunConfig) -> None:
+    """Before a resume touches the record: each checkpoint loads and is this run's."""
+    checkpoints = sorted(path.glob("checkpoint*.pt")) if path.is_dir() else []
+    if checkpoints:
+        from baselines import checkpoint as ckpt
+
+        for file in checkpoints:
+            ckpt.load(file, expect=config_mod.to_dict(cfg))
 
 
 def check_values(cfg: config_mod.RunConfig, task) -> None:
@@ -228,6 +238,8 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
             if d not in bins:
                 where = f"of dataset '{train}' in env.train_difficulties"
                 raise UnknownNameError("bin", d, bins, where=where)
+    for name, split in eval_splits(cfg, task):
+        cfg.env.check_split(name, split)
     if cfg.eval.difficulties:
         for name, _split in eval_splits(cfg, task):
             bins = DATASETS[name].difficulties if name in DATASETS else ()
@@ -264,6 +276,8 @@ def main(args: argparse.Namespace) -> int:
             print(reporting.summary_table(existing))
             return 0
         resume = existing.path.exists()
+    if resume and not args.overwrite:
+        _check_checkpoints(results_root() / "runs" / run_id(cfg), cfg)
     run = Run.open(cfg, resume=resume, overwrite=args.overwrite)
     print(f"run {run.id} -> {run.path}")
     try:

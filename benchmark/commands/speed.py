@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from benchmark.core.argtypes import at_least
 from benchmark.core.errors import UsageError
 
 NAME = "speed"
@@ -33,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"only these figures: {', '.join(FIGURES)} (default: all)",
     )  # fmt: skip
     parser.add_argument(
-        "--threads", type=int, default=0, metavar="N",
+        "--threads", type=at_least(0), default=0, metavar="N",
         help="torch threads of this process while measuring (default: torch's own; 1 gives "
         "steadier figures on a busy machine)",
     )  # fmt: skip

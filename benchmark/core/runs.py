@@ -68,8 +68,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError) and err.filename is None:
+            err.filename = str(path)  # a failed write() names no file: the CLI's line does
         raise
 
 
@@ -127,7 +129,12 @@ class Run:
         """Start, resume or (explicitly) replace the record of ``cfg``'s run."""
         if resume and overwrite:
             raise UsageError("--resume and --overwrite exclude each other")
-        path = (root or results_root() / "runs") / run_id(cfg)
+        runs = root or results_root() / "runs"
+        for folder in (runs.parent, runs):
+            if folder.exists() and not folder.is_dir():
+                raise UsageError(f"{folder} is a file, not a results directory; move it, or "
+                                 "point FGBENCH_RESULTS at a directory")  # fmt: skip
+        path = runs / run_id(cfg)
         run = cls(path, cfg)
         try:
             return run._open(resume, overwrite)
@@ -157,6 +164,7 @@ class Run:
                 )
             else:
                 run._check_config_matches()
+                run._check_readable()
         elif resume:
             raise UsageError(f"nothing to resume: no run {path.name} at {path}")
         path.mkdir(parents=True, exist_ok=True)
@@ -206,6 +214,21 @@ class Run:
         if diff:
             self.write_json("config.json", now)
             print(f"resuming {self.id} with new settings: {', '.join(diff)}")
+
+    def _check_readable(self) -> None:
+        """Before a resume writes anything: the files it will append to read back."""
+        for name, read in (("meta.json", lambda p: json.loads(p.read_text())),
+                           ("curve.csv", pd.read_csv)):  # fmt: skip
+            path = self.path / name
+            if path.exists():
+                try:
+                    read(path)
+                except (OSError, ValueError) as err:
+                    reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+                    raise UsageError(
+                        f"cannot resume {self.id}: {path} is unreadable ({reason}); repair or "
+                        "delete it, or --overwrite"
+                    ) from None
 
     # --- files -----------------------------------------------------------------------
     def read_json(self, name: str) -> Any:

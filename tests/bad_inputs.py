@@ -1,0 +1,399 @@
+"""The catalogue of bad inputs (issue 14): each one as a user would type it, what the
+suite must answer (one line on stderr naming what was wrong and what is valid, exit code 2,
+130/143 for signals, no traceback) and a workspace of recorded runs that must come out of
+it byte for byte unchanged.
+
+``tests/test_bad_inputs.py`` runs every case; ``python -m tests.bad_inputs`` prints the
+catalogue as a Markdown table (input, message, exit code) for docs/reliability.md.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+#: the toy task's small settings: every toy command below shares them, so a resume matches
+TOY = ("--profile", "smoke", "--set", "env.resolution=32", "--set", "il.demos=4", "--set",
+       "il.epochs=1", "--set", "eval.episodes_per_difficulty=2", "--no-progress")  # fmt: skip
+RUN = ("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke")
+REC = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1")
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input. ``argv`` may name ``{ws}`` (the workspace), ``{file}`` (a plain file
+    in it) and ``{out}`` (a fresh path in it)."""
+
+    id: str
+    argv: tuple[str, ...]
+    needles: tuple[str, ...]
+    code: int = 2
+    setup: Callable[[Path], None] | None = None
+    process: bool = False  # in a process of its own (``python -m tests.toy_cli``)
+    signal_at: tuple[str, int] | None = None  # (stage, signal): see tests/toy_cli.py
+    limit_file_size: int = 0  # RLIMIT_FSIZE in bytes (a full disk), in its own process
+    mount: str = ""  # "ro": results/runs read-only; "tmpfs": results/ on a full tmpfs
+    warn_ok: bool = False  # exit 0 with one warning line (a reader that skips a record)
+    extra_env: dict[str, str] = field(default_factory=dict)
+
+
+def _json(path: Path, edit: Callable[[dict], None]) -> None:
+    obj = json.loads(path.read_text())
+    edit(obj)
+    path.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+
+
+def _drop_last_demo_episode(ws: Path) -> None:
+    import pyarrow.parquet as pq
+
+    (data,) = (ws / "data" / "imitation" / "demos").glob("toy-*/data/*/*.parquet")
+    table = pq.read_table(data)
+    last = table.column("episode_index").to_numpy().max()
+    keep = table.column("episode_index").to_numpy() != last
+    pq.write_table(table.filter(keep), data)
+
+
+def _corrupt_episode_file(ws: Path) -> None:
+    from tasks import episodes as E
+
+    path = Path(E.episode_path("rooms", "val", 0, str(ws / "data")))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(b"\x1f\x8b not really gzip")
+
+
+def _garble(ws: Path, agent: str, name: str) -> None:
+    """Garble a file of the toy bc run of ``agent``: two bytes that are not UTF-8, then its
+    first 8 bytes (a truncated write gone wrong)."""
+    path = ws / "results" / "runs" / f"toy__{agent}__bc__smoke__seed0" / name
+    path.write_bytes(b"\xff\xfe" + path.read_bytes()[:8])
+
+
+def _corrupt_summary(ws: Path) -> None:
+    (ws / "results" / "runs" / "toy__oracle__none__smoke__seed0" / "summary.json").write_text("{")
+
+
+@contextlib.contextmanager
+def mounted(case: Case, ws: Path):
+    """The case's file system: ``ro`` bind-mounts ``results/runs`` read-only onto itself (as
+    a non-root user, a chmod does); ``tmpfs`` puts ``results/`` on a tmpfs with 512 KiB free
+    (a nearly full disk: a checkpoint does not fit). Yields False where this machine allows
+    neither (the case is then skipped)."""
+    if not case.mount:
+        yield True
+        return
+    target = ws / "results" / ("runs" if case.mount == "ro" else "")
+    if case.mount == "ro" and os.geteuid() != 0:
+        target.chmod(0o555)
+        yield True
+        target.chmod(0o755)
+        return
+    if case.mount == "ro":
+        steps = (["mount", "--bind", str(target), str(target)],
+                 ["mount", "-o", "remount,bind,ro", str(target)])  # fmt: skip
+    else:
+        shutil.move(str(target), str(ws / "results.orig"))
+        target.mkdir()
+        used = sum(p.stat().st_size + 4096 for p in (ws / "results.orig").rglob("*"))
+        size = f"size={used // 1024 + 512}k"  # the records, and 512 KiB to spare
+        steps = (["mount", "-t", "tmpfs", "-o", size, "tmpfs", str(target)],)
+    ok = all(subprocess.run(cmd, capture_output=True, check=False).returncode == 0
+             for cmd in steps)  # fmt: skip
+    try:
+        if ok and case.mount == "tmpfs":
+            shutil.copytree(ws / "results.orig", target, dirs_exist_ok=True)
+        yield ok
+    finally:
+        subprocess.run(["umount", str(target)], capture_output=True, check=False)
+
+
+CASES: tuple[Case, ...] = (
+    # --- names -------------------------------------------------------------------------
+    Case("unknown command", ("frobnicate",), ("invalid choice: 'frobnicate'",)),
+    Case("unknown task", ("run", "--task", "nope", "--agent", "ef"),
+         ("unknown task 'nope'", "valid tasks: imagenav")),
+    Case("misspelt agent", ("run", "--task", "imagenav", "--agent", "eff"),
+         ("unknown agent 'eff'", "did you mean 'ef'")),
+    Case("unknown variant", ("run", "--task", "imagenav", "--agent", "mf:deep"),
+         ("variant 'deep'", "depth2")),
+    Case("unknown profile", ("run", "--task", "imagenav", "--agent", "ef", "--profile", "huge"),
+         ("unknown profile 'huge'", "mini, paper, smoke")),
+    Case("unknown trainer", (*RUN, "--trainer", "sgd"), ("unknown trainer 'sgd'", "dagger")),
+    Case("training a reference agent", ("run", "--task", "imagenav", "--agent", "oracle",
+                                        "--trainer", "ppo"), ("is not trained",)),
+    Case("unknown option", (*RUN, "--bogus"), ("unrecognized arguments: --bogus",)),
+    Case("missing option", ("run", "--task", "imagenav"), ("required: --agent",)),
+    Case("tables: unknown profile", ("tables", "--profile", "nope"), ("unknown profile 'nope'",)),
+    Case("record: a learned agent", (*REC[:3], "--agent", "ef", "--out", "{out}"),
+         ("takes a reference agent", "not 'ef'")),
+    Case("record: not a navigation task", ("record", "--task", "rearrange", "--out", "{out}"),
+         ("task 'rearrange' is not one", "imagenav-pano")),
+    Case("probe: a reference agent", ("probe", "--agent", "oracle"), ("is a reference agent",)),
+    Case("speed: unknown figure", ("speed", "--only", "nope"),
+         ("unknown figure 'nope'", "valid figures: bc")),
+    Case("episodes: unknown dataset", ("episodes", "--dataset", "gibson"),
+         ("unknown dataset 'gibson'", "houses-large")),
+    Case("episodes: unknown split", ("episodes", "--split", "test"),
+         ("unknown split 'test' of dataset 'houses'", "val-b")),
+    # --- --set keys and values of every type --------------------------------------------
+    Case("--set unknown key", (*RUN, "--set", "ppo.lrr=1"), ("'ppo.lrr'", "did you mean 'ppo.lr'")),
+    Case("--set without '='", (*RUN, "--set", "ppo.lr"), ("key=value",)),
+    Case("--set float", (*RUN, "--set", "ppo.lr=abc"), ("'abc'", "expected float")),
+    Case("--set int", (*RUN, "--set", "ppo.num_steps=1.5"), ("'1.5'", "expected int")),
+    Case("--set bool", (*RUN, "--set", "ppo.use_linear_lr_decay=maybe"),
+         ("'maybe'", "expected true or false")),
+    Case("--set empty int", (*RUN, "--set", "eval.episodes_per_difficulty="), ("''", "int")),
+    Case("--set tuple item", (*RUN, "--set", "env.train_difficulties=easy,hrad"),
+         ("unknown bin 'hrad'", "did you mean 'hard'")),
+    Case("--set choice", (*RUN, "--set", "il.memory=lstm"), ("unknown policy memory 'lstm'",)),
+    Case("--set another task's key", (*RUN, "--set", "env.max_decisions=3"),
+         ("for task 'imagenav'", "env.max_episode_steps")),
+    Case("--set int out of range", (*RUN, "--set", "env.resolution=0"),
+         ("env.resolution=0: must be in [32, 1024]",)),
+    Case("--set float out of range", (*RUN, "--set", "ppo.gamma=1.5"),
+         ("ppo.gamma=1.5: must be in [0, 1]",)),
+    Case("--set zero lr", (*RUN, "--set", "il.lr=0"), ("il.lr=0.0: must be >= 1e-12",)),
+    Case("negative seed", (*RUN, "--seed", "-1"), ("--seed -1: must be >= 0",)),
+    Case("--set unknown control", (*RUN, "--set", "eval.controls=nope"),
+         ("unknown control 'nope'", "shuffled-goal")),
+    Case("--set split format", (*RUN, "--set", "eval.splits=nope"), ("'dataset/split'",)),
+    Case("--set unknown split", (*RUN, "--set", "eval.splits=houses/test"),
+         ("unknown split 'test' of dataset 'houses'",)),
+    Case("--set unknown dataset", (*RUN, "--set", "env.train_dataset=gibson"),
+         ("unknown dataset 'gibson'", "rooms")),
+    Case("--resume with --overwrite", (*RUN, "--resume", "--overwrite"), ("exclude each other",)),
+    Case("nothing to resume", (*RUN, "--resume"), ("nothing to resume",)),
+    # --- numbers and paths of the other commands ---------------------------------------
+    Case("record: 0 episodes", (*REC[:-1], "0", "--out", "{out}"), ("--episodes: must be >= 1",)),
+    Case("record: resolution 0", (*REC, "--out", "{out}", "--resolution", "0"),
+         ("--resolution: must be in [32, 1024]",)),
+    Case("record: out in a missing directory", (*REC, "--out", "{ws}/no/such/x.mcap"),
+         ("does not exist",)),
+    Case("record: out is a directory", (*REC, "--out", "{ws}"), ("is a directory",)),
+    Case("record: out's parent is a file", (*REC, "--out", "{file}/x.mcap"),
+         ("is not a directory",)),
+    Case("record: out exists", (*REC, "--out", "{file}"), ("exists; pass --overwrite",)),
+    Case("demos: 0 episodes", ("demos", "--task", "imagenav", "--episodes", "0"),
+         ("--episodes: must be >= 1",)),
+    Case("demos: out is a file", ("demos", "--task", "imagenav", "--episodes", "2", "--out",
+                                  "{file}"), ("is a file, not a directory",)),
+    Case("episodes: 0 workers", ("episodes", "--workers", "0"), ("--workers: must be >= 1",)),
+    Case("episodes: root is a file", ("episodes", "--root", "{file}"), ("is a file",)),
+    Case("contact-sheet: resolution 5", ("contact-sheet", "--resolution", "5"),
+         ("must be in [32, 1024], got 5",)),
+    Case("probe: 0 pairs", ("probe", "--agent", "ef", "--pairs", "0"), ("--pairs: must be >= 1",)),
+    Case("results/ is a file", ("run", "--task", "toy", "--agent", "oracle", *TOY),
+         ("is a file, not a results directory",), extra_env={"FGBENCH_RESULTS": "{file}"}),
+    # --- records and caches ------------------------------------------------------------
+    Case("run already recorded", ("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
+         ("already recorded", "--overwrite")),
+    Case("unfinished run without --resume",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", *TOY),
+         ("an unfinished run", "pass --resume")),
+    Case("corrupt config on resume",
+         ("run", "--task", "toy", "--agent", "baseline", "--trainer", "bc", "--resume", *TOY),
+         ("config.json is unreadable",)),
+    Case("corrupt meta.json on resume",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", "--resume", *TOY),
+         ("meta.json is unreadable", "--overwrite"),
+         setup=lambda ws: _garble(ws, "sf", "meta.json")),
+    Case("corrupt curve.csv on resume",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", "--resume", *TOY),
+         ("curve.csv is unreadable",), setup=lambda ws: _garble(ws, "sf", "curve.csv")),
+    Case("corrupt checkpoint on resume",
+         ("run", "--task", "toy", "--agent", "tied", "--trainer", "bc", "--resume", *TOY),
+         ("is corrupt or truncated", "--overwrite")),
+    Case("checkpoint of another agent",
+         ("run", "--task", "toy", "--agent", "mf", "--trainer", "bc", "--resume", *TOY),
+         ("belongs to another run", "agent: 'ef' != 'mf'")),
+    Case("checkpoint of another task",
+         ("run", "--task", "imagenav", "--agent", "ef", "--trainer", "bc", "--resume",
+          "--profile", "smoke"), ("belongs to another run", "task: 'toy' != 'imagenav'")),
+    Case("LeRobot dataset missing an episode",
+         ("run", "--task", "toy", "--agent", "mf:depth2", "--trainer", "bc", *TOY),
+         ("is unreadable", "delete it"), setup=_drop_last_demo_episode),
+    Case("corrupt episode file", ("episodes", "--dataset", "rooms", "--split", "val",
+                                  "--root", "{ws}/data"),
+         ("corrupt episode file",), setup=_corrupt_episode_file),
+    Case("tables: a corrupt summary.json", ("tables",), ("skipping run toy__oracle",),
+         code=0, setup=_corrupt_summary, warn_ok=True),
+    Case("tables: a truncated episodes.parquet", ("tables",), ("skipping run toy__ef__bc",),
+         code=0, setup=lambda ws: _garble(ws, "ef", "episodes.parquet"), warn_ok=True),
+    # --- processes: locks, permissions, a full disk, signals ---------------------------
+    Case("read-only results/", ("run", "--task", "toy", "--agent", "random", *TOY),
+         ("cannot write", "runs/toy__random"), mount="ro"),
+    Case("full disk (tmpfs, 512 KiB free)",
+         ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
+         ("cannot write", "checkpoint", "ENOSPC"), mount="tmpfs"),
+    Case("full disk (file size limit)",
+         ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
+         ("cannot write", "checkpoint", "EFBIG"), process=True, limit_file_size=200_000),
+    Case("SIGINT while recording demos",
+         ("run", "--task", "toy", "--agent", "ef:edge", "--trainer", "bc", "--seed", "2", *TOY),
+         ("interrupted",), code=130, process=True, signal_at=("demos", signal.SIGINT)),
+    Case("SIGTERM while recording DAgger rollouts",
+         ("run", "--task", "toy", "--agent", "ef", "--trainer", "dagger", *TOY),
+         ("terminated",), code=143, process=True, signal_at=("demos", signal.SIGTERM)),
+    Case("SIGTERM while fitting",
+         ("run", "--task", "toy", "--agent", "mf:layer2", "--trainer", "bc", *TOY),
+         ("terminated",), code=143, process=True, signal_at=("fit", signal.SIGTERM)),
+    Case("SIGTERM in a PPO rollout",
+         ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
+         ("terminated",), code=143, process=True, signal_at=("rollout", signal.SIGTERM)),
+    Case("SIGINT before a checkpoint write",
+         ("run", "--task", "toy", "--agent", "mf", "--trainer", "ppo", *TOY),
+         ("interrupted",), code=130, process=True, signal_at=("checkpoint", signal.SIGINT)),
+    Case("SIGINT while evaluating",
+         ("run", "--task", "toy", "--agent", "oracle", "--seed", "1", *TOY),
+         ("interrupted",), code=130, process=True, signal_at=("eval", signal.SIGINT)),
+)  # fmt: skip
+
+
+# --- the workspace: recorded runs that no bad input may change -----------------------------
+def build_workspace(ws: Path) -> None:
+    """Record real toy runs under ``ws/results`` (demos under ``ws/data``), then lay out the
+    unfinished, mismatched and corrupt records that the cases above resume."""
+    from benchmark.commands.run import resolve_config
+    from benchmark.core import config as c
+
+    (ws / "results" / "runs").mkdir(parents=True)
+    for argv in (("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
+                 ("run", "--task", "toy", "--agent", "oracle", *TOY)):  # fmt: skip
+        code, _, err = run_in_process(argv, ws)
+        assert code == 0, err
+    runs = ws / "results" / "runs"
+    ef = runs / "toy__ef__bc__smoke__seed0"
+
+    def unfinished(agent: str, edit=None) -> Path:
+        path = runs / f"toy__{agent}__bc__smoke__seed0"
+        shutil.copytree(ef, path, ignore=shutil.ignore_patterns(".lock", "summary.json"))
+        _json(path / "config.json", lambda cfg: cfg.update(agent=agent))
+        if edit:
+            edit(path)
+        return path
+
+    unfinished("mf")  # holds ef's checkpoint
+    unfinished("tied", lambda p: (p / "checkpoint.pt").write_bytes(b"PK\x03\x04 truncated"))
+    unfinished("baseline", lambda p: ((p / "config.json").write_text("{broken"),
+                                      (p / "checkpoint.pt").unlink()))  # fmt: skip
+    unfinished("sf", lambda p: (p / "checkpoint.pt").unlink())
+    nav = runs / "imagenav__ef__bc__smoke__seed0"  # a toy checkpoint in an imagenav run
+    shutil.copytree(ef, nav, ignore=shutil.ignore_patterns(".lock", "summary.json"))
+    import argparse
+
+    spec = argparse.Namespace(task="imagenav", agent="ef", trainer="bc", profile="smoke",
+                              seed=0, overrides=[])  # fmt: skip
+    (nav / "config.json").write_text(json.dumps(c.to_dict(resolve_config(spec))))
+    (ws / "file.txt").write_text("a plain file\n")
+    shutil.copytree(REPO / "results" / "paper", ws / "results" / "paper")  # for `tables`
+
+
+def fingerprint(results: Path) -> dict[str, str]:
+    """blake2b of every file of every record (run locks are not part of a record)."""
+    return {str(p.relative_to(results)): hashlib.blake2b(p.read_bytes()).hexdigest()
+            for p in sorted(results.rglob("*")) if p.is_file() and p.name != ".lock"}  # fmt: skip
+
+
+def _env(case: Case, ws: Path) -> dict[str, str]:
+    env = {"FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
+           "FGBENCH_SYNC_VECTOR": "1"}  # fmt: skip
+    env.update({k: v.format(ws=ws, file=ws / "file.txt") for k, v in case.extra_env.items()})
+    return env
+
+
+def argv_of(case: Case, ws: Path) -> list[str]:
+    return [a.format(ws=ws, file=ws / "file.txt", out=ws / "out.mcap") for a in case.argv]
+
+
+def run_in_process(argv, ws: Path, env: dict[str, str] | None = None) -> tuple[int, str, str]:
+    """``python -m benchmark ARGV`` in this process (toy task registered)."""
+    from benchmark.cli import main
+    from benchmark.core.registry import load_builtins
+    from tests.toy_tasks import register_toy
+
+    load_builtins()
+    register_toy()
+    env = env or {"FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
+                  "FGBENCH_SYNC_VECTOR": "1"}  # fmt: skip
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    out, err = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(argv))
+            except SystemExit as exc:  # argparse
+                code = exc.code
+    finally:
+        for k, v in saved.items():
+            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+    return int(code), out.getvalue(), err.getvalue()
+
+
+def run_in_subprocess(case: Case, ws: Path) -> tuple[int, str, str]:
+    """``python -m tests.toy_cli ARGV`` in a process of its own, as the case asks."""
+    import resource
+
+    env = {**os.environ, **_env(case, ws), "PYTHONPATH": str(REPO)}
+    if case.signal_at:
+        env["FGBENCH_TEST_PAUSE"] = case.signal_at[0]
+
+    def preexec() -> None:  # pragma: no cover - runs in the child
+        if case.limit_file_size:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write then fails with EFBIG
+            resource.setrlimit(resource.RLIMIT_FSIZE, (case.limit_file_size,) * 2)
+
+    proc = subprocess.Popen([sys.executable, "-m", "tests.toy_cli", *argv_of(case, ws)],
+                            cwd=REPO, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=preexec)  # fmt: skip
+    if case.signal_at:
+        for line in proc.stdout:
+            if line.strip() == f"PAUSE {case.signal_at[0]}":
+                proc.send_signal(case.signal_at[1])
+                break
+    out, err = proc.communicate(timeout=300)
+    return proc.returncode, out, err
+
+
+def run_case(case: Case, ws: Path, *, prepared: bool = False) -> tuple[int, str, str]:
+    """Run ``case`` in workspace ``ws`` (its setup first, unless ``prepared``)."""
+    if case.setup and not prepared:
+        case.setup(ws)
+    if case.process:
+        return run_in_subprocess(case, ws)
+    return run_in_process(argv_of(case, ws), ws, _env(case, ws))
+
+
+def markdown(rows) -> str:
+    lines = ["| input | command | exit | stderr |", "| --- | --- | --- | --- |"]
+    for case, code, err, ws in rows:
+        shown = " ".join(argv_of(case, ws)).replace(str(ws), "WS")
+        message = err.strip().replace(str(ws), "WS").replace("|", "\\|")
+        lines.append(f"| {case.id} | `{shown}` | {code} | {message} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover - a report, not a test
+    import tempfile
+
+    with tempfile.TemporaryDirectory(dir="/tmp") as tmp:
+        golden = Path(tmp) / "golden"
+        build_workspace(golden)
+        rows = []
+        for i, case in enumerate(CASES):
+            ws = Path(tmp) / f"case{i}"
+            shutil.copytree(golden, ws)
+            with mounted(case, ws) as ok:
+                code, _, err = run_case(case, ws) if ok else (None, "", "(not run: no mount)")
+            rows.append((case, code, err, ws))
+        print(markdown(rows))

@@ -1,0 +1,45 @@
+"""Every bad input of the catalogue (tests/bad_inputs.py) as a user would type it: one line
+on stderr naming what was wrong and what is valid, exit code 2 (130/143 for signals), no
+traceback, and every recorded run of the workspace byte for byte unchanged."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from tests import bad_inputs as B
+
+
+@pytest.fixture(scope="module")
+def golden(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad-inputs")
+    B.build_workspace(root / "golden")
+    return root
+
+
+def test_the_catalogue_has_at_least_40_inputs():
+    assert len(B.CASES) >= 40 and len({c.id for c in B.CASES}) == len(B.CASES)
+
+
+@pytest.mark.parametrize("case", B.CASES, ids=[c.id for c in B.CASES])
+def test_bad_input(case, golden):
+    ws = golden / case.id.replace(" ", "_").replace("/", "_").replace("'", "")
+    shutil.copytree(golden / "golden", ws)
+    if case.setup:
+        case.setup(ws)
+    with B.mounted(case, ws) as ok:
+        if not ok:
+            pytest.skip(f"this machine cannot mount ({case.mount}) for this case")
+        before = B.fingerprint(ws / "results")
+        code, _, err = B.run_case(case, ws, prepared=True)
+        after = B.fingerprint(ws / "results")
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == case.code, (code, err)
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    assert lines[0].startswith("warning: " if case.warn_ok else "error: "), lines[0]
+    for needle in case.needles:
+        assert needle in lines[0], (needle, lines[0])
+    assert {k: after.get(k) for k in before} == before  # every recorded file unchanged
+    shutil.rmtree(ws, ignore_errors=True)
