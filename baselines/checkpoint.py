@@ -17,7 +17,7 @@ from typing import Any
 
 import torch
 
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UsageError, reason
 from benchmark.core.runs import atomic_write_bytes
 
 FORMAT = "fgbench-checkpoint-v1"
@@ -44,9 +44,10 @@ def load(path: Path, *, expect: dict[str, Any] | None = None) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=False)
     except (RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile, OSError) as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise UsageError(f"checkpoint {path} is corrupt or truncated ({reason}); rerun with "
-                         "--overwrite to train this run from the start") from None
+        raise UsageError(
+            f"checkpoint {path} is corrupt or truncated ({reason(err)}); rerun with "
+            "--overwrite to train this run from the start"
+        ) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise UsageError(f"checkpoint {path} is not an fgbench checkpoint ({FORMAT})")
     if expect is not None:

@@ -53,17 +53,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-#: OS errors that mean "this place cannot be written" (full disk, quota, file size limit,
-#: read-only file system, permissions): the user's to fix, so one line, not a traceback.
-WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM)
+#: OS errors that are the user's to fix, so one line, not a traceback: a place that cannot
+#: be written (full disk, quota, file size limit, read-only file system), permissions, and
+#: a file where a directory belongs or the reverse.
+FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS)
+ACCESS_ERRNOS = (errno.EACCES, errno.EPERM)
+PATH_ERRNOS = (errno.ENOTDIR, errno.EISDIR, errno.EEXIST)
 
 
-def write_error(err: OSError) -> str:
-    """One line for an OS write error, naming the file."""
+def os_error(err: OSError) -> str | None:
+    """One line for a user-fixable OS error naming the file, or None for any other."""
     where = f" {err.filename}" if err.filename else ""
-    return (f"cannot write{where}: {err.strerror or err} (errno {errno.errorcode[err.errno]}); "
-            "free space or make it writable, or write elsewhere (--out, FGBENCH_RESULTS, "
-            "FGBENCH_DATA); recorded runs were not changed")  # fmt: skip
+    why = f"{err.strerror or err} (errno {errno.errorcode.get(err.errno, err.errno)})"
+    if err.errno in FULL_ERRNOS:
+        return (f"cannot write{where}: {why}; free space or write elsewhere (--out, "
+                "FGBENCH_RESULTS, FGBENCH_DATA)")  # fmt: skip
+    if err.errno in ACCESS_ERRNOS:
+        return f"permission denied on{where}: {why}; make it accessible or use another path"
+    if err.errno in PATH_ERRNOS:
+        return f"cannot use{where}: {why}; a file stands where a directory belongs, or the reverse"
+    return None
 
 
 def _terminated(signum: int, frame: object) -> None:
@@ -85,9 +94,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return err.exit_code
     except OSError as err:
-        if err.errno not in WRITE_ERRNOS:
+        line = os_error(err)
+        if line is None:
             raise
-        print(f"error: {write_error(err)}", file=sys.stderr)
+        print(f"error: {line}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

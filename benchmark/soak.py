@@ -48,10 +48,10 @@ class SoakResult:
     violations: list[str]
     off_component_steps: int = 0
     """Steps on free cells outside the grid's navigable (largest 4-connected) component:
-    MiniWorld lets the agent through diagonal gaps that 4-connectivity cuts, and there the
-    geodesic distance is undefined (inf)."""
+    MiniWorld lets the agent through diagonal gaps that 4-connectivity cuts; there the
+    agent's distance snaps to the field (``OccupancyGrid.distance``)."""
     off_component_ends: int = 0
-    """Episodes that ended there (their ``distance_to_goal`` is inf)."""
+    """Episodes that ended there."""
 
     @property
     def rate(self) -> float:
@@ -142,37 +142,36 @@ def soak(task: str, dataset: str, split: str = "val", steps: int = 100_000, *,
     bar = tqdm(total=steps, desc=f"soak {task} {dataset}", unit="step", disable=not progress,
                mininterval=2.0)  # fmt: skip
     rss_start, start = None, time.perf_counter()
-    for t in range(steps):
-        if done:
-            env.reset(seed=int(gen.integers(2**31)),
-                      options=plan[episodes % len(plan)].get("reset")
-                      or {"episode_index": episodes % len(plan)})  # fmt: skip
-            if t == 0:
-                rss_start = rss_mb()  # after the first scene is built and rendered
-        stop = gen.random() < stop_p
-        action = 0 if stop else int(gen.integers(1, n_actions))
-        if not navigation:  # rearrange: any decision, masked or not
-            action = int(gen.integers(n_actions))
-        _, reward, terminated, truncated, info = env.step(action)
-        done, total = terminated or truncated, total + float(reward)
-        off = False
-        if navigation:
-            why, off = _position(env)
-            off_steps += off
-            if why and len(violations) < 20:
-                violations.append(f"step {t}: {why}")
-        if done:
-            episodes += 1
-            final = {**info, "return": total}  # as evaluation records it
-            if off and not math.isfinite(final.get("distance_to_goal", 0.0)):
-                off_ends += 1  # no geodesic distance off the component: counted, not a range error
-                final["distance_to_goal"] = 0.0
-            problems = metric_problems(cls, final, cap)
-            violations += [f"episode {episodes}: {p}" for p in problems]
-            total = 0.0
-        bar.update(1)
-    seconds = time.perf_counter() - start
-    bar.close()
-    env.close()
-    return SoakResult(task, dataset, steps, episodes, seconds, rss_start or rss_mb(), rss_mb(),
+    try:
+        for t in range(steps):
+            if done:
+                env.reset(seed=int(gen.integers(2**31)),
+                          options=plan[episodes % len(plan)].get("reset")
+                          or {"episode_index": episodes % len(plan)})  # fmt: skip
+                if t == 0:
+                    rss_start = rss_mb()  # after the first scene is built and rendered
+            stop = gen.random() < stop_p
+            action = 0 if stop else int(gen.integers(1, n_actions))
+            if not navigation:  # rearrange: any decision, masked or not
+                action = int(gen.integers(n_actions))
+            _, reward, terminated, truncated, info = env.step(action)
+            done, total = terminated or truncated, total + float(reward)
+            off = False
+            if navigation:  # free space, and whether the agent is off the navigable component
+                why, off = _position(env)
+                off_steps += off
+                if why and len(violations) < 20:
+                    violations.append(f"step {t}: {why}")
+            if done:
+                episodes += 1
+                off_ends += off
+                problems = metric_problems(cls, {**info, "return": total}, cap)  # as evaluation
+                violations += [f"episode {episodes}: {p}" for p in problems]
+                total = 0.0
+            bar.update(1)
+        seconds, rss_end = time.perf_counter() - start, rss_mb()
+        bar.close()
+    finally:
+        env.close()
+    return SoakResult(task, dataset, steps, episodes, seconds, rss_start or rss_end, rss_end,
                       violations, off_steps, off_ends)  # fmt: skip

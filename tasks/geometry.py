@@ -206,11 +206,15 @@ class OccupancyGrid:
         dist = dijkstra(self.graph(), indices=i * self.free.shape[1] + j, limit=limit)
         return (dist + offset).reshape(self.free.shape).astype(np.float32)
 
-    def distance(self, field: np.ndarray, p: Sequence[float]) -> float:
+    def distance(self, field: np.ndarray, p: Sequence[float], snap: float = 0.0) -> float:
         """Geodesic distance from point ``p`` using a goal's ``field`` (inf if unreachable).
 
         The minimum over the navigable cells of the 3x3 block around ``p`` of
-        ``field + |p - centre|``: continuous in ``p`` and exact at cell centres.
+        ``field + |p - centre|``: continuous in ``p`` and exact at cell centres. With
+        ``snap`` > 0 and no reachable cell in that block, the cells within ``snap`` metres
+        count too: MiniWorld lets the agent through diagonal gaps into free pockets that
+        the navigable component (4-connected) leaves out (found by ``benchmark soak``,
+        docs/reliability.md), much as habitat snaps a point to its navmesh.
         """
         i, j = self.cell_of(p)
         best = math.inf
@@ -219,7 +223,18 @@ class OccupancyGrid:
                 if self.in_bounds(a, b) and math.isfinite(field[a, b]):
                     cx, cz = self.center(a, b)
                     best = min(best, float(field[a, b]) + math.hypot(p[0] - cx, p[1] - cz))
-        return best
+        if math.isfinite(best) or snap <= 0:
+            return best
+        r = math.ceil(snap / self.cell)
+        a0, b0 = max(i - r, 0), max(j - r, 0)
+        window = field[a0 : max(i + r + 1, 0), b0 : max(j + r + 1, 0)]
+        a, b = np.nonzero(np.isfinite(window))
+        if not len(a):
+            return math.inf
+        cx, cz = self.x0 + (b0 + b + 0.5) * self.cell, self.z0 + (a0 + a + 0.5) * self.cell
+        offset = np.hypot(p[0] - cx, p[1] - cz)
+        near = offset <= snap
+        return float((window[a, b] + offset)[near].min()) if near.any() else math.inf
 
 
 def _shifted_and(mask: np.ndarray, offsets) -> np.ndarray:

@@ -37,6 +37,10 @@ SUCCESS_DISTANCE = 1.0
 ANGLE_SUCCESS = math.radians(25.0)
 """ZER's view-match angle threshold."""
 SLACK = -0.01
+AGENT_SNAP = 1.0
+"""How far (m) the agent's own position snaps to the geodesic field when it stands in a
+free pocket outside the navigable component (``OccupancyGrid.distance``); the oracle's
+look-ahead does not snap, so its demonstrations are unchanged."""
 SUCCESS_REWARD = 10.0
 TRAIN_EPISODES_PER_SCENE = NavEnvConfig.train_episodes_per_scene
 """Paper supp. "Dataset details": 9k episodes per training scene (the run config's default)."""
@@ -239,9 +243,10 @@ class ImageNavEnv(gymnasium.Env):
         g = self.episode["goals"][0]
         return g["position"][0], g["position"][2], wrap_angle(E.quaternion_yaw(g["rotation"]))
 
-    def geodesic_distance(self, point: Sequence[float]) -> float:
-        """Geodesic distance (m) from (x, z) to the goal (inf if unreachable)."""
-        return self._grid.distance(self._field, point)
+    def geodesic_distance(self, point: Sequence[float], snap: float = 0.0) -> float:
+        """Geodesic distance (m) from (x, z) to the goal (inf if unreachable); ``snap``:
+        see ``OccupancyGrid.distance`` (the agent's own distance snaps by 1 m)."""
+        return self._grid.distance(self._field, point, snap)
 
     def is_free(self, point: Sequence[float]) -> bool:
         """Whether the agent may stand at (x, z), by MiniWorld's own collision test."""
@@ -323,7 +328,7 @@ class ImageNavEnv(gymnasium.Env):
             "difficulty": self.episode["info"]["difficulty"],
             "pose": (x, z, yaw),
             "collided": collided,
-            "distance_to_goal": self.geodesic_distance((x, z)),
+            "distance_to_goal": self.geodesic_distance((x, z), snap=AGENT_SNAP),
             "angle_to_goal": self.angle_to_goal(),
             "num_steps": self._steps,
             "goal_camera": self.goal_camera(self.episode),

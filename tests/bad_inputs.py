@@ -9,49 +9,14 @@ catalogue as a Markdown table (input, message, exit code) for docs/reliability.m
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import io
-import json
-import os
 import shutil
 import signal
-import subprocess
-import sys
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-#: the toy task's small settings: every toy command below shares them, so a resume matches
-TOY = ("--profile", "smoke", "--set", "env.resolution=32", "--set", "il.demos=4", "--set",
-       "il.epochs=1", "--set", "eval.episodes_per_difficulty=2", "--no-progress")  # fmt: skip
+from tests.workspace import TOY, Case, argv_of, build_workspace, mounted, run_case
+
 RUN = ("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke")
 REC = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1")
-
-
-@dataclass(frozen=True)
-class Case:
-    """One bad input. ``argv`` may name ``{ws}`` (the workspace), ``{file}`` (a plain file
-    in it) and ``{out}`` (a fresh path in it)."""
-
-    id: str
-    argv: tuple[str, ...]
-    needles: tuple[str, ...]
-    code: int = 2
-    setup: Callable[[Path], None] | None = None
-    process: bool = False  # in a process of its own (``python -m tests.toy_cli``)
-    signal_at: tuple[str, int] | None = None  # (stage, signal): see tests/toy_cli.py
-    limit_file_size: int = 0  # RLIMIT_FSIZE in bytes (a full disk), in its own process
-    mount: str = ""  # "ro": results/runs read-only; "tmpfs": results/ on a full tmpfs
-    warn_ok: bool = False  # exit 0 with one warning line (a reader that skips a record)
-    extra_env: dict[str, str] = field(default_factory=dict)
-
-
-def _json(path: Path, edit: Callable[[dict], None]) -> None:
-    obj = json.loads(path.read_text())
-    edit(obj)
-    path.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
 
 
 def _drop_last_demo_episode(ws: Path) -> None:
@@ -81,40 +46,6 @@ def _garble(ws: Path, agent: str, name: str) -> None:
 
 def _corrupt_summary(ws: Path) -> None:
     (ws / "results" / "runs" / "toy__oracle__none__smoke__seed0" / "summary.json").write_text("{")
-
-
-@contextlib.contextmanager
-def mounted(case: Case, ws: Path):
-    """The case's file system: ``ro`` bind-mounts ``results/runs`` read-only onto itself (as
-    a non-root user, a chmod does); ``tmpfs`` puts ``results/`` on a tmpfs with 512 KiB free
-    (a nearly full disk: a checkpoint does not fit). Yields False where this machine allows
-    neither (the case is then skipped)."""
-    if not case.mount:
-        yield True
-        return
-    target = ws / "results" / ("runs" if case.mount == "ro" else "")
-    if case.mount == "ro" and os.geteuid() != 0:
-        target.chmod(0o555)
-        yield True
-        target.chmod(0o755)
-        return
-    if case.mount == "ro":
-        steps = (["mount", "--bind", str(target), str(target)],
-                 ["mount", "-o", "remount,bind,ro", str(target)])  # fmt: skip
-    else:
-        shutil.move(str(target), str(ws / "results.orig"))
-        target.mkdir()
-        used = sum(p.stat().st_size + 4096 for p in (ws / "results.orig").rglob("*"))
-        size = f"size={used // 1024 + 512}k"  # the records, and 512 KiB to spare
-        steps = (["mount", "-t", "tmpfs", "-o", size, "tmpfs", str(target)],)
-    ok = all(subprocess.run(cmd, capture_output=True, check=False).returncode == 0
-             for cmd in steps)  # fmt: skip
-    try:
-        if ok and case.mount == "tmpfs":
-            shutil.copytree(ws / "results.orig", target, dirs_exist_ok=True)
-        yield ok
-    finally:
-        subprocess.run(["umount", str(target)], capture_output=True, check=False)
 
 
 CASES: tuple[Case, ...] = (
@@ -260,120 +191,6 @@ CASES: tuple[Case, ...] = (
 
 
 # --- the workspace: recorded runs that no bad input may change -----------------------------
-def build_workspace(ws: Path) -> None:
-    """Record real toy runs under ``ws/results`` (demos under ``ws/data``), then lay out the
-    unfinished, mismatched and corrupt records that the cases above resume."""
-    from benchmark.commands.run import resolve_config
-    from benchmark.core import config as c
-
-    (ws / "results" / "runs").mkdir(parents=True)
-    for argv in (("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
-                 ("run", "--task", "toy", "--agent", "oracle", *TOY)):  # fmt: skip
-        code, _, err = run_in_process(argv, ws)
-        assert code == 0, err
-    runs = ws / "results" / "runs"
-    ef = runs / "toy__ef__bc__smoke__seed0"
-
-    def unfinished(agent: str, edit=None) -> Path:
-        path = runs / f"toy__{agent}__bc__smoke__seed0"
-        shutil.copytree(ef, path, ignore=shutil.ignore_patterns(".lock", "summary.json"))
-        _json(path / "config.json", lambda cfg: cfg.update(agent=agent))
-        if edit:
-            edit(path)
-        return path
-
-    unfinished("mf")  # holds ef's checkpoint
-    unfinished("tied", lambda p: (p / "checkpoint.pt").write_bytes(b"PK\x03\x04 truncated"))
-    unfinished("baseline", lambda p: ((p / "config.json").write_text("{broken"),
-                                      (p / "checkpoint.pt").unlink()))  # fmt: skip
-    unfinished("sf", lambda p: (p / "checkpoint.pt").unlink())
-    nav = runs / "imagenav__ef__bc__smoke__seed0"  # a toy checkpoint in an imagenav run
-    shutil.copytree(ef, nav, ignore=shutil.ignore_patterns(".lock", "summary.json"))
-    import argparse
-
-    spec = argparse.Namespace(task="imagenav", agent="ef", trainer="bc", profile="smoke",
-                              seed=0, overrides=[])  # fmt: skip
-    (nav / "config.json").write_text(json.dumps(c.to_dict(resolve_config(spec))))
-    (ws / "file.txt").write_text("a plain file\n")
-    shutil.copytree(REPO / "results" / "paper", ws / "results" / "paper")  # for `tables`
-
-
-def fingerprint(results: Path) -> dict[str, str]:
-    """blake2b of every file of every record (run locks are not part of a record)."""
-    return {str(p.relative_to(results)): hashlib.blake2b(p.read_bytes()).hexdigest()
-            for p in sorted(results.rglob("*")) if p.is_file() and p.name != ".lock"}  # fmt: skip
-
-
-def _env(case: Case, ws: Path) -> dict[str, str]:
-    env = {"FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
-           "FGBENCH_SYNC_VECTOR": "1"}  # fmt: skip
-    env.update({k: v.format(ws=ws, file=ws / "file.txt") for k, v in case.extra_env.items()})
-    return env
-
-
-def argv_of(case: Case, ws: Path) -> list[str]:
-    return [a.format(ws=ws, file=ws / "file.txt", out=ws / "out.mcap") for a in case.argv]
-
-
-def run_in_process(argv, ws: Path, env: dict[str, str] | None = None) -> tuple[int, str, str]:
-    """``python -m benchmark ARGV`` in this process (toy task registered)."""
-    from benchmark.cli import main
-    from benchmark.core.registry import load_builtins
-    from tests.toy_tasks import register_toy
-
-    load_builtins()
-    register_toy()
-    env = env or {"FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
-                  "FGBENCH_SYNC_VECTOR": "1"}  # fmt: skip
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    out, err = io.StringIO(), io.StringIO()
-    try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                code = main(list(argv))
-            except SystemExit as exc:  # argparse
-                code = exc.code
-    finally:
-        for k, v in saved.items():
-            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
-    return int(code), out.getvalue(), err.getvalue()
-
-
-def run_in_subprocess(case: Case, ws: Path) -> tuple[int, str, str]:
-    """``python -m tests.toy_cli ARGV`` in a process of its own, as the case asks."""
-    import resource
-
-    env = {**os.environ, **_env(case, ws), "PYTHONPATH": str(REPO)}
-    if case.signal_at:
-        env["FGBENCH_TEST_PAUSE"] = case.signal_at[0]
-
-    def preexec() -> None:  # pragma: no cover - runs in the child
-        if case.limit_file_size:
-            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write then fails with EFBIG
-            resource.setrlimit(resource.RLIMIT_FSIZE, (case.limit_file_size,) * 2)
-
-    proc = subprocess.Popen([sys.executable, "-m", "tests.toy_cli", *argv_of(case, ws)],
-                            cwd=REPO, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, preexec_fn=preexec)  # fmt: skip
-    if case.signal_at:
-        for line in proc.stdout:
-            if line.strip() == f"PAUSE {case.signal_at[0]}":
-                proc.send_signal(case.signal_at[1])
-                break
-    out, err = proc.communicate(timeout=300)
-    return proc.returncode, out, err
-
-
-def run_case(case: Case, ws: Path, *, prepared: bool = False) -> tuple[int, str, str]:
-    """Run ``case`` in workspace ``ws`` (its setup first, unless ``prepared``)."""
-    if case.setup and not prepared:
-        case.setup(ws)
-    if case.process:
-        return run_in_subprocess(case, ws)
-    return run_in_process(argv_of(case, ws), ws, _env(case, ws))
-
-
 def markdown(rows) -> str:
     lines = ["| input | command | exit | stderr |", "| --- | --- | --- | --- |"]
     for case, code, err, ws in rows:

@@ -15,14 +15,14 @@ import json
 import os
 import signal
 import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
 from benchmark.core.seeding import rng
-from tests.bad_inputs import REPO, TOY
+from tests import workspace as W
+from tests.workspace import TOY
 
 #: run kind -> its command's arguments (checkpoints often, so a kill can fall between them)
 KINDS = {
@@ -74,28 +74,16 @@ def argv(kind: str) -> list[str]:
     return ["run", "--task", "toy", *KINDS[kind], *TOY]
 
 
-def env_for(ws: Path) -> dict[str, str]:
-    """The environment of a command run in workspace ``ws`` (its results/ and data/)."""
-    env = {**os.environ, "FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
-           "FGBENCH_SYNC_VECTOR": "1", "PYTHONPATH": str(REPO)}  # fmt: skip
-    env.pop("FGBENCH_TEST_PAUSE", None)
-    return env
-
-
 def launch(args: list[str], ws: Path, pause: str | None = None) -> subprocess.Popen:
-    env = env_for(ws)
-    if pause:
-        env["FGBENCH_TEST_PAUSE"] = pause
-    return subprocess.Popen([sys.executable, "-m", "tests.toy_cli", *args], cwd=REPO, env=env,
-                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    ws.mkdir(parents=True, exist_ok=True)
+    env = W.env_for(ws, **({"FGBENCH_TEST_PAUSE": pause} if pause else {}))
+    return W.launch(args, ws, env)
 
 
 def run(args: list[str], ws: Path) -> None:
-    proc = launch(args, ws)
-    _, err = proc.communicate(timeout=600)
-    if proc.returncode != 0:
-        raise AssertionError(f"{' '.join(args)} exited {proc.returncode}: {err[-2000:]}")
+    code, _, err = W.finish(launch(args, ws), ws)
+    if code != 0:
+        raise AssertionError(f"{' '.join(args)} exited {code}: {err[-2000:]}")
 
 
 def run_dir(ws: Path, kind: str) -> Path:
@@ -108,13 +96,10 @@ def run_dir(ws: Path, kind: str) -> Path:
 def kill_and_resume(kill: Kill, ws: Path) -> dict:
     """Start the run, SIGKILL it when it reaches ``kill``, resume it; return what happened."""
     proc = launch(argv(kill.kind), ws, pause=f"{kill.stage}:{kill.nth}")
-    killed = False
-    for line in proc.stdout:
-        if line.strip() == f"PAUSE {kill.stage}":
-            proc.send_signal(signal.SIGKILL)
-            killed = True
-            break
-    proc.communicate(timeout=600)
+    killed = W.wait_for(proc, f"PAUSE {kill.stage}")
+    if killed:
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and any worker it started
+    W.finish(proc, ws)
     had_checkpoint = any(run_dir(ws, kill.kind).glob("checkpoint*.pt")) if killed else None
     run([*argv(kill.kind), "--skip-recorded"], ws)  # resumes an interrupted run
     return {"killed": killed, "resumed_from_checkpoint": bool(had_checkpoint)}

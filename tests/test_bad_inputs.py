@@ -9,12 +9,13 @@ import shutil
 import pytest
 
 from tests import bad_inputs as B
+from tests import workspace as W
 
 
 @pytest.fixture(scope="module")
 def golden(tmp_path_factory):
     root = tmp_path_factory.mktemp("bad-inputs")
-    B.build_workspace(root / "golden")
+    W.build_workspace(root / "golden")
     return root
 
 
@@ -28,12 +29,12 @@ def test_bad_input(case, golden):
     shutil.copytree(golden / "golden", ws)
     if case.setup:
         case.setup(ws)
-    with B.mounted(case, ws) as ok:
+    with W.mounted(case, ws) as ok:
         if not ok:
             pytest.skip(f"this machine cannot mount ({case.mount}) for this case")
-        before = B.fingerprint(ws / "results")
-        code, _, err = B.run_case(case, ws, prepared=True)
-        after = B.fingerprint(ws / "results")
+        before = W.fingerprint(ws / "results")
+        code, _, err = W.run_case(case, ws, prepared=True)
+        after = W.fingerprint(ws / "results")
     lines = [line for line in err.splitlines() if line.strip()]
     assert code == case.code, (code, err)
     assert len(lines) == 1, err
@@ -42,4 +43,11 @@ def test_bad_input(case, golden):
     for needle in case.needles:
         assert needle in lines[0], (needle, lines[0])
     assert {k: after.get(k) for k in before} == before  # every recorded file unchanged
+    new = sorted(set(after) - set(before))
+    allowed = ("runs/.failed/", "tables/")  # a failed attempt set aside; tables rebuilt
+    if case.code in (130, 143):  # a stopped run keeps its own new record if it checkpointed
+        allowed += tuple(f"runs/{p.name}/" for p in (ws / "results" / "runs").iterdir()
+                         if p.name not in {k.split("/")[1] for k in before})  # fmt: skip
+    assert [k for k in new if not k.startswith(allowed)] == []
+    assert not list(ws.glob("*.mcap")) and not list(ws.glob(".*.tmp"))  # no output written
     shutil.rmtree(ws, ignore_errors=True)

@@ -12,14 +12,14 @@ import sys
 import pytest
 
 from tests import kill_harness as K
-from tests.bad_inputs import REPO
+from tests.workspace import REPO, env_for
 
 
 def _evaluate_again(run_dir, workers: int, out) -> bytes:
     out.mkdir()
     subprocess.run([sys.executable, "-m", "tests.eval_checkpoint", str(run_dir), str(workers),
                     str(out)], cwd=REPO, check=True, stdin=subprocess.DEVNULL,
-                   env=K.env_for(run_dir.parents[2]))  # fmt: skip
+                   env=env_for(run_dir.parents[2]))  # fmt: skip
     return (out / "episodes.parquet").read_bytes()
 
 

@@ -47,3 +47,17 @@ def test_the_kill_points_cover_every_stage_of_every_run():
     assert len(set(kills)) == 20
     assert {(k.kind, k.stage) for k in kills} == {(k.kind, k.stage) for k in K.all_kills()}
     assert all(1 <= k.nth <= K.STAGES[k.kind][k.stage] for k in kills)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", list(K.KINDS))
+def test_the_stage_counts_are_what_a_run_makes(kind, tmp_path):
+    """K.STAGES is what a run of each kind really calls (tests/toy_cli.py's count mode)."""
+    from collections import Counter
+
+    from tests import workspace as W
+
+    code, out, err = W.finish(K.launch(K.argv(kind), tmp_path, pause="count"), tmp_path)
+    assert code == 0, err
+    calls = Counter(line.split()[1] for line in out.splitlines() if line.startswith("CALL "))
+    assert dict(calls) == K.STAGES[kind]

@@ -42,13 +42,35 @@ def test_reward_stays_finite_off_the_navigable_component(monkeypatch):
 
     env = ImageNavEnv("rooms", "val", 64, per_difficulty=1)
     env.reset(seed=0, options={"episode_index": 0})
-    monkeypatch.setattr(env, "geodesic_distance", lambda point: math.inf)
+    monkeypatch.setattr(env, "geodesic_distance", lambda point, snap=0.0: math.inf)
     _, reward, *_ = env.step(FORWARD)
     assert reward == pytest.approx(SLACK)
     monkeypatch.undo()
     _, reward, *_ = env.step(FORWARD)
     assert math.isfinite(reward)
     env.close()
+
+
+def test_a_pocket_off_the_navigable_component_snaps_to_the_field():
+    """Free cells joined to the rest only diagonally are not in the navigable component:
+    their field is inf; the agent's own distance snaps to the nearest reachable cells."""
+    import numpy as np
+
+    from tasks.geometry import OccupancyGrid
+
+    free = np.zeros((10, 10), dtype=bool)
+    free[:5, :5] = True  # the navigable component
+    free[5, 5] = free[6:, 6:] = True  # a pocket, joined to it only at a corner
+    grid = OccupancyGrid(free, 0.0, 0.0, 0.1, 0.05)
+    assert not grid.navigable[7, 7] and grid.navigable[4, 4]
+    field = grid.field((0.05, 0.05))
+    pocket = (0.75, 0.75)
+    assert grid.distance(field, pocket) == math.inf
+    snapped = grid.distance(field, pocket, snap=1.0)
+    corner = float(field[4, 4]) + math.hypot(0.75 - 0.45, 0.75 - 0.45)
+    assert snapped == pytest.approx(corner, abs=1e-6)
+    assert grid.distance(field, pocket, snap=0.2) == math.inf  # nothing within 0.2 m
+    assert grid.distance(field, (0.25, 0.25), snap=1.0) == grid.distance(field, (0.25, 0.25))
 
 
 @pytest.mark.slow

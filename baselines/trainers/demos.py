@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from baselines.trainers.demo_writer import FPS, DemoWriter, features
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UsageError, reason
 
 __all__ = ["FPS", "DemoTensors", "DemoWriter", "features", "load"]
 
@@ -77,9 +77,8 @@ def _load_one(root: Path, repo_id: str) -> DemoTensors:
         rgb, goal = (_decode(table.column(k).combine_chunks().field("bytes").to_pylist())
                      for k in ("observation.image", "observation.goal"))  # fmt: skip
     except Exception as err:  # noqa: BLE001 - lerobot raises many types for a bad dataset
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise UsageError(f"demonstration dataset {root} is unreadable ({reason}); delete it and "
-                         "the next run records it again") from None  # fmt: skip
+        raise UsageError(f"demonstration dataset {root} is unreadable ({reason(err)}); delete "
+                         "it and the next run records it again") from None  # fmt: skip
     ep = torch.from_numpy(table.column("episode_index").to_numpy().astype(np.int64))
     change = torch.ones(len(ep), dtype=torch.bool)
     change[1:] = ep[1:] != ep[:-1]

@@ -93,6 +93,9 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
     import tempfile
 
     fd, tmp = tempfile.mkstemp(dir=Path(out).parent, prefix=f".{Path(out).name}.", suffix=".tmp")
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)  # as open() would have made it (mkstemp makes it 0600)
     try:
         count = _write(fd, env, agent, episodes, seed, progress)
         os.replace(tmp, out)
@@ -173,7 +176,9 @@ def main(args: argparse.Namespace) -> int:
     load_builtins()
     spec = TASKS.get(args.task)
     agent_spec, variant = resolve_agent(args.agent)
-    navigation = [t.name for t in TASKS if t.env_config.endswith(":NavEnvConfig")]
+    from tasks.configs import NavEnvConfig
+
+    navigation = [t.name for t in TASKS if issubclass(load_entry_point(t.env_config), NavEnvConfig)]
     if spec.name not in navigation:
         raise UsageError(
             f"record writes navigation episodes (poses, camera views); task "
@@ -190,7 +195,9 @@ def main(args: argparse.Namespace) -> int:
         dataset=args.dataset, split=args.split, resolution=args.resolution,
         max_episode_steps=args.max_steps, per_difficulty=max(1, math.ceil(args.episodes / 3)),
     )  # fmt: skip
-    n = record(env, agent, args.episodes, args.out, args.seed, progress=True)
-    env.close()
+    try:
+        n = record(env, agent, args.episodes, args.out, args.seed, progress=True)
+    finally:
+        env.close()
     print(f"wrote {n} messages ({args.episodes} episodes) to {args.out}")
     return 0

@@ -199,7 +199,7 @@ def _set_aside_if_nothing_to_resume(run, quiet: bool = False) -> None:
 
 def _check_checkpoints(path, cfg: config_mod.RunConfig) -> None:
     """Before a resume touches the record: each checkpoint loads and is this run's."""
-    checkpoints = sorted(path.glob("checkpoint*.pt")) if path.is_dir() else []
+    checkpoints = sorted(path.glob("checkpoint*.pt"))
     if checkpoints:
         from baselines import checkpoint as ckpt
 
@@ -239,7 +239,12 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
                 where = f"of dataset '{train}' in env.train_difficulties"
                 raise UnknownNameError("bin", d, bins, where=where)
     for name, split in eval_splits(cfg, task):
-        cfg.env.check_split(name, split)
+        try:
+            cfg.env.check_split(name, split)
+        except UsageError as err:
+            if not cfg.eval.splits:  # the task's own splits: not the user's to fix
+                raise
+            raise UsageError(f"--set eval.splits: {err}") from None
     if cfg.eval.difficulties:
         for name, _split in eval_splits(cfg, task):
             bins = DATASETS[name].difficulties if name in DATASETS else ()
@@ -276,9 +281,8 @@ def main(args: argparse.Namespace) -> int:
             print(reporting.summary_table(existing))
             return 0
         resume = existing.path.exists()
-    if resume and not args.overwrite:
-        _check_checkpoints(results_root() / "runs" / run_id(cfg), cfg)
-    run = Run.open(cfg, resume=resume, overwrite=args.overwrite)
+    run = Run.open(cfg, resume=resume, overwrite=args.overwrite,
+                   check=functools.partial(_check_checkpoints, cfg=cfg))  # fmt: skip
     print(f"run {run.id} -> {run.path}")
     try:
         _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args)

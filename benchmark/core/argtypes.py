@@ -69,23 +69,29 @@ def new_file(text: str) -> Path:
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{path} is a directory; give a file path")
-    _writable_dir(path.parent if str(path.parent) else Path("."), f"the directory of {path}")
+    folder = path.parent
+    if not folder.exists():
+        raise argparse.ArgumentTypeError(f"the directory of {path}, {folder}, does not exist")
+    _writable(folder, f"the directory of {path}")
     return path
 
 
 def new_dir(text: str) -> Path:
-    """A directory to create or replace: not a file, in a writable directory that exists."""
+    """A directory to create (with its parents) or use: not a file, and writable, or
+    under a writable directory if it does not exist yet."""
     path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise argparse.ArgumentTypeError(f"{path} is a file, not a directory")
-    _writable_dir(path.parent if str(path.parent) else Path("."), f"the parent of {path}")
+    if path.exists():
+        if not path.is_dir():
+            raise argparse.ArgumentTypeError(f"{path} is a file, not a directory")
+        _writable(path, str(path))
+        return path
+    ancestor = next(p for p in path.parents if p.exists())  # "/" or "." exists
+    _writable(ancestor, f"{ancestor} (where {path} would be created)")
     return path
 
 
-def _writable_dir(folder: Path, what: str) -> None:
-    if not folder.exists():
-        raise argparse.ArgumentTypeError(f"{what}, {folder}, does not exist")
+def _writable(folder: Path, what: str) -> None:
     if not folder.is_dir():
-        raise argparse.ArgumentTypeError(f"{what}, {folder}, is not a directory")
+        raise argparse.ArgumentTypeError(f"{what}: {folder} is not a directory")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"{what}, {folder}, is not writable")
+        raise argparse.ArgumentTypeError(f"{what}: {folder} is not writable")

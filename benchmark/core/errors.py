@@ -42,3 +42,9 @@ class NotAvailableError(UsageError):
 
 class GraphicsUnavailableError(UsageError):
     """No EGL (MiniWorld) or Vulkan (ManiSkill/SAPIEN) device could be opened."""
+
+
+def reason(err: BaseException) -> str:
+    """The first line of an exception's message, or its type name: for one-line errors."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__

@@ -26,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,7 @@ from typing import Any
 import pandas as pd
 
 from benchmark.core import config as config_mod
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UsageError, reason
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 # The installed packages a run's results can depend on, recorded in its meta.json. rliable
@@ -125,8 +126,11 @@ class Run:
         resume: bool = False,
         overwrite: bool = False,
         root: Path | None = None,
+        check: Callable[[Path], None] | None = None,
     ) -> Run:
-        """Start, resume or (explicitly) replace the record of ``cfg``'s run."""
+        """Start, resume or (explicitly) replace the record of ``cfg``'s run. On a resume,
+        ``check(path)`` (e.g. the checkpoints load and are this run's) runs with the lock
+        held and before anything is written; it raises to refuse."""
         if resume and overwrite:
             raise UsageError("--resume and --overwrite exclude each other")
         runs = root or results_root() / "runs"
@@ -137,12 +141,12 @@ class Run:
         path = runs / run_id(cfg)
         run = cls(path, cfg)
         try:
-            return run._open(resume, overwrite)
+            return run._open(resume, overwrite, check)
         except BaseException:
             release_lock(path)  # a refused or failed open holds nothing
             raise
 
-    def _open(self, resume: bool, overwrite: bool) -> Run:
+    def _open(self, resume: bool, overwrite: bool, check) -> Run:
         run, path, cfg = self, self.path, self.cfg
         if path.exists():
             hold_lock(path)  # refuses a run that a live process is writing
@@ -163,8 +167,10 @@ class Run:
                     "it or --overwrite to start over"
                 )
             else:
-                run._check_config_matches()
                 run._check_readable()
+                if check is not None:
+                    check(path)
+                run._check_config_matches()  # (may rewrite config.json: checks come first)
         elif resume:
             raise UsageError(f"nothing to resume: no run {path.name} at {path}")
         path.mkdir(parents=True, exist_ok=True)
@@ -224,9 +230,8 @@ class Run:
                 try:
                     read(path)
                 except (OSError, ValueError) as err:
-                    reason = str(err).splitlines()[0] if str(err) else type(err).__name__
                     raise UsageError(
-                        f"cannot resume {self.id}: {path} is unreadable ({reason}); repair or "
+                        f"cannot resume {self.id}: {path} is unreadable ({reason(err)}); repair or "
                         "delete it, or --overwrite"
                     ) from None
 
