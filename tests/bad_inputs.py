@@ -48,6 +48,16 @@ def _corrupt_summary(ws: Path) -> None:
     (ws / "results" / "runs" / "toy__oracle__none__smoke__seed0" / "summary.json").write_text("{")
 
 
+def _stopped(
+    what: str, agent: str, trainer: str, stage: str, sig: int, *extra: str, slow: bool = False
+) -> Case:
+    """A toy run signalled at ``stage`` (tests/toy_cli.py): 130 for SIGINT, 143 for SIGTERM."""
+    trainer_args = ("--trainer", trainer) if trainer != "none" else ()
+    return Case(what, ("run", "--task", "toy", "--agent", agent, *trainer_args, *extra, *TOY),
+                ("interrupted" if sig == signal.SIGINT else "terminated",), code=128 + sig,
+                process=True, signal_at=(stage, sig), slow=slow)  # fmt: skip
+
+
 CASES: tuple[Case, ...] = (
     # --- names -------------------------------------------------------------------------
     Case("unknown command", ("frobnicate",), ("invalid choice: 'frobnicate'",)),
@@ -169,28 +179,18 @@ CASES: tuple[Case, ...] = (
     Case("full disk (file size limit)",
          ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
          ("cannot write", "checkpoint", "EFBIG"), process=True, limit_file_size=200_000),
-    Case("SIGINT while recording demos",
-         ("run", "--task", "toy", "--agent", "ef:edge", "--trainer", "bc", "--seed", "2", *TOY),
-         ("interrupted",), code=130, process=True, signal_at=("demos", signal.SIGINT)),
-    Case("SIGTERM while recording DAgger rollouts",
-         ("run", "--task", "toy", "--agent", "ef", "--trainer", "dagger", *TOY),
-         ("terminated",), code=143, process=True, signal_at=("demos", signal.SIGTERM)),
-    Case("SIGTERM while fitting",
-         ("run", "--task", "toy", "--agent", "mf:layer2", "--trainer", "bc", *TOY),
-         ("terminated",), code=143, process=True, signal_at=("fit", signal.SIGTERM)),
-    Case("SIGTERM in a PPO rollout",
-         ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
-         ("terminated",), code=143, process=True, signal_at=("rollout", signal.SIGTERM)),
-    Case("SIGINT before a checkpoint write",
-         ("run", "--task", "toy", "--agent", "mf", "--trainer", "ppo", *TOY),
-         ("interrupted",), code=130, process=True, signal_at=("checkpoint", signal.SIGINT)),
-    Case("SIGINT while evaluating",
-         ("run", "--task", "toy", "--agent", "oracle", "--seed", "1", *TOY),
-         ("interrupted",), code=130, process=True, signal_at=("eval", signal.SIGINT)),
+    _stopped("SIGINT while recording demos", "ef:edge", "bc", "demos", signal.SIGINT,
+             "--seed", "2", slow=True),  # (seed 2: no cached demos)
+    _stopped("SIGTERM while recording DAgger rollouts", "ef", "dagger", "demos",
+             signal.SIGTERM),  # (the demos are cached: the first recording is a rollout)
+    _stopped("SIGTERM while fitting", "mf:layer2", "bc", "fit", signal.SIGTERM, slow=True),
+    _stopped("SIGTERM in a PPO rollout", "ef", "ppo", "rollout", signal.SIGTERM, slow=True),
+    _stopped("SIGINT before a checkpoint write", "mf", "ppo", "checkpoint", signal.SIGINT,
+             slow=True),
+    _stopped("SIGINT while evaluating", "oracle", "none", "eval", signal.SIGINT, "--seed", "1"),
 )  # fmt: skip
 
 
-# --- the workspace: recorded runs that no bad input may change -----------------------------
 def markdown(rows) -> str:
     lines = ["| input | command | exit | stderr |", "| --- | --- | --- | --- |"]
     for case, code, err, ws in rows:

@@ -23,7 +23,9 @@ def test_the_catalogue_has_at_least_40_inputs():
     assert len(B.CASES) >= 40 and len({c.id for c in B.CASES}) == len(B.CASES)
 
 
-@pytest.mark.parametrize("case", B.CASES, ids=[c.id for c in B.CASES])
+@pytest.mark.parametrize(
+    "case", [pytest.param(c, id=c.id, marks=[pytest.mark.slow] if c.slow else []) for c in B.CASES]
+)
 def test_bad_input(case, golden):
     ws = golden / case.id.replace(" ", "_").replace("/", "_").replace("'", "")
     shutil.copytree(golden / "golden", ws)

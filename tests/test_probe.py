@@ -37,4 +37,4 @@ def test_probe_command_writes_a_row_per_agent(cli, results_dir, tmp_path, monkey
     code, _, err = cli(*args, "--agent", "blind")
     assert code == 2 and "reference agent" in err
     code, _, err = cli("probe", "--agent", "ef", "--pairs", "0")
-    assert code == 2 and "--pairs must be >= 1" in err
+    assert code == 2 and "--pairs: must be >= 1, got 0" in err

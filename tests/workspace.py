@@ -40,6 +40,7 @@ class Case:
     limit_file_size: int = 0  # RLIMIT_FSIZE in bytes (a full disk), in its own process
     mount: str = ""  # "ro": results/runs read-only; "tmpfs": results/ on a full tmpfs
     warn_ok: bool = False  # exit 0 with one warning line (a reader that skips a record)
+    slow: bool = False  # marked slow (a run in a process of its own that must reach a stage)
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
@@ -175,10 +176,19 @@ def run_in_process(argv, ws: Path, env: dict[str, str] | None = None) -> tuple[i
 def launch(args, ws: Path, env: dict[str, str], preexec=None) -> subprocess.Popen:
     """``python -m tests.toy_cli ARGS`` in a process group of its own (so that a kill
     reaches its workers too), stdout piped, stderr to ``ws/stderr.txt``."""
+
+    def child() -> None:  # pragma: no cover - runs in the child
+        # A background job of a non-interactive shell (CI, nohup ... &) starts with SIGINT
+        # ignored, and Python then never raises KeyboardInterrupt: restore what a terminal
+        # gives, so that the SIGINT cases test the suite, not how the tests were started.
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        if preexec is not None:
+            preexec()
+
     with open(ws / "stderr.txt", "w") as err:  # a file: a chatty child never blocks on it
         return subprocess.Popen([sys.executable, "-m", "tests.toy_cli", *args], cwd=REPO,
                                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                stderr=err, text=True, preexec_fn=preexec,
+                                stderr=err, text=True, preexec_fn=child,
                                 start_new_session=True)  # fmt: skip
 
 
