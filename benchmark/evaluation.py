@@ -37,7 +37,6 @@ class TaskRef(NamedTuple):
 
     name: str
     entry_point: str
-    gym_id: str
     kwargs: dict
 
 
@@ -201,7 +200,7 @@ def evaluate(
     """
     from tqdm import tqdm
 
-    task = TaskRef(task_spec.name, task_spec.entry_point, task_spec.gym_id, dict(task_spec.kwargs))
+    task = TaskRef(task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
     if control and control not in CONTROLS:
         raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
     jobs, meta = [], {}
@@ -262,3 +261,17 @@ def evaluate(
         row["seed"] = int(seed)
         out.append(row)
     return pd.DataFrame(out, columns=contract.columns(cls))
+
+
+def evaluate_with_controls(
+    cfg: RunConfig, task_spec: TaskSpec, make_agent: Callable[[], Any], *,
+    controls: tuple[str, ...] = (), progress: bool = True,
+) -> pd.DataFrame:  # fmt: skip
+    """:func:`evaluate`, then each control (e.g. ``shuffled-goal``) on the same episodes:
+    the rows ``benchmark run`` records for a learned agent."""
+    import pandas as pd
+
+    parts = [evaluate(cfg, task_spec, make_agent, progress=progress)]
+    parts += [evaluate(cfg, task_spec, make_agent, control=c, progress=progress)
+              for c in controls]  # fmt: skip
+    return pd.concat(parts, ignore_index=True)

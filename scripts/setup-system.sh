@@ -10,6 +10,8 @@
 #     comes from the bookworm-backports suite, which is added by appending the suite to
 #     the existing Debian sources entry (no new host is written); on Debian 13+ the stock
 #     package is new enough.
+#   * The tests run one command without root's permission override (setpriv, from
+#     util-linux: essential on Debian, checked here all the same).
 # Nothing else on the system is changed. Re-running it installs nothing new.
 set -euo pipefail
 
@@ -19,6 +21,7 @@ say() { echo "setup-system: $*" >&2; }
 export DEBIAN_FRONTEND=noninteractive
 GL_PKGS="libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libgl1 libglx-mesa0"
 VK_PKGS="mesa-vulkan-drivers libvulkan1"
+TOOL_PKGS="util-linux"
 
 mesa_vk_ok() {
     local v
@@ -32,7 +35,7 @@ all_installed() {
     done
 }
 
-if all_installed $GL_PKGS $VK_PKGS && mesa_vk_ok; then
+if all_installed $GL_PKGS $VK_PKGS $TOOL_PKGS && mesa_vk_ok; then
     say "Mesa EGL/GL and lavapipe $(dpkg-query -W -f='${Version}' mesa-vulkan-drivers) already installed; nothing to do"
     exit 0
 fi
@@ -78,7 +81,7 @@ say "apt-get update"
 apt-get update -qq
 say "installing Mesa EGL/GL for MiniWorld: $GL_PKGS"
 # shellcheck disable=SC2086
-apt-get install -y -qq --no-install-recommends $GL_PKGS >/dev/null
+apt-get install -y -qq --no-install-recommends $GL_PKGS $TOOL_PKGS >/dev/null
 say "installing the lavapipe Vulkan driver for ManiSkill/SAPIEN: $VK_PKGS ${VK_TARGET}"
 # shellcheck disable=SC2086
 apt-get install -y -qq --no-install-recommends $VK_TARGET $VK_PKGS >/dev/null

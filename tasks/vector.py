@@ -18,12 +18,11 @@ from typing import Any
 import gymnasium
 
 
-def _make(gym_id: str, kwargs: dict[str, Any]) -> gymnasium.Env:
-    import tasks  # noqa: F401 - registers the gymnasium ids in the worker process
+def _make(entry_point: Any, kwargs: dict[str, Any]) -> gymnasium.Env:
     from tasks.contract import construct
 
-    # The registered class itself, as evaluation builds it (tasks.contract.construct).
-    entry_point = gymnasium.spec(gym_id).entry_point
+    # The class itself, as evaluation builds it (tasks.contract.construct), not through
+    # gymnasium.make (whose TimeLimit would take the task's own step cap).
     return entry_point(**kwargs) if callable(entry_point) else construct(entry_point, kwargs)
 
 
@@ -48,8 +47,8 @@ def make_vector_env(
     from benchmark.core.registry import TASKS, load_builtins
 
     load_builtins()
-    gym_id = TASKS.get(task).gym_id if task in TASKS else task
-    fns = [functools.partial(_make, gym_id, dict(kwargs)) for _ in range(num_envs)]
+    entry_point = TASKS.get(task).entry_point if task in TASKS else gymnasium.spec(task).entry_point
+    fns = [functools.partial(_make, entry_point, dict(kwargs)) for _ in range(num_envs)]
     if not asynchronous:
         return gymnasium.vector.SyncVectorEnv(fns, autoreset_mode=autoreset_mode)
     methods = mp.get_all_start_methods()

@@ -13,7 +13,7 @@ import shutil
 import signal
 from pathlib import Path
 
-from tests.workspace import TOY, Case, argv_of, build_workspace, mounted, run_case
+from tests.workspace import TOY, Case, argv_of, build_workspace, run_case
 
 RUN = ("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke")
 REC = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1")
@@ -172,10 +172,7 @@ CASES: tuple[Case, ...] = (
          code=0, setup=lambda ws: _garble(ws, "ef", "episodes.parquet"), warn_ok=True),
     # --- processes: locks, permissions, a full disk, signals ---------------------------
     Case("read-only results/", ("run", "--task", "toy", "--agent", "random", *TOY),
-         ("cannot write", "runs/toy__random"), mount="ro"),
-    Case("full disk (tmpfs, 512 KiB free)",
-         ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
-         ("cannot write", "checkpoint", "ENOSPC"), mount="tmpfs"),
+         ("permission denied on", "runs/toy__random"), process=True, read_only_runs=True),
     Case("full disk (file size limit)",
          ("run", "--task", "toy", "--agent", "ef", "--trainer", "ppo", *TOY),
          ("cannot write", "checkpoint", "EFBIG"), process=True, limit_file_size=200_000),
@@ -210,7 +207,6 @@ if __name__ == "__main__":  # pragma: no cover - a report, not a test
         for i, case in enumerate(CASES):
             ws = Path(tmp) / f"case{i}"
             shutil.copytree(golden, ws)
-            with mounted(case, ws) as ok:
-                code, _, err = run_case(case, ws) if ok else (None, "", "(not run: no mount)")
+            code, _, err = run_case(case, ws)
             rows.append((case, code, err, ws))
         print(markdown(rows))

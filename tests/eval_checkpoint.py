@@ -12,8 +12,6 @@ from pathlib import Path
 
 
 def main(run_dir: str, workers: str, out_dir: str) -> int:
-    import pandas as pd
-
     from baselines.policy_agent import decoding, load_agent
     from benchmark import evaluation
     from benchmark.core import config as c
@@ -28,10 +26,10 @@ def main(run_dir: str, workers: str, out_dir: str) -> int:
     task = TASKS.get(cfg.task)
     make_agent = functools.partial(load_agent, str(Path(run_dir) / "checkpoint.pt"),
                                    seed=cfg.seed, **decoding(cfg))  # fmt: skip
-    parts = [evaluation.evaluate(cfg, task, make_agent, progress=False)]
-    parts += [evaluation.evaluate(cfg, task, make_agent, control=k, progress=False)
-              for k in cfg.eval.controls]  # fmt: skip
-    Run(Path(out_dir), cfg).write_episodes(pd.concat(parts, ignore_index=True))
+    controls = cfg.eval.controls
+    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
+                                                 progress=False)  # fmt: skip
+    Run(Path(out_dir), cfg).write_episodes(episodes)
     return 0
 
 

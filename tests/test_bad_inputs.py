@@ -31,12 +31,9 @@ def test_bad_input(case, golden):
     shutil.copytree(golden / "golden", ws)
     if case.setup:
         case.setup(ws)
-    with W.mounted(case, ws) as ok:
-        if not ok:
-            pytest.skip(f"this machine cannot mount ({case.mount}) for this case")
-        before = W.fingerprint(ws / "results")
-        code, _, err = W.run_case(case, ws, prepared=True)
-        after = W.fingerprint(ws / "results")
+    before = W.fingerprint(ws / "results")
+    code, _, err = W.run_case(case, ws, prepared=True)
+    after = W.fingerprint(ws / "results")
     lines = [line for line in err.splitlines() if line.strip()]
     assert code == case.code, (code, err)
     assert len(lines) == 1, err

@@ -130,14 +130,12 @@ def test_fresh_run_ignores_rollouts_left_by_an_earlier_run_of_the_same_id(toy, r
 def _replay(cfg, data, episodes, *, tag="demos"):
     """Replay the executed actions of ``episodes`` (seeded as recorded) in a fresh env and
     return the views it produced, to compare with the dataset frame by frame."""
-    import gymnasium
-
-    from baselines.trainers.envs import env_kwargs
+    from baselines.trainers.envs import make_env
     from benchmark.core.registry import TASKS
     from benchmark.core.seeding import stable_seed
 
     task = TASKS.get(cfg.task)
-    env = gymnasium.make(task.gym_id, **env_kwargs(task, cfg, "train"))
+    env = make_env(task, cfg)
     views = []
     for k, ep in enumerate(episodes):
         obs, _ = env.reset(seed=stable_seed("demo", cfg.seed, tag, ep))

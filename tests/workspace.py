@@ -38,7 +38,7 @@ class Case:
     process: bool = False  # in a process of its own (``python -m tests.toy_cli``)
     signal_at: tuple[str, int] | None = None  # (stage, signal): see tests/toy_cli.py
     limit_file_size: int = 0  # RLIMIT_FSIZE in bytes (a full disk), in its own process
-    mount: str = ""  # "ro": results/runs read-only; "tmpfs": results/ on a full tmpfs
+    read_only_runs: bool = False  # results/runs made read-only; root's override dropped
     warn_ok: bool = False  # exit 0 with one warning line (a reader that skips a record)
     slow: bool = False  # marked slow (a run in a process of its own that must reach a stage)
     extra_env: dict[str, str] = field(default_factory=dict)
@@ -57,42 +57,6 @@ def _json(path: Path, edit: Callable[[dict], None]) -> None:
     obj = json.loads(path.read_text())
     edit(obj)
     path.write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
-
-
-@contextlib.contextmanager
-def mounted(case: Case, ws: Path):
-    """The case's file system: ``ro`` bind-mounts ``results/runs`` read-only onto itself (as
-    a non-root user, a chmod does); ``tmpfs`` puts ``results/`` on a tmpfs with 512 KiB free
-    (a nearly full disk: a checkpoint does not fit). Yields False where this machine allows
-    neither (the case is then skipped)."""
-    if not case.mount:
-        yield True
-        return
-    target = ws / "results" / ("runs" if case.mount == "ro" else "")
-    if case.mount == "ro" and os.geteuid() != 0:
-        target.chmod(0o555)
-        try:
-            yield True
-        finally:
-            target.chmod(0o755)
-        return
-    if case.mount == "ro":
-        steps = (["mount", "--bind", str(target), str(target)],
-                 ["mount", "-o", "remount,bind,ro", str(target)])  # fmt: skip
-    else:
-        shutil.move(str(target), str(ws / "results.orig"))
-        target.mkdir()
-        used = sum(p.stat().st_size + 4096 for p in (ws / "results.orig").rglob("*"))
-        size = f"size={used // 1024 + 512}k"  # the records, and 512 KiB to spare
-        steps = (["mount", "-t", "tmpfs", "-o", size, "tmpfs", str(target)],)
-    ok = all(subprocess.run(cmd, capture_output=True, check=False).returncode == 0
-             for cmd in steps)  # fmt: skip
-    try:
-        if ok and case.mount == "tmpfs":
-            shutil.copytree(ws / "results.orig", target, dirs_exist_ok=True)
-        yield ok
-    finally:
-        subprocess.run(["umount", str(target)], capture_output=True, check=False)
 
 
 def build_workspace(ws: Path) -> None:
@@ -173,7 +137,12 @@ def run_in_process(argv, ws: Path, env: dict[str, str] | None = None) -> tuple[i
     return int(code), out.getvalue(), err.getvalue()
 
 
-def launch(args, ws: Path, env: dict[str, str], preexec=None) -> subprocess.Popen:
+#: run a command as root without the capabilities that override file permissions, so that
+#: a read-only directory is read-only to it too (setpriv: util-linux, essential on Debian)
+NO_OVERRIDE = ("setpriv", "--bounding-set=-dac_override,-dac_read_search,-fowner", "--")
+
+
+def launch(args, ws: Path, env: dict[str, str], preexec=None, prefix=()) -> subprocess.Popen:
     """``python -m tests.toy_cli ARGS`` in a process group of its own (so that a kill
     reaches its workers too), stdout piped, stderr to ``ws/stderr.txt``."""
 
@@ -186,7 +155,7 @@ def launch(args, ws: Path, env: dict[str, str], preexec=None) -> subprocess.Pope
             preexec()
 
     with open(ws / "stderr.txt", "w") as err:  # a file: a chatty child never blocks on it
-        return subprocess.Popen([sys.executable, "-m", "tests.toy_cli", *args], cwd=REPO,
+        return subprocess.Popen([*prefix, sys.executable, "-m", "tests.toy_cli", *args], cwd=REPO,
                                 env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                 stderr=err, text=True, preexec_fn=child,
                                 start_new_session=True)  # fmt: skip
@@ -215,10 +184,17 @@ def run_in_subprocess(case: Case, ws: Path) -> tuple[int, str, str]:
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write then fails with EFBIG
             resource.setrlimit(resource.RLIMIT_FSIZE, (case.limit_file_size,) * 2)
 
-    proc = launch(argv_of(case, ws), ws, env, preexec)
-    if case.signal_at and wait_for(proc, f"PAUSE {case.signal_at[0]}"):
-        proc.send_signal(case.signal_at[1])  # the main process, as Ctrl-C or `kill` would
-    return finish(proc, ws)
+    if case.read_only_runs:
+        (ws / "results" / "runs").chmod(0o555)
+    prefix = NO_OVERRIDE if case.read_only_runs and os.geteuid() == 0 else ()
+    try:
+        proc = launch(argv_of(case, ws), ws, env, preexec, prefix)
+        if case.signal_at and wait_for(proc, f"PAUSE {case.signal_at[0]}"):
+            proc.send_signal(case.signal_at[1])  # the main process, as Ctrl-C or `kill` would
+        return finish(proc, ws)
+    finally:
+        if case.read_only_runs:
+            (ws / "results" / "runs").chmod(0o755)
 
 
 def run_case(case: Case, ws: Path, *, prepared: bool = False) -> tuple[int, str, str]:

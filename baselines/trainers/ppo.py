@@ -114,12 +114,9 @@ def train_policy(
     started, step0 = time.perf_counter(), step
     try:
         while step < cfg.train.total_steps:
-            stop = None
-            if preempt is not None:  # DD-PPO: the stragglers' rollouts end early
-
-                def stop(t: int, u: int = update) -> bool:
-                    return preempt.should_stop(u, t, p.num_steps)
-
+            stop = None  # DD-PPO: the stragglers' rollouts end early
+            if preempt is not None:
+                stop = functools.partial(preempt.should_stop, update, num_steps=p.num_steps)
             roll = collect_rollout(policy, envs, carry, p.num_steps, recent, stop)
             if preempt is not None:
                 preempt.finished(update)
@@ -190,14 +187,15 @@ def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
             )
         carry.obs, reward, term, trunc, infos = envs.step(actions.cpu().numpy())
         done = np.logical_or(term, trunc)
-        for k, v in zip(buf, (obs_t, carry.prev, carry.masks, actions, logp, value), strict=False):
+        r = torch.as_tensor(reward, dtype=torch.float32, device=device)
+        row = (obs_t, carry.prev, carry.masks, actions, logp, value, r)  # buf's keys, in order
+        for k, v in zip(buf, row, strict=True):
             buf[k].append(v)
-        buf["r"].append(torch.as_tensor(reward, dtype=torch.float32, device=device))
         recent.extend(episode_infos(infos, done))
         carry.masks = torch.as_tensor(~done, dtype=torch.float32, device=device)
         carry.prev = actions
     obs = {k: torch.stack([o[k] for o in buf["obs"]]) for k in buf["obs"][0]}
-    seq = {k: torch.stack(buf[k]) for k in ("prev", "masks", "act", "logp", "v", "r")}
+    seq = {k: torch.stack(v) for k, v in buf.items() if k != "obs"}
     return Rollout(obs, seq, hidden0)
 
 

@@ -152,16 +152,9 @@ def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, a
     else:  # a partial, not a closure: evaluation workers must be able to unpickle it
         make_agent = functools.partial(agent_factory, seed=cfg.seed)
 
-    episodes = evaluation.evaluate(cfg, task, make_agent, progress=not args.no_progress)
-    if agent_spec.trainable:  # controls (e.g. shuffled goal) on the same episodes
-        import pandas as pd
-
-        episodes = pd.concat(
-            [episodes] + [evaluation.evaluate(cfg, task, make_agent, control=c,
-                                              progress=not args.no_progress)
-                          for c in cfg.eval.controls],
-            ignore_index=True,
-        )  # fmt: skip
+    controls = cfg.eval.controls if agent_spec.trainable else ()  # learned agents only
+    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
+                                                 progress=not args.no_progress)  # fmt: skip
     wall = time.perf_counter() - start
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
     from benchmark.curves import plot_run

@@ -56,9 +56,8 @@ def in_range(lo: int, hi: int) -> Callable[[str], int]:
     return convert
 
 
-def resolution(text: str) -> int:
-    """An image side length in :data:`RESOLUTION`."""
-    return in_range(*RESOLUTION)(text)
+resolution = in_range(*RESOLUTION)
+"""An image side length in :data:`RESOLUTION`."""
 
 
 def new_file(text: str) -> Path:
