@@ -18,6 +18,8 @@
 from __future__ import annotations
 
 import copy
+import functools
+import math
 import multiprocessing as mp
 import time
 from collections.abc import Callable
@@ -265,10 +267,21 @@ def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Te
     return w / (w[labels].mean())
 
 
-def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None):
+LR_SCHEDULES = ("constant", "cosine")
+
+
+def learning_rate(il, update: int, updates: int) -> float:
+    """``il.lr`` at ``update`` of a fit of ``updates`` (``il.lr_schedule``)."""
+    if il.lr_schedule == "constant" or updates <= 1:
+        return il.lr
+    return 0.5 * il.lr * (1.0 + math.cos(math.pi * update / updates))
+
+
+def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None):
     """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames. Training
     passes shuffle the chunks and apply ``il.shift_px`` augmentation; ``weights`` weights
-    the training loss per class (the reported loss is unweighted)."""
+    the training loss per class (the reported loss is unweighted); ``lr(batch)`` sets the
+    learning rate of each update."""
     order = torch.randperm(len(chunks), generator=gen).numpy() if gen is not None else None
     chunks = chunks[order] if order is not None else chunks
     total_loss, correct, frames = 0.0, 0, 0
@@ -284,6 +297,9 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=No
             loss = F.cross_entropy(logits[valid], labels[valid])
             train_loss = loss if w is None else F.cross_entropy(logits[valid], labels[valid], w)
         if optimizer is not None:
+            if lr is not None:
+                for group in optimizer.param_groups:
+                    group["lr"] = lr(i // il.batch_episodes)
             optimizer.zero_grad(set_to_none=True)
             train_loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
@@ -309,6 +325,10 @@ def _prior_loss(data, train_chunks, val_chunks, bptt: int, num_actions: int) -> 
     val = labels[_frames(data, val_chunks, bptt)] if len(val_chunks) else train
     freq = (np.bincount(train, minlength=num_actions) + 1.0) / (len(train) + num_actions)
     return float(-np.log(freq[val]).mean())
+
+
+def _epoch_lr(il, first: int, updates: int, batch: int) -> float:
+    return learning_rate(il, first + batch, updates)
 
 
 def fit(
@@ -338,10 +358,13 @@ def fit(
     best = (-1.0, copy.deepcopy(policy.state_dict()))
     bar = Progress(epochs, stage, enabled=progress, unit="epoch")
     row: dict[str, float] = {}
+    per_epoch = math.ceil(len(train_chunks) / il.batch_episodes)
     for epoch in range(epochs):
         t0 = time.perf_counter()
         policy.train()
-        loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen, weights)
+        lr = functools.partial(_epoch_lr, il, epoch * per_epoch, epochs * per_epoch)
+        loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen, weights,
+                                  lr)  # fmt: skip
         policy.eval()
         val_loss, val_acc, _ = (
             _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)

@@ -203,6 +203,7 @@ def _check_checkpoints(path, cfg: config_mod.RunConfig) -> None:
 def check_values(cfg: config_mod.RunConfig, task) -> None:
     """Range and membership checks that a field's type cannot express (one-line errors)."""
     from baselines.policy import MEMORIES
+    from baselines.trainers.imitation import LR_SCHEDULES
     from benchmark.evaluation import CONTROLS, eval_splits
     from tasks.houses import DATASETS
 
@@ -224,6 +225,9 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
     if cfg.il.class_weighting not in ("none", "inv_sqrt"):
         raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
                                where="in il.class_weighting")  # fmt: skip
+    if cfg.il.lr_schedule not in LR_SCHEDULES:
+        raise UnknownNameError("learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES,
+                               where="in il.lr_schedule")  # fmt: skip
     train = getattr(cfg.env, "train_dataset", None)
     if train in DATASETS:
         bins = DATASETS[train].difficulties

@@ -75,6 +75,10 @@ class ImitationConfig:
     demos: int = 1000
     """Oracle demonstration episodes recorded before training."""
     lr: float = 3e-4
+    lr_schedule: str = "constant"
+    """``constant`` or ``cosine``: the learning rate of each fit (BC, every DAgger refit)
+    falls from ``lr`` to 0 along a half cosine over that fit's updates (Loshchilov &
+    Hutter 2017, SGDR without restarts within a fit)."""
     batch_episodes: int = 16
     bptt: int = 16
     """Truncated back-propagation length (steps per chunk)."""
