@@ -213,3 +213,28 @@ def test_class_weights_are_recorded_and_undone_at_decoding(toy, results_dir):
     assert len(weights) == 4 and weights[2] == weights[3] > max(weights[0], weights[1])
     agent = make_agent()
     assert torch.allclose(agent.offset, -torch.tensor(weights).log())
+
+
+def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
+    toy, results_dir, monkeypatch
+):
+    from baselines.trainers import bc, imitation
+
+    cos = toy_cfg(**{"il.lr_schedule": "cosine", "il.lr": "1e-3"}).il
+    lrs = [imitation.learning_rate(cos, u, 10) for u in range(11)]
+    assert lrs[0] == pytest.approx(1e-3) and lrs[5] == pytest.approx(5e-4) and lrs[10] < 1e-12
+    assert all(a > b for a, b in zip(lrs, lrs[1:], strict=False))
+    const = toy_cfg(**{"il.lr": "1e-3"}).il
+    assert {imitation.learning_rate(const, u, 10) for u in range(11)} == {1e-3}
+    cfg = toy_cfg(**{"il.lr_schedule": "cosine"})
+    session_lrs = []
+    real_step = torch.optim.Adam.step
+
+    def step(self, *args, **kwargs):
+        session_lrs.append(self.param_groups[0]["lr"])
+        return real_step(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", step)
+    bc.train(cfg, Run.open(cfg), progress=False)
+    assert session_lrs[0] == pytest.approx(cfg.il.lr) and session_lrs[-1] < 0.1 * cfg.il.lr
+    assert session_lrs == sorted(session_lrs, reverse=True)

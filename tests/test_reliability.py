@@ -33,6 +33,7 @@ def test_every_range_names_a_settable_key():
      ("smoke", "il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]"),
      ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
      ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
+     ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
      ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
      ("mini", "il.record_workers=0", "il.record_workers=0: must be >= 1"),
      ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
