@@ -20,6 +20,7 @@ from benchmark.core.errors import UsageError
 COMMANDS = (
     "benchmark.commands.list_cmd",
     "benchmark.commands.run",
+    "benchmark.commands.eval_cmd",
     "benchmark.commands.tables",
     "benchmark.commands.demos",
     "benchmark.commands.episodes",

@@ -53,6 +53,23 @@ def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
     return list(task_spec.eval_splits)
 
 
+def check_spaces(cfg: RunConfig, task_spec: TaskSpec, spaces: tuple, *, source: str) -> None:
+    """Raise (one line) unless ``task_spec``'s evaluation env under ``cfg`` gives the
+    observation and action spaces ``spaces`` that a policy (of run ``source``) was built for."""
+    dataset, split = eval_splits(cfg, task_spec)[0]
+    task = TaskRef(task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
+    env = _make_env(cfg, task, dataset, split, _plan(cfg, task_spec.entry_point, dataset, split))
+    try:
+        got = (env.observation_space, env.action_space)
+    finally:
+        env.close()
+    for what, trained, here in zip(("observation", "action"), spaces, got, strict=True):
+        if trained != here:
+            raise UsageError(f"run {source} was trained on the {what} space {trained}; task "
+                             f"'{task_spec.name}' gives {here}: evaluate it on a task with the "
+                             "same spaces")  # fmt: skip
+
+
 def run_episode(
     env: Any, agent: Any, index: int, seed: int, options=None, goal=None
 ) -> dict[str, Any]:

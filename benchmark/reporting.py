@@ -12,9 +12,12 @@ from benchmark.core.runs import Run
 from tasks import contract
 
 
-def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) -> dict[str, Any]:
+def record_evaluation(
+    run: Run, episodes: pd.DataFrame, *, wall_seconds: float, extra: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """Write ``episodes.parquet`` and ``summary.json`` (the run is then finished); the
-    summary metrics are the task contract's (``tasks/contract.py``)."""
+    summary metrics are the task contract's (``tasks/contract.py``); ``extra`` joins the
+    summary (an evaluation record's ``source``)."""
     run.write_episodes(episodes)
     metrics = list(contract.summary_metrics(TASKS.load(run.cfg.task)))
     by = ("dataset", "split", "control") if "control" in episodes.columns else ("dataset", "split")
@@ -29,6 +32,7 @@ def record_evaluation(run: Run, episodes: pd.DataFrame, *, wall_seconds: float) 
         "wall_seconds": round(wall_seconds, 2),
         "metrics": metrics,
         "aggregates": table.to_dict(orient="records"),
+        **(extra or {}),
     }
     run.finish(summary)
     return summary

@@ -142,4 +142,114 @@ REARRANGEMENT = TableDef(
     scale={"energy_remaining": 1.0},
 )
 
-TABLES = (FUSION, REARRANGEMENT)
+_BLIND = "Blind (reference, no goal, no vision)"
+_PERTURBED = "imagenav-perturbed"
+
+CAMERA_PERTURBED = TableDef(
+    name="camera_perturbed",
+    title=(
+        "ImageNav with perturbed goal cameras (height U(0.8, 1.5) m, pitch +-5 deg, HFOV "
+        "60-120 deg; paper: Gibson; ours: houses/val, the mini profile: rooms/val, easy "
+        "goals); agents trained on ImageNav and evaluated without retraining (benchmark eval)"
+    ),
+    paper_file="camera_perturbed.csv",
+    profile_splits={"mini": ("rooms/val",)},
+    rows=(
+        Row(_BLIND, None, _PERTURBED, "blind"),
+        Row("Late Fusion (baseline)", "Baseline (no fusion)", _PERTURBED, "baseline"),
+        Row("FGPrompt-EF (early fusion)", "FGPrompt-EF (Ours)", _PERTURBED, "ef"),
+        Row("FGPrompt-MF (mid fusion)", "FGPrompt-MF (Ours)", _PERTURBED, "mf"),
+        Row("FGPrompt-EF (shuffled goal)", None, _PERTURBED, "ef", control="shuffled-goal"),
+        Row("FGPrompt-MF (shuffled goal)", None, _PERTURBED, "mf", control="shuffled-goal"),
+        Row("FGPrompt-EF, unperturbed goals", None, "imagenav", "ef"),
+        Row("FGPrompt-MF, unperturbed goals", None, "imagenav", "mf"),
+    ),
+    metrics=(("SR", "success"), ("SPL", "spl")),
+    claims=(
+        Claim(
+            "MF beats EF under camera perturbation (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "FGPrompt-EF (early fusion)",
+            "SR",
+        ),
+        Claim(
+            "EF beats the baseline under camera perturbation (SR)",
+            "FGPrompt-EF (early fusion)",
+            "Late Fusion (baseline)",
+            "SR",
+        ),
+        Claim(
+            "MF beats the baseline under camera perturbation (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "Late Fusion (baseline)",
+            "SR",
+        ),
+        Claim(
+            "control: EF beats its shuffled-goal control under perturbation (SR)",
+            "FGPrompt-EF (early fusion)",
+            "FGPrompt-EF (shuffled goal)",
+            "SR",
+        ),
+        Claim(
+            "control: MF beats its shuffled-goal control under perturbation (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "FGPrompt-MF (shuffled goal)",
+            "SR",
+        ),
+        Claim(
+            "EF loses SR under perturbation (unperturbed > perturbed)",
+            "FGPrompt-EF, unperturbed goals",
+            "FGPrompt-EF (early fusion)",
+            "SR",
+        ),
+    ),
+)
+
+CROSS_DOMAIN = TableDef(
+    name="cross_domain",
+    title=(
+        "Cross-domain ImageNav, trained on one dataset and evaluated zero-shot on others "
+        "(paper: Gibson -> MP3D, HM3D; ours: the training rung -> houses-large/val, the "
+        "MP3D analog, and houses-novel/val, the HM3D analog; easy goals under mini)"
+    ),
+    paper_file="cross_domain.csv",
+    settings=(("MP3D", "houses-large/val"), ("HM3D", "houses-novel/val")),
+    rows=(
+        Row("Mem-Aug (the paper's row)", "Mem-Aug", "", ""),
+        Row("NRNS (the paper's row)", "NRNS", "", ""),
+        Row(_BLIND, None, "imagenav", "blind"),
+        Row("ZER-style late fusion (baseline)", "ZER", "imagenav", "baseline"),
+        Row("FGPrompt-EF (early fusion)", None, "imagenav", "ef"),
+        Row("FGPrompt-MF (mid fusion)", "FGPrompt-MF (Ours)", "imagenav", "mf"),
+    ),
+    metrics=(("SR", "success"), ("SPL", "spl")),
+    claims=(
+        Claim(
+            "MF beats ZER-style late fusion on MP3D (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "ZER-style late fusion (baseline)",
+            "SR MP3D",
+        ),
+        Claim(
+            "MF beats ZER-style late fusion on HM3D (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "ZER-style late fusion (baseline)",
+            "SR HM3D",
+        ),
+        Claim(
+            "control: MF beats the blind agent on MP3D (SR)",
+            "FGPrompt-MF (mid fusion)",
+            _BLIND,
+            "SR MP3D",
+        ),
+        Claim(
+            "control: EF beats the blind agent on MP3D (SR)",
+            "FGPrompt-EF (early fusion)",
+            _BLIND,
+            "SR MP3D",
+        ),
+    ),
+    paper_label="paper (Gibson ->)",
+)
+
+TABLES = (FUSION, REARRANGEMENT, CAMERA_PERTURBED, CROSS_DOMAIN)

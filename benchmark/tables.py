@@ -29,6 +29,7 @@ class Row:
     """The paper's row label (``method`` column), or None for rows the paper lacks."""
     task: str
     agent: str
+    """Our agent[:variant]; ``""`` for another method's row that only the paper has."""
     control: str = ""
     """``""``: the agent as trained; ``shuffled-goal``: its shuffled-goal control rows."""
 
@@ -60,16 +61,33 @@ class TableDef:
     """Our column -> factor to the paper's unit (default 100: fractions to %)."""
     profile_splits: dict[str, tuple[str, ...]] = field(default_factory=dict)
     """Profile -> the splits its tables use instead of ``splits`` (mini: its rung)."""
+    settings: tuple[tuple[str, str], ...] = ()
+    """Column groups ``(paper setting, our 'dataset/split')``, one per ``setting`` of the
+    paper's CSV (Table 2: ``("MP3D", "houses-large/val")``); () = one group over the
+    splits above."""
 
     def splits_for(self, profile: str | None) -> tuple[str, ...]:
+        if self.settings:
+            return tuple(split for _, split in self.settings)
         return self.profile_splits.get(profile or "", self.splits)
+
+    def groups(self, profile: str | None) -> tuple[tuple[str, tuple[str, ...]], ...]:
+        """``(setting, splits)`` per column group (setting ``""``: the paper has none)."""
+        if self.settings:
+            return tuple((setting, (split,)) for setting, split in self.settings)
+        return (("", self.splits_for(profile)),)
 
 
 def load_runs(root: Path | None = None) -> pd.DataFrame:
-    """All finished runs' episodes, one row per episode, with run identity columns."""
-    runs_dir = (root or results_root()) / "runs"
+    """All finished runs' episodes, and those of the evaluation records of trained runs
+    on other tasks/splits (``results/evals/``, ``benchmark eval``), one row per episode,
+    with run identity columns (``run_source``: the training run of an evaluation record,
+    else empty)."""
+    root = root or results_root()
     frames = []
-    for summary_path in sorted(runs_dir.glob("*/summary.json")):
+    summaries = [*sorted((root / "runs").glob("*/summary.json")),
+                 *sorted((root / "evals").glob("*/summary.json"))]  # fmt: skip
+    for summary_path in summaries:
         episodes_path = summary_path.parent / "episodes.parquet"
         try:
             summary = json.loads(summary_path.read_text())
@@ -89,6 +107,8 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
             df[f"run_{key}"] = summary[key]
         df["run_task"] = summary["task"]
         df["run_dir"] = str(summary_path.parent)
+        source = summary.get("source")
+        df["run_source"] = source.get("run", "") if isinstance(source, dict) else ""
         frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
@@ -100,24 +120,32 @@ def build_table(
     # Values as printed in the paper (13.0 stays "13.0").
     paper = pd.read_csv(paper_dir / table.paper_file, dtype={"value": str})
     out_rows, means = [], {}
+    settings = paper["setting"].fillna("") if "setting" in paper else pd.Series("", paper.index)
+    columns = {}
     for row in table.rows:
         out = {"method": row.label}
         sel = _select(episodes, row, table.splits_for(profile), profile)
         seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
         out["seeds"] = len(seeds)
-        for paper_metric, column in table.metrics:
-            scale = table.scale.get(column, 100.0)
-            p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)]
-            out[f"{paper_metric} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
-            if len(sel) and column in sel:
-                mean, lo, hi = stats.bootstrap_ci(sel[column].to_numpy(float))
-                means[(row.label, paper_metric)] = (mean, lo, hi)
-                digits = 1 if scale == 100.0 else 2
-                out[f"{paper_metric} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
-            else:
-                out[f"{paper_metric} (ours)"] = "not run"
+        for setting, splits in table.groups(profile):
+            part = _select(episodes, row, splits, profile) if setting else sel
+            for paper_metric, column in table.metrics:
+                key = f"{paper_metric} {setting}".strip()  # what claims name: "SR MP3D"
+                columns[key] = column
+                scale = table.scale.get(column, 100.0)
+                p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)
+                          & ((settings == setting) if setting else True)]  # fmt: skip
+                out[f"{key} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
+                if not row.agent:  # another method's row: the paper's numbers only
+                    out[f"{key} (ours)"] = "-"
+                elif len(part) and column in part:
+                    mean, lo, hi = stats.bootstrap_ci(part[column].to_numpy(float))
+                    means[(row.label, key)] = (mean, lo, hi)
+                    digits = 1 if scale == 100.0 else 2
+                    out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
+                else:
+                    out[f"{key} (ours)"] = "not run"
         out_rows.append(out)
-    columns = dict(table.metrics)
     verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
     return pd.DataFrame(out_rows), verdicts
 
@@ -171,7 +199,9 @@ def write_table(
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
         f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
         f"evaluation episodes ({', '.join(table.splits_for(profile))}) of the recorded runs "
-        "in results/runs/ (each run's meta.json holds its command line and git commit). "
+        "in results/runs/ and of their evaluation records in results/evals/ (`benchmark "
+        "eval`: a trained run evaluated on another task or split; its source.json names the "
+        "run; each record's meta.json holds its command line and git commit). "
         "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
         "another episode from another scene: an agent uses the goal only if it beats them."
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 
 import numpy as np
@@ -223,7 +224,7 @@ def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
     cos = toy_cfg(**{"il.lr_schedule": "cosine", "il.lr": "1e-3"}).il
     lrs = [imitation.learning_rate(cos, u, 10) for u in range(11)]
     assert lrs[0] == pytest.approx(1e-3) and lrs[5] == pytest.approx(5e-4) and lrs[10] < 1e-12
-    assert all(a > b for a, b in zip(lrs, lrs[1:], strict=False))
+    assert all(a > b for a, b in itertools.pairwise(lrs))
     const = toy_cfg(**{"il.lr": "1e-3"}).il
     assert {imitation.learning_rate(const, u, 10) for u in range(11)} == {1e-3}
     cfg = toy_cfg(**{"il.lr_schedule": "cosine"})

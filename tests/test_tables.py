@@ -78,3 +78,37 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     code, out, _ = cli("tables", "--profile", "smoke")  # ...unless asked for: MF's 4/4
     assert code == 0 and "100.0 [" in out
     assert (results_dir / "tables" / "smoke" / "fusion.md").exists()
+
+
+def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_dir):
+    """Table 2's layout: a column group per paper setting (MP3D, HM3D), each from its own
+    split, evaluation records (results/evals/) read beside runs, other methods' rows the
+    paper's only."""
+    from benchmark.table_defs import CROSS_DOMAIN
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    runs = (("mf", [1.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
+            ("baseline", [0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]))  # fmt: skip
+    for agent, large, novel in runs:
+        cfg = c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer="dagger")
+        n = len(large) + len(novel)
+        episodes = pd.DataFrame({
+            "task": "imagenav", "dataset": ["houses-large"] * 4 + ["houses-novel"] * 4,
+            "split": "val", "difficulty": "easy", "episode_id": [str(i) for i in range(n)],
+            "control": "", "success": large + novel, "spl": [0.0] * n, "soft_spl": [0.0] * n,
+        })  # fmt: skip
+        name = f"imagenav__{agent}__dagger__mini__seed0__on__imagenav__x"
+        run = Run.open(cfg, root=results_dir / "evals", name=name)
+        reporting.record_evaluation(run, episodes, wall_seconds=0.1,
+                                    extra={"source": {"run": f"imagenav__{agent}"}})  # fmt: skip
+    build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
+    mf = frame.loc["FGPrompt-MF (mid fusion)"]
+    assert mf["SR MP3D (ours)"].startswith("75.0 [") and mf["SR HM3D (ours)"].startswith("25.0 [")
+    paper = (mf["SR MP3D (paper (Gibson ->))"], mf["SR HM3D (paper (Gibson ->))"])
+    assert tuple(float(v) for v in paper) == (77.6, 76.1)
+    assert frame.loc["NRNS (the paper's row)", "SR MP3D (ours)"] == "-"
+    assert float(frame.loc["NRNS (the paper's row)", "SR MP3D (paper (Gibson ->))"]) == 9.3
+    md = (results_dir / "tables" / "mini" / "cross_domain.md").read_text()
+    assert "MF beats ZER-style late fusion on MP3D (SR): ours agrees" in md
+    assert "MF beats ZER-style late fusion on HM3D (SR): ours disagrees: a tie" in md

@@ -127,8 +127,10 @@ class Run:
         overwrite: bool = False,
         root: Path | None = None,
         check: Callable[[Path], None] | None = None,
+        name: str | None = None,
     ) -> Run:
-        """Start, resume or (explicitly) replace the record of ``cfg``'s run. On a resume,
+        """Start, resume or (explicitly) replace the record of ``cfg``'s run (in ``root``,
+        default ``results/runs/``, named ``name``, default :func:`run_id`). On a resume,
         ``check(path)`` (e.g. the checkpoints load and are this run's) runs with the lock
         held and before anything is written; it raises to refuse."""
         if resume and overwrite:
@@ -138,7 +140,7 @@ class Run:
             if folder.exists() and not folder.is_dir():
                 raise UsageError(f"{folder} is a file, not a results directory; move it, or "
                                  "point FGBENCH_RESULTS at a directory")  # fmt: skip
-        path = runs / run_id(cfg)
+        path = runs / (name or run_id(cfg))
         run = cls(path, cfg)
         try:
             return run._open(resume, overwrite, check)

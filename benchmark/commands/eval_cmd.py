@@ -1,0 +1,168 @@
+"""``benchmark eval``: evaluate a trained run on another task or split, without retraining.
+
+The paper trains on ImageNav and evaluates the same agents on other datasets (Table 2),
+under perturbed goal cameras (Table 8) and on instance ImageNav (Table 9). This command
+does that for a recorded run: it loads the run's checkpoint, checks that the target
+task gives the observation and action spaces the policy was trained on (a reference
+agent's run, which has no checkpoint, is rebuilt from its factory), evaluates it
+under the run's own evaluation settings (``--set eval.*`` may change them), and records
+the result in ``results/evals/<run>__on__<task>__<splits>/``: ``config.json`` (the
+evaluation's config), ``source.json`` (the training run, its commit and the checkpoint's
+SHA-256), ``episodes.parquet`` and ``summary.json``. ``benchmark tables`` reads these
+records beside the runs (``benchmark/tables.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import hashlib
+import json
+import time
+from pathlib import Path
+
+from benchmark.core import config as config_mod
+from benchmark.core import graphics
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import AGENTS, TASKS, load_builtins, resolve_agent
+
+NAME = "eval"
+HELP = "evaluate a trained run on another task or split without retraining (results/evals/)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--run", required=True, help="a finished run: its directory or its id under results/runs/"
+    )
+    parser.add_argument(
+        "--task", default=None, help="the task to evaluate on (default: the run's own)"
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="eval.KEY=VALUE",
+        help="change an evaluation setting, e.g. --set eval.splits=houses-large/val",
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace this evaluation's record (moved to results/evals/.replaced/)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def source_run(text: str) -> Path:
+    """The run directory named by ``--run``: a path, or an id under ``results/runs/``."""
+    from benchmark.core.runs import results_root
+
+    path = Path(text)
+    if not path.is_dir():
+        path = results_root() / "runs" / text
+    if not path.is_dir():
+        runs = results_root() / "runs"
+        known = sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith("."))
+        shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "") if runs.is_dir() else ""
+        raise UsageError(f"no run '{text}' (a run directory or an id under {runs}"
+                         + (f"; recorded: {shown})" if shown else ")"))  # fmt: skip
+    if not (path / "summary.json").exists():
+        raise UsageError(f"run {path.name} is not finished (no summary.json); finish it with "
+                         "'benchmark run ... --resume' first")  # fmt: skip
+    return path
+
+
+def _stored_config(path: Path) -> config_mod.RunConfig:
+    try:
+        return config_mod.from_dict(json.loads((path / "config.json").read_text()))
+    except (OSError, ValueError, KeyError, TypeError, UsageError) as err:
+        raise UsageError(f"run {path.name}: {path / 'config.json'} is unreadable ({err})") from None
+
+
+def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> config_mod.RunConfig:
+    """The evaluation's config: the training run's identity and settings on ``task`` (its
+    ``env`` keys that the target task's section has; the rest are the section's defaults
+    under the run's profile), then the ``eval.*`` overrides."""
+    from benchmark.core.registry import PROFILES
+
+    sets = config_mod.parse_set_args(overrides)
+    bad = [k for k in sets if not k.startswith("eval.")]
+    if bad:
+        raise UsageError(f"--set {bad[0]}: benchmark eval changes eval.* settings only (the "
+                         "policy was trained under the others)")  # fmt: skip
+    cfg = config_mod.RunConfig(task=task, agent=src.agent, trainer=src.trainer,
+                               profile=src.profile, seed=src.seed)  # fmt: skip
+    profile_env = {k: v for k, v in PROFILES.get(src.profile).resolved(task).items()
+                   if k.startswith("env.")}  # fmt: skip
+    keys = config_mod.settable_keys(cfg)
+    trained = {k: v for k, v in config_mod.flatten(config_mod.to_dict(src)).items() if k in keys}
+    cfg = config_mod.apply_overrides(cfg, {**profile_env, **trained})
+    return config_mod.apply_overrides(cfg, sets)
+
+
+def checkpoint_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, str]]) -> str:
+    tag = "+".join(f"{d}-{s}" for d, s in splits)
+    return f"{src_id}__on__{cfg.task}__{tag}"
+
+
+def main(args: argparse.Namespace) -> int:
+    load_builtins()
+    path = source_run(args.run)
+    src = _stored_config(path)
+    spec, _ = resolve_agent(src.agent)
+    target = args.task or src.task
+    task = TASKS.get(target)
+    from baselines import checkpoint as ckpt
+    from benchmark import evaluation, reporting
+    from benchmark.commands.run import check_values
+    from benchmark.core.runs import Run, results_root
+
+    cfg = eval_config(src, task.name, args.overrides)
+    check_values(cfg, task)
+    splits = evaluation.eval_splits(cfg, task)
+    own = {(a["dataset"], a["split"]) for a in json.loads((path / "summary.json").read_text())
+           .get("aggregates", [])} if task.name == src.task else set()  # fmt: skip
+    again = [f"{d}/{s}" for d, s in splits if (d, s) in own]
+    if again:
+        raise UsageError(f"run {path.name} already evaluated {task.name} on "
+                         f"{', '.join(again)} (its own record); pick other splits with "
+                         "--set eval.splits=...")  # fmt: skip
+    ckpt_path = path / "checkpoint.pt"
+    if spec.trainable:
+        payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(src))
+    graphics.require(task.renderer)
+    TASKS.load(task.name)
+    if spec.trainable:
+        evaluation.check_spaces(cfg, task, payload["spaces"], source=path.name)
+    name = record_name(path.name, cfg, splits)
+    run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "evals", name=name)
+    print(f"eval {path.name} on {task.name} -> {run.path}")
+    meta = json.loads((path / "meta.json").read_text()) if (path / "meta.json").exists() else {}
+    digest = checkpoint_sha256(ckpt_path) if spec.trainable else None
+    source = {"run": path.name, "task": src.task,
+              "commit": (meta.get("sessions") or [{}])[-1].get("commit"),
+              "checkpoint_sha256": digest}  # fmt: skip
+    run.write_json("source.json", source)
+    if spec.trainable:
+        from baselines.policy_agent import decoding, load_agent
+
+        make_agent = functools.partial(load_agent, str(ckpt_path), seed=cfg.seed,
+                                       **decoding(cfg))  # fmt: skip
+    else:  # a reference agent (random, blind, oracle) has no checkpoint: its factory
+        make_agent = functools.partial(AGENTS.load(spec.name), seed=cfg.seed)
+    controls = cfg.eval.controls if spec.trainable else ()  # as benchmark run: learned only
+    start = time.perf_counter()
+    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
+                                                 progress=not args.no_progress)  # fmt: skip
+    reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
+                                extra={"source": source})  # fmt: skip
+    print(reporting.summary_table(run))
+    return 0

@@ -1,0 +1,110 @@
+"""``benchmark eval``: a trained run evaluated on another task/split without retraining."""
+
+from __future__ import annotations
+
+import json
+
+import gymnasium
+import pandas as pd
+import pytest
+from gymnasium import spaces
+
+from benchmark.core.registry import TASKS, TaskSpec
+from tests.toy_tasks import ToyGoalEnv
+
+TOY = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
+       "--set", "eval.episodes_per_difficulty=3")  # fmt: skip
+
+
+class WideToyEnv(ToyGoalEnv):
+    """The toy task with one more action: a policy of the toy task cannot act in it."""
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.action_space = spaces.Discrete(5)
+
+
+@pytest.fixture
+def trained(toy_task, cli, results_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    code, _, err = cli("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY)
+    assert code == 0, err
+    return results_dir / "runs" / "toy__ef__bc__smoke__seed0"
+
+
+def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir):
+    before = {p: p.read_bytes() for p in trained.iterdir() if p.is_file()}
+    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test",
+                         "--set", "eval.episodes_per_difficulty=5", "--no-progress")  # fmt: skip
+    assert code == 0, err
+    record = results_dir / "evals" / f"{trained.name}__on__toy__toy-test"
+    summary = json.loads((record / "summary.json").read_text())
+    assert summary["source"]["run"] == trained.name and summary["agent"] == "ef"
+    assert len(summary["source"]["checkpoint_sha256"]) == 64
+    episodes = pd.read_parquet(record / "episodes.parquet")
+    assert set(episodes["split"]) == {"test"} and len(episodes) == 5
+    assert json.loads((record / "config.json").read_text())["eval"]["splits"] == ["toy/test"]
+    assert {p: p.read_bytes() for p in trained.iterdir() if p.is_file()} == before  # untouched
+    # the tables read it beside the runs, with the training run named
+    from benchmark.tables import load_runs
+
+    rows = load_runs()
+    evals = rows[rows["split"] == "test"]
+    assert len(evals) == 5 and set(evals["run_source"]) == {trained.name}
+    # a second time: refused without --overwrite, the record kept
+    code, _, err = cli("eval", "--run", str(trained), "--set", "eval.splits=toy/test",
+                       "--set", "eval.episodes_per_difficulty=5")  # fmt: skip
+    assert code == 2 and "already recorded" in err and (record / "summary.json").exists()
+
+
+def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, results_dir):
+    record = results_dir / "evals" / f"{trained.name}__on__toy__toy-other"
+    rows = []
+    for extra in ((), ("--overwrite",)):
+        code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
+                           "--no-progress", *extra)  # fmt: skip
+        assert code == 0, err
+        rows.append(pd.read_parquet(record / "episodes.parquet"))
+    pd.testing.assert_frame_equal(rows[0], rows[1])
+    assert len(list((results_dir / "evals" / ".replaced").iterdir())) == 1  # the old record
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(("--run", "nope"), "no run 'nope'"),
+     (("--set", "il.lr=1"), "benchmark eval changes eval.* settings only"),
+     (("--set", "eval.nope=1"), "unknown --set key 'eval.nope'"),
+     ((), "already evaluated toy on toy/val"),
+     (("--task", "nope"), "unknown task 'nope'"),
+     (("--task", "toy-wide", "--set", "eval.splits=toy/val"), "action space Discrete(4)")],
+)  # fmt: skip
+def test_bad_inputs_are_one_line_and_write_nothing(trained, cli, results_dir, args, message):
+    if "toy-wide" in args:
+        gymnasium.register("fgbench-test/ToyWide-v0", entry_point="tests.test_eval_cmd:WideToyEnv")
+        TASKS.register(TaskSpec("toy-wide", "tests.test_eval_cmd:WideToyEnv", "test",
+                                "fgbench-test/ToyWide-v0", "none", eval_splits=(("toy", "val"),),
+                                env_config="tests.toy_tasks:ToyEnvConfig"))  # fmt: skip
+    try:
+        run = [] if args[:1] == ("--run",) else ["--run", trained.name]
+        code, _, err = cli("eval", *run, *args)
+    finally:
+        TASKS._specs.pop("toy-wide", None)
+        gymnasium.registry.pop("fgbench-test/ToyWide-v0", None)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not (results_dir / "evals").exists() or not any((results_dir / "evals").iterdir())
+
+
+def test_a_reference_run_is_rebuilt_and_an_unfinished_run_refused(toy_task, cli, results_dir):
+    code, _, err = cli("run", "--task", "toy", "--agent", "oracle", *TOY)
+    assert code == 0, err
+    code, _, err = cli("eval", "--run", "toy__oracle__none__smoke__seed0", "--set",
+                       "eval.splits=toy/test", "--no-progress")  # fmt: skip
+    assert code == 0, err
+    record = results_dir / "evals" / "toy__oracle__none__smoke__seed0__on__toy__toy-test"
+    summary = json.loads((record / "summary.json").read_text())
+    assert summary["source"]["checkpoint_sha256"] is None
+    assert pd.read_parquet(record / "episodes.parquet")["success"].eq(1.0).all()  # the oracle
+    unfinished = results_dir / "runs" / "toy__ef__bc__smoke__seed1"
+    unfinished.mkdir()
+    code, _, err = cli("eval", "--run", str(unfinished))
+    assert code == 2 and "is not finished" in err
