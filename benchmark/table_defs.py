@@ -143,7 +143,7 @@ REARRANGEMENT = TableDef(
 )
 
 _BLIND = "Blind (reference, no goal, no vision)"
-_PERTURBED = "imagenav-perturbed"
+_PERTURBED, _NAV = "imagenav-perturbed", "imagenav"
 
 CAMERA_PERTURBED = TableDef(
     name="camera_perturbed",
@@ -155,12 +155,13 @@ CAMERA_PERTURBED = TableDef(
     paper_file="camera_perturbed.csv",
     profile_splits={"mini": ("rooms/val",)},
     rows=(
-        Row(_BLIND, None, _PERTURBED, "blind"),
-        Row("Late Fusion (baseline)", "Baseline (no fusion)", _PERTURBED, "baseline"),
-        Row("FGPrompt-EF (early fusion)", "FGPrompt-EF (Ours)", _PERTURBED, "ef"),
-        Row("FGPrompt-MF (mid fusion)", "FGPrompt-MF (Ours)", _PERTURBED, "mf"),
-        Row("FGPrompt-EF (shuffled goal)", None, _PERTURBED, "ef", control="shuffled-goal"),
-        Row("FGPrompt-MF (shuffled goal)", None, _PERTURBED, "mf", control="shuffled-goal"),
+        # (label, the paper's label, task, agent, control, the task it was trained on)
+        Row(_BLIND, None, _PERTURBED, "blind", "", "imagenav"),
+        Row("Late Fusion (baseline)", "Baseline (no fusion)", _PERTURBED, "baseline", "", _NAV),
+        Row("FGPrompt-EF (early fusion)", "FGPrompt-EF (Ours)", _PERTURBED, "ef", "", "imagenav"),
+        Row("FGPrompt-MF (mid fusion)", "FGPrompt-MF (Ours)", _PERTURBED, "mf", "", "imagenav"),
+        Row("FGPrompt-EF (shuffled goal)", None, _PERTURBED, "ef", "shuffled-goal", "imagenav"),
+        Row("FGPrompt-MF (shuffled goal)", None, _PERTURBED, "mf", "shuffled-goal", "imagenav"),
         Row("FGPrompt-EF, unperturbed goals", None, "imagenav", "ef"),
         Row("FGPrompt-MF, unperturbed goals", None, "imagenav", "mf"),
     ),

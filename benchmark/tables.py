@@ -32,6 +32,9 @@ class Row:
     """Our agent[:variant]; ``""`` for another method's row that only the paper has."""
     control: str = ""
     """``""``: the agent as trained; ``shuffled-goal``: its shuffled-goal control rows."""
+    trained_on: str = ""
+    """The task the agent was trained on when it is evaluated on ``task`` without
+    retraining (an evaluation record of ``benchmark eval``); ``""``: trained on ``task``."""
 
 
 @dataclass(frozen=True)
@@ -205,11 +208,41 @@ def write_table(
         "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
         "another episode from another scene: an agent uses the goal only if it beats them."
     )
-    md = [f"# {table.title}", "", _markdown(frame), "", note, "", "Claims:", *verdicts, ""]
+    missing = fill_commands(table, frame, profile)
+    todo = ["", "Not run yet (the command that fills each row):",
+            *(f"- {label}: `{cmd}`" for label, cmd in missing)] if missing else []  # fmt: skip
+    md = [f"# {table.title}", "", _markdown(frame), "", note, *todo, "", "Claims:", *verdicts, ""]
     atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
     atomic_write_bytes(out_dir / f"{table.name}.csv", frame.to_csv(index=False).encode())
     tex = frame.to_latex(index=False, escape=True, caption=table.title, label=f"tab:{table.name}")
     atomic_write_bytes(out_dir / f"{table.name}.tex", tex.encode())
+
+
+def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None) -> list:
+    """``(row label, command)`` for each of our rows with a ``not run`` cell: ``benchmark
+    run`` for a row trained on its task, ``benchmark eval`` of the training run for a row
+    evaluated elsewhere (``Row.trained_on``, or a table of settings' splits). A control row
+    comes with its agent's run and needs no command of its own."""
+    prof = profile or "paper"
+    out = []
+    for row, (_, cells) in zip(table.rows, frame.iterrows(), strict=True):
+        if not row.agent or row.control or not (cells == "not run").any():
+            continue
+        source = row.trained_on or row.task
+        trainer = _profile_trainer(prof, source)
+        agent = row.agent.replace(":", "-")
+        if row.trained_on or table.settings:
+            run = f"{source}__{agent}__{trainer or 'none'}__{prof}__seed0"
+            if row.agent in ("blind", "random", "oracle"):
+                run = f"{source}__{agent}__none__{prof}__seed0"
+            cmd = f"python -m benchmark eval --run {run}"
+            cmd += f" --task {row.task}" if row.trained_on else ""
+            if table.settings:
+                cmd += " --set eval.splits=" + ",".join(table.splits_for(profile))
+        else:
+            cmd = f"python -m benchmark run --task {row.task} --agent {row.agent} --profile {prof}"
+        out.append((row.label, cmd))
+    return out
 
 
 def build_all(

@@ -112,3 +112,19 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
     md = (results_dir / "tables" / "mini" / "cross_domain.md").read_text()
     assert "MF beats ZER-style late fusion on MP3D (SR): ours agrees" in md
     assert "MF beats ZER-style late fusion on HM3D (SR): ours disagrees: a tie" in md
+
+
+def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
+    from benchmark.table_defs import CAMERA_PERTURBED
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    fake_run("ef", [1.0, 0.0])
+    build_all((FUSION, CAMERA_PERTURBED), root=results_dir, profile="mini", echo=lambda _: None)
+    fusion = (results_dir / "tables" / "mini" / "fusion.md").read_text()
+    assert "- FGPrompt-MF (mid fusion): `python -m benchmark run --task imagenav --agent mf " \
+           "--profile mini`" in fusion  # fmt: skip
+    assert "FGPrompt-EF (early fusion): `" not in fusion  # recorded: no command
+    perturbed = (results_dir / "tables" / "mini" / "camera_perturbed.md").read_text()
+    assert "- FGPrompt-EF (early fusion): `python -m benchmark eval --run " \
+           "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed  # fmt: skip
+    assert "(shuffled goal): `" not in perturbed  # controls come with their agent's run
