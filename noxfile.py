@@ -109,14 +109,15 @@ def ablations(session: nox.Session) -> None:
     profile = session.posargs[0] if session.posargs else "smoke"
     sys.path.insert(0, str(ROOT))
     from benchmark.table_defs import TABLES
+    from benchmark.tables import table_commands
 
-    # One run per (task, agent): a control row (shuffled goal) is evaluated by its agent's run.
-    runs = dict.fromkeys((row.task, row.agent) for table in TABLES for row in table.rows)
-    for task, agent in runs:
-        # Smoke runs are cheap and git-ignored: redo them. Real runs are kept: a finished
-        # one is reused, an interrupted one resumed.
-        flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
-        _bench(session, "run", "--task", task, "--agent", agent, "--profile", profile, flag)
+    # Each run once (a control row is evaluated by its agent's run), then the evaluations
+    # of trained runs on other tasks/splits (benchmark eval). Smoke runs are cheap and
+    # git-ignored: redo them. Real ones are kept: a finished record is reused, an
+    # interrupted run resumed.
+    flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
+    for cmd in table_commands(TABLES, profile):
+        _bench(session, *cmd, flag)
     _bench(session, "tables", "--profile", profile)
 
 

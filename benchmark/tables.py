@@ -218,30 +218,60 @@ def write_table(
     atomic_write_bytes(out_dir / f"{table.name}.tex", tex.encode())
 
 
-def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None) -> list:
-    """``(row label, command)`` for each of our rows with a ``not run`` cell: ``benchmark
-    run`` for a row trained on its task, ``benchmark eval`` of the training run for a row
-    evaluated elsewhere (``Row.trained_on``, or a table of settings' splits). A control row
-    comes with its agent's run and needs no command of its own."""
+REFERENCE_AGENTS = ("blind", "random", "oracle")
+
+
+def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[str, ...]]:
+    """The ``benchmark`` commands (argv after ``python -m benchmark``) that fill ``row``
+    under ``profile``, in order: ``run`` of the agent on the task it is trained on, then,
+    for a row evaluated elsewhere (``Row.trained_on``, or a table of settings' splits),
+    ``eval`` of that run. A control row comes with its agent's run (the same commands);
+    a row of another method (no agent) needs none."""
+    if not row.agent:
+        return []
     prof = profile or "paper"
+    source = row.trained_on or row.task
+    run = ("run", "--task", source, "--agent", row.agent, "--profile", prof)
+    splits = table.splits_for(profile)
+    own = not row.trained_on and set(splits) <= set(_evaluated_splits(prof, source))
+    if own:  # the run's own evaluation covers the row's splits
+        return [run]
+    trainer = "none" if row.agent in REFERENCE_AGENTS else _profile_trainer(prof, source)
+    run_id = f"{source}__{row.agent.replace(':', '-')}__{trainer}__{prof}__seed0"
+    evaluate = ("eval", "--run", run_id)
+    if row.trained_on:
+        evaluate += ("--task", row.task)
+    if table.settings:
+        evaluate += ("--set", "eval.splits=" + ",".join(splits))
+    return [run, evaluate]
+
+
+def _evaluated_splits(profile: str, task: str) -> tuple[str, ...]:
+    """The 'dataset/split's a run of ``task`` under ``profile`` evaluates on."""
+    from benchmark.core.registry import PROFILES, TASKS, load_builtins
+
+    load_builtins()
+    if profile not in PROFILES.names() or task not in TASKS.names():
+        return ()
+    splits = PROFILES.get(profile).resolved(task).get("eval.splits")
+    return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(task).eval_splits)
+
+
+def table_commands(tables: tuple[TableDef, ...], profile: str | None) -> list[tuple[str, ...]]:
+    """Every command behind ``tables`` once: all runs first, then the evaluations of them."""
+    cmds = dict.fromkeys(c for t in tables for r in t.rows for c in row_commands(t, r, profile))
+    return sorted(cmds, key=lambda c: c[0] == "eval")  # stable: runs, then evals
+
+
+def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None) -> list:
+    """``(row label, command)`` for each of our rows with a ``not run`` cell: the last of
+    :func:`row_commands` (the run's record, or the evaluation record the row reads)."""
     out = []
     for row, (_, cells) in zip(table.rows, frame.iterrows(), strict=True):
-        if not row.agent or row.control or not (cells == "not run").any():
+        cmds = row_commands(table, row, profile)
+        if row.control or not cmds or not (cells == "not run").any():
             continue
-        source = row.trained_on or row.task
-        trainer = _profile_trainer(prof, source)
-        agent = row.agent.replace(":", "-")
-        if row.trained_on or table.settings:
-            run = f"{source}__{agent}__{trainer or 'none'}__{prof}__seed0"
-            if row.agent in ("blind", "random", "oracle"):
-                run = f"{source}__{agent}__none__{prof}__seed0"
-            cmd = f"python -m benchmark eval --run {run}"
-            cmd += f" --task {row.task}" if row.trained_on else ""
-            if table.settings:
-                cmd += " --set eval.splits=" + ",".join(table.splits_for(profile))
-        else:
-            cmd = f"python -m benchmark run --task {row.task} --agent {row.agent} --profile {prof}"
-        out.append((row.label, cmd))
+        out.append((row.label, "python -m benchmark " + " ".join(cmds[-1])))
     return out
 
 

@@ -67,6 +67,11 @@ def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, resu
         rows.append(pd.read_parquet(record / "episodes.parquet"))
     pd.testing.assert_frame_equal(rows[0], rows[1])
     assert len(list((results_dir / "evals" / ".replaced").iterdir())) == 1  # the old record
+    kept = (record / "episodes.parquet").read_bytes()
+    code, out, _ = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
+                       "--skip-recorded")  # fmt: skip
+    assert code == 0 and "already recorded; not rerun" in out
+    assert (record / "episodes.parquet").read_bytes() == kept
 
 
 @pytest.mark.parametrize(

@@ -128,3 +128,24 @@ def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
     assert "- FGPrompt-EF (early fusion): `python -m benchmark eval --run " \
            "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed  # fmt: skip
     assert "(shuffled goal): `" not in perturbed  # controls come with their agent's run
+
+
+def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
+    from benchmark.table_defs import TABLES
+    from benchmark.tables import table_commands
+
+    mini = table_commands(TABLES, "mini")
+    kinds = [c[0] for c in mini]
+    assert kinds == sorted(kinds, key=lambda k: k == "eval") and len(set(mini)) == len(mini)
+    assert ("run", "--task", "imagenav", "--agent", "ef", "--profile", "mini") in mini
+    assert ("eval", "--run", "imagenav__ef__dagger__mini__seed0",
+            "--task", "imagenav-perturbed") in mini  # fmt: skip
+    cross = ("eval", "--run", "imagenav__blind__none__mini__seed0",
+             "--set", "eval.splits=houses-large/val,houses-novel/val")  # fmt: skip
+    assert cross in mini  # mini evaluates its rung and houses/val only
+    assert not any(c[0] == "run" and c[2] == "imagenav-perturbed" for c in mini)
+    # the paper profile's imagenav runs evaluate houses-large/novel themselves: no eval
+    paper = table_commands(TABLES, "paper")
+    assert not any("eval.splits=houses-large/val,houses-novel/val" in c for c in paper)
+    assert ("eval", "--run", "imagenav__mf__ppo__paper__seed0",
+            "--task", "imagenav-perturbed") in paper  # fmt: skip

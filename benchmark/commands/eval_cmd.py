@@ -50,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="replace this evaluation's record (moved to results/evals/.replaced/)",
     )
+    parser.add_argument(
+        "--skip-recorded",
+        action="store_true",
+        help="if this evaluation is already recorded, print it and stop (an unfinished one "
+        "is redone: an evaluation has nothing to resume)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -143,7 +149,13 @@ def main(args: argparse.Namespace) -> int:
     if spec.trainable:
         evaluation.check_spaces(cfg, task, payload["spaces"], source=path.name)
     name = record_name(path.name, cfg, splits)
-    run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "evals", name=name)
+    existing = Run(results_root() / "evals" / name, cfg)
+    if args.skip_recorded and existing.finished:
+        print(f"evaluation {name} already recorded; not rerun")
+        print(reporting.summary_table(existing))
+        return 0
+    overwrite = args.overwrite or (args.skip_recorded and existing.path.exists())
+    run = Run.open(cfg, overwrite=overwrite, root=results_root() / "evals", name=name)
     print(f"eval {path.name} on {task.name} -> {run.path}")
     meta = json.loads((path / "meta.json").read_text()) if (path / "meta.json").exists() else {}
     digest = checkpoint_sha256(ckpt_path) if spec.trainable else None
