@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import stats
-from benchmark.core.runs import atomic_write_bytes, results_root
+from benchmark.core.runs import atomic_write_bytes, results_root, source_started
 
 
 @dataclass(frozen=True)
@@ -106,14 +106,32 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
                   f"({type(err).__name__}: {err}); rerun it with --overwrite",
                   file=sys.stderr)  # fmt: skip
             continue
+        source = summary.get("source")
+        source = source if isinstance(source, dict) else {}
+        stale = _stale(source, root / "runs") if source else None
+        if stale:
+            print(f"warning: skipping evaluation record {summary_path.parent.name}: {stale}; "
+                  "rerun its benchmark eval with --overwrite", file=sys.stderr)  # fmt: skip
+            continue
         for key in ("agent", "trainer", "profile", "seed"):
             df[f"run_{key}"] = summary[key]
         df["run_task"] = summary["task"]
         df["run_dir"] = str(summary_path.parent)
-        source = summary.get("source")
-        df["run_source"] = source.get("run", "") if isinstance(source, dict) else ""
+        df["run_source"] = source.get("run", "")
+        df["run_source_task"] = source.get("task", "")
         frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def _stale(source: dict, runs: Path) -> str | None:
+    """Why an evaluation record no longer stands for its training run (None: it does, or
+    the run is not here to compare with)."""
+    run_dir = runs / str(source.get("run", ""))
+    if not (run_dir / "meta.json").exists():
+        return None
+    if source_started(run_dir) != source.get("started"):
+        return f"its run {run_dir.name} was retrained after it was recorded"
+    return None
 
 
 def build_table(
@@ -157,6 +175,10 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     if episodes.empty:
         return episodes
     mask = (episodes["run_task"] == row.task) & (episodes["run_agent"] == row.agent)
+    trained = episodes.get("run_source_task", pd.Series("", index=episodes.index))
+    # a row evaluated elsewhere reads evaluation records of runs trained on that task; any
+    # other row the runs of its task (and evaluation records of them on its task)
+    mask &= (trained == row.trained_on) if row.trained_on else trained.isin(["", row.task])
     mask &= (episodes["dataset"] + "/" + episodes["split"]).isin(splits)
     control = episodes["control"].fillna("") if "control" in episodes else ""
     mask &= control == row.control
@@ -196,7 +218,12 @@ def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
 
 
 def write_table(
-    table: TableDef, frame: pd.DataFrame, verdicts: list[str], out_dir: Path, profile=None
+    table: TableDef,
+    frame: pd.DataFrame,
+    verdicts: list[str],
+    out_dir: Path,
+    profile=None,
+    root: Path | None = None,
 ) -> None:
     note = (
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
@@ -208,7 +235,7 @@ def write_table(
         "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
         "another episode from another scene: an agent uses the goal only if it beats them."
     )
-    missing = fill_commands(table, frame, profile)
+    missing = fill_commands(table, frame, profile, root)
     todo = ["", "Not run yet (the command that fills each row):",
             *(f"- {label}: `{cmd}`" for label, cmd in missing)] if missing else []  # fmt: skip
     md = [f"# {table.title}", "", _markdown(frame), "", note, *todo, "", "Claims:", *verdicts, ""]
@@ -218,32 +245,57 @@ def write_table(
     atomic_write_bytes(out_dir / f"{table.name}.tex", tex.encode())
 
 
-REFERENCE_AGENTS = ("blind", "random", "oracle")
-
-
 def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[str, ...]]:
     """The ``benchmark`` commands (argv after ``python -m benchmark``) that fill ``row``
     under ``profile``, in order: ``run`` of the agent on the task it is trained on, then,
-    for a row evaluated elsewhere (``Row.trained_on``, or a table of settings' splits),
-    ``eval`` of that run. A control row comes with its agent's run (the same commands);
-    a row of another method (no agent) needs none."""
+    for a row evaluated elsewhere (``Row.trained_on``, or a table of settings' splits that
+    the run's own evaluation does not cover), ``eval`` of that run on what is missing. A
+    control row comes with its agent's run (the same commands); a row of another method
+    (no agent) needs none."""
     if not row.agent:
         return []
+    from benchmark.core.registry import load_builtins, resolve_agent
+
+    load_builtins()
+    spec, variant = resolve_agent(row.agent)
+    agent = spec.name if variant == "default" else f"{spec.name}:{variant}"
     prof = profile or "paper"
     source = row.trained_on or row.task
-    run = ("run", "--task", source, "--agent", row.agent, "--profile", prof)
-    splits = table.splits_for(profile)
-    own = not row.trained_on and set(splits) <= set(_evaluated_splits(prof, source))
-    if own:  # the run's own evaluation covers the row's splits
+    run = ("run", "--task", source, "--agent", agent, "--profile", prof)
+    own = () if row.trained_on else _evaluated_splits(prof, source)
+    missing = [split for split in table.splits_for(profile) if split not in own]
+    if not missing:  # the run's own evaluation covers the row's splits
         return [run]
-    trainer = "none" if row.agent in REFERENCE_AGENTS else _profile_trainer(prof, source)
-    run_id = f"{source}__{row.agent.replace(':', '-')}__{trainer}__{prof}__seed0"
+    trainer = _profile_trainer(prof, source) if spec.trainable else "none"
+    run_id = f"{source}__{agent.replace(':', '-')}__{trainer}__{prof}__seed0"
     evaluate = ("eval", "--run", run_id)
     if row.trained_on:
         evaluate += ("--task", row.task)
     if table.settings:
-        evaluate += ("--set", "eval.splits=" + ",".join(splits))
+        evaluate += ("--set", "eval.splits=" + ",".join(missing))
     return [run, evaluate]
+
+
+def table_commands(tables: tuple[TableDef, ...], profile: str | None) -> list[tuple[str, ...]]:
+    """Every command behind ``tables`` once: all runs first, then the evaluations of them."""
+    cmds = dict.fromkeys(c for t in tables for r in t.rows for c in row_commands(t, r, profile))
+    return sorted(cmds, key=lambda c: c[0] == "eval")  # stable: runs, then evals
+
+
+def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
+                  root: Path | None = None) -> list:  # fmt: skip
+    """``(row label, command)`` for each of our rows with a ``not run`` cell: the record it
+    reads (:func:`row_commands`' last), after the run it evaluates when that is missing."""
+    runs = (root or results_root()) / "runs"
+    out = []
+    for row, (_, cells) in zip(table.rows, frame.iterrows(), strict=True):
+        cmds = row_commands(table, row, profile)
+        if row.control or not cmds or not (cells == "not run").any():
+            continue
+        if len(cmds) > 1 and (runs / cmds[-1][2] / "summary.json").exists():
+            cmds = cmds[-1:]  # the run is recorded: only its evaluation is missing
+        out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
+    return out
 
 
 def _evaluated_splits(profile: str, task: str) -> tuple[str, ...]:
@@ -255,24 +307,6 @@ def _evaluated_splits(profile: str, task: str) -> tuple[str, ...]:
         return ()
     splits = PROFILES.get(profile).resolved(task).get("eval.splits")
     return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(task).eval_splits)
-
-
-def table_commands(tables: tuple[TableDef, ...], profile: str | None) -> list[tuple[str, ...]]:
-    """Every command behind ``tables`` once: all runs first, then the evaluations of them."""
-    cmds = dict.fromkeys(c for t in tables for r in t.rows for c in row_commands(t, r, profile))
-    return sorted(cmds, key=lambda c: c[0] == "eval")  # stable: runs, then evals
-
-
-def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None) -> list:
-    """``(row label, command)`` for each of our rows with a ``not run`` cell: the last of
-    :func:`row_commands` (the run's record, or the evaluation record the row reads)."""
-    out = []
-    for row, (_, cells) in zip(table.rows, frame.iterrows(), strict=True):
-        cmds = row_commands(table, row, profile)
-        if row.control or not cmds or not (cells == "not run").any():
-            continue
-        out.append((row.label, "python -m benchmark " + " ".join(cmds[-1])))
-    return out
 
 
 def build_all(
@@ -292,7 +326,7 @@ def build_all(
     written = []
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
-        write_table(table, frame, verdicts, out_dir, profile)
+        write_table(table, frame, verdicts, out_dir, profile, root)
         try:
             curves = _curve_figure(table, episodes, out_dir, profile)
         except Exception as err:  # noqa: BLE001 - the tables matter more than the picture
@@ -315,7 +349,12 @@ def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profil
             continue
         sel = _select(episodes, row, table.splits_for(profile), profile)
         if len(sel):
-            runs[row.label] = Path(sel.sort_values(["run_seed", "run_dir"])["run_dir"].iloc[0])
+            first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
+            run_dir = Path(first["run_dir"])
+            if first.get("run_source"):  # an evaluation record: its run's curve
+                run_dir = run_dir.parent.parent / "runs" / first["run_source"]
+            if (run_dir / "curve.csv").exists():
+                runs[row.label] = run_dir
     return (
         plot_comparison(runs, out_dir / f"{table.name}_curves.png", table.title) if runs else None
     )

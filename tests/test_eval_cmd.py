@@ -55,6 +55,12 @@ def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir)
     code, _, err = cli("eval", "--run", str(trained), "--set", "eval.splits=toy/test",
                        "--set", "eval.episodes_per_difficulty=5")  # fmt: skip
     assert code == 2 and "already recorded" in err and (record / "summary.json").exists()
+    # another record over the same split would be counted twice by the tables: refused
+    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test,toy/x")
+    assert code == 2 and "already has toy episodes on toy/test" in err
+    # an evaluation record is not a run
+    code, _, err = cli("eval", "--run", str(record))
+    assert code == 2 and "is an evaluation record, not a run" in err
 
 
 def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, results_dir):
@@ -79,7 +85,7 @@ def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, resu
     [(("--run", "nope"), "no run 'nope'"),
      (("--set", "il.lr=1"), "benchmark eval changes eval.* settings only"),
      (("--set", "eval.nope=1"), "unknown --set key 'eval.nope'"),
-     ((), "already evaluated toy on toy/val"),
+     ((), "already has toy episodes on toy/val (its own record"),
      (("--task", "nope"), "unknown task 'nope'"),
      (("--task", "toy-wide", "--set", "eval.splits=toy/val"), "action space Discrete(4)")],
 )  # fmt: skip
@@ -113,3 +119,40 @@ def test_a_reference_run_is_rebuilt_and_an_unfinished_run_refused(toy_task, cli,
     unfinished.mkdir()
     code, _, err = cli("eval", "--run", str(unfinished))
     assert code == 2 and "is not finished" in err
+
+
+def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir):
+    """A record of a run that was retrained since is skipped by the tables (a warning) and
+    redone by --skip-recorded; a direct run of the target task never fills a row that
+    reads evaluation records (Row.trained_on), nor the other way round."""
+    from benchmark.tables import Row, _select, load_runs
+
+    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
+                       "--no-progress")  # fmt: skip
+    assert code == 0, err
+    rows = load_runs()
+    assert len(_select(rows, Row("e", None, "toy", "ef", "", "toy"), ("toy/other",), None)) == 3
+    assert len(_select(rows, Row("e", None, "toy", "ef", "", "other"), ("toy/other",), None)) == 0
+    assert len(_select(rows, Row("e", None, "toy", "ef"), ("toy/other",), None)) == 3
+    meta = json.loads((trained / "meta.json").read_text())
+    (trained / "meta.json").write_text(json.dumps({**meta, "started": "2030-01-01T00:00:00"}))
+    stale = load_runs()
+    assert not (stale["split"] == "other").any()
+    code, out, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
+                         "--skip-recorded", "--no-progress")  # fmt: skip
+    assert code == 0 and "is redone: its run was retrained since" in out, err
+    assert (load_runs()["split"] == "other").sum() == 3
+
+
+@pytest.mark.parametrize("broken", ["summary.json", "meta.json", "checkpoint.pt"])
+def test_a_corrupt_source_file_is_one_line(trained, cli, results_dir, broken):
+    (trained / broken).write_bytes(b"\xff{")
+    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test")
+    assert code == 2 and len(err.strip().splitlines()) == 1 and broken in err, err
+    assert not (results_dir / "evals").exists() or not any((results_dir / "evals").iterdir())
+
+
+def test_no_results_dir_is_one_line(cli, tmp_path, monkeypatch):
+    monkeypatch.setenv("FGBENCH_RESULTS", str(tmp_path / "nothing"))
+    code, _, err = cli("eval", "--run", "nope")
+    assert code == 2 and "no run 'nope'" in err

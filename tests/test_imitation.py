@@ -219,7 +219,7 @@ def test_class_weights_are_recorded_and_undone_at_decoding(toy, results_dir):
 def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
     toy, results_dir, monkeypatch
 ):
-    from baselines.trainers import bc, imitation
+    from baselines.trainers import dagger, imitation
 
     cos = toy_cfg(**{"il.lr_schedule": "cosine", "il.lr": "1e-3"}).il
     lrs = [imitation.learning_rate(cos, u, 10) for u in range(11)]
@@ -227,7 +227,7 @@ def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
     assert all(a > b for a, b in itertools.pairwise(lrs))
     const = toy_cfg(**{"il.lr": "1e-3"}).il
     assert {imitation.learning_rate(const, u, 10) for u in range(11)} == {1e-3}
-    cfg = toy_cfg(**{"il.lr_schedule": "cosine"})
+    cfg = toy_cfg("dagger", **{"il.lr_schedule": "cosine"})
     session_lrs = []
     real_step = torch.optim.Adam.step
 
@@ -236,6 +236,9 @@ def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
         return real_step(self, *args, **kwargs)
 
     monkeypatch.setattr(torch.optim.Adam, "step", step)
-    bc.train(cfg, Run.open(cfg), progress=False)
-    assert session_lrs[0] == pytest.approx(cfg.il.lr) and session_lrs[-1] < 0.1 * cfg.il.lr
-    assert session_lrs == sorted(session_lrs, reverse=True)
+    dagger.train(cfg, Run.open(cfg), progress=False)
+    # two fits (BC, then the DAgger refit), each on its own cosine from il.lr
+    restart = next(i for i in range(1, len(session_lrs)) if session_lrs[i] > session_lrs[i - 1])
+    for fit in (session_lrs[:restart], session_lrs[restart:]):
+        assert fit[0] == pytest.approx(cfg.il.lr) and fit[-1] < 0.5 * cfg.il.lr
+        assert fit == sorted(fit, reverse=True)

@@ -20,10 +20,11 @@ import hashlib
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from benchmark.core import config as config_mod
 from benchmark.core import graphics
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UsageError, reason
 from benchmark.core.registry import AGENTS, TASKS, load_builtins, resolve_agent
 
 NAME = "eval"
@@ -68,14 +69,29 @@ def source_run(text: str) -> Path:
         path = results_root() / "runs" / text
     if not path.is_dir():
         runs = results_root() / "runs"
-        known = sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith("."))
-        shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "") if runs.is_dir() else ""
+        known = sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith(".")
+                       ) if runs.is_dir() else []  # fmt: skip
+        shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "")
         raise UsageError(f"no run '{text}' (a run directory or an id under {runs}"
                          + (f"; recorded: {shown})" if shown else ")"))  # fmt: skip
+    if (path / "source.json").exists():
+        raise UsageError(f"{path} is an evaluation record, not a run; pass the run it "
+                         "evaluated (its source.json names it)")  # fmt: skip
     if not (path / "summary.json").exists():
         raise UsageError(f"run {path.name} is not finished (no summary.json); finish it with "
                          "'benchmark run ... --resume' first")  # fmt: skip
     return path
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+        if not isinstance(data, dict):
+            raise ValueError("not a JSON object")
+        return data
+    except (OSError, ValueError) as err:
+        raise UsageError(f"{path} is unreadable ({reason(err)}); repair it, or rerun its run "
+                         "with --overwrite") from None  # fmt: skip
 
 
 def _stored_config(path: Path) -> config_mod.RunConfig:
@@ -119,6 +135,52 @@ def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, 
     return f"{src_id}__on__{cfg.task}__{tag}"
 
 
+def covered(path: Path, task: str, src_task: str, evals: Path, name: str) -> set[str]:
+    """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
+    record (if ``task`` is its task) and its other finished evaluation records. A new
+    record may not repeat them (the tables would count those episodes twice)."""
+    out: set[str] = set()
+    if task == src_task:
+        for agg in _read_json(path / "summary.json").get("aggregates", []):
+            if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
+                out.add(f"{agg['dataset']}/{agg['split']}")
+    prefix = f"{path.name}__on__{task}__"
+    for other in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir() else []:
+        if other.parent.name != name:
+            summary = _read_json(other)
+            for agg in summary.get("aggregates", []):
+                if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
+                    out.add(f"{agg['dataset']}/{agg['split']}")
+    return out
+
+
+def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
+    from benchmark.core.runs import source_started
+
+    meta = _read_json(path / "meta.json") if (path / "meta.json").exists() else {}
+    sessions = meta.get("sessions") or [{}]
+    return {"run": path.name, "task": src.task, "started": source_started(path),
+            "commit": sessions[-1].get("commit") if isinstance(sessions[-1], dict) else None,
+            "checkpoint_sha256": checkpoint_sha256(path / "checkpoint.pt") if trainable
+            else None}  # fmt: skip
+
+
+def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | None:
+    """Why a finished record cannot stand for this evaluation (None: it can)."""
+    try:
+        old = _read_json(existing.path / "source.json")
+        stored = config_mod.flatten(_read_json(existing.path / "config.json"))
+    except UsageError as err:
+        return str(err)
+    if old.get("started") != source["started"] or old.get(
+        "checkpoint_sha256") != source["checkpoint_sha256"]:  # fmt: skip
+        return "its run was retrained since"
+    now = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(cfg))))
+    diff = sorted(k for k in set(stored) | set(now)
+                  if k != "eval.workers" and stored.get(k) != now.get(k))  # fmt: skip
+    return f"it was recorded with other settings ({', '.join(diff)})" if diff else None
+
+
 def main(args: argparse.Namespace) -> int:
     load_builtins()
     path = source_run(args.run)
@@ -134,34 +196,56 @@ def main(args: argparse.Namespace) -> int:
     cfg = eval_config(src, task.name, args.overrides)
     check_values(cfg, task)
     splits = evaluation.eval_splits(cfg, task)
-    own = {(a["dataset"], a["split"]) for a in json.loads((path / "summary.json").read_text())
-           .get("aggregates", [])} if task.name == src.task else set()  # fmt: skip
-    again = [f"{d}/{s}" for d, s in splits if (d, s) in own]
+    evals = results_root() / "evals"
+    name = record_name(path.name, cfg, splits)
+    done = covered(path, task.name, src.task, evals, name)
+    again = [f"{d}/{s}" for d, s in splits if f"{d}/{s}" in done]
     if again:
-        raise UsageError(f"run {path.name} already evaluated {task.name} on "
-                         f"{', '.join(again)} (its own record); pick other splits with "
-                         "--set eval.splits=...")  # fmt: skip
+        raise UsageError(f"run {path.name} already has {task.name} episodes on "
+                         f"{', '.join(again)} (its own record or another evaluation record); "
+                         "pick other splits with --set eval.splits=...")  # fmt: skip
     ckpt_path = path / "checkpoint.pt"
     if spec.trainable:
-        payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(src))
+        if not ckpt_path.exists():
+            raise UsageError(f"run {path.name} has no checkpoint.pt (checkpoints are not "
+                             "committed): train it here first with 'benchmark run ... "
+                             "--overwrite'")  # fmt: skip
+        try:
+            payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(src))
+        except UsageError as err:
+            raise UsageError(f"cannot evaluate run {path.name}: {err}") from None
     graphics.require(task.renderer)
     TASKS.load(task.name)
     if spec.trainable:
         evaluation.check_spaces(cfg, task, payload["spaces"], source=path.name)
-    name = record_name(path.name, cfg, splits)
-    existing = Run(results_root() / "evals" / name, cfg)
+    source = _source(path, src, spec.trainable)
+    existing = Run(evals / name, cfg)
+    overwrite = args.overwrite
     if args.skip_recorded and existing.finished:
-        print(f"evaluation {name} already recorded; not rerun")
-        print(reporting.summary_table(existing))
-        return 0
-    overwrite = args.overwrite or (args.skip_recorded and existing.path.exists())
-    run = Run.open(cfg, overwrite=overwrite, root=results_root() / "evals", name=name)
+        why = _current(existing, cfg, source)
+        if why is None:
+            print(f"evaluation {name} already recorded; not rerun")
+            print(reporting.summary_table(existing))
+            return 0
+        print(f"evaluation {name} is redone: {why}")
+    if args.skip_recorded and existing.path.exists():
+        overwrite = True  # unfinished (nothing to resume) or no longer current
+    run = Run.open(cfg, overwrite=overwrite, root=evals, name=name)
     print(f"eval {path.name} on {task.name} -> {run.path}")
-    meta = json.loads((path / "meta.json").read_text()) if (path / "meta.json").exists() else {}
-    digest = checkpoint_sha256(ckpt_path) if spec.trainable else None
-    source = {"run": path.name, "task": src.task,
-              "commit": (meta.get("sessions") or [{}])[-1].get("commit"),
-              "checkpoint_sha256": digest}  # fmt: skip
+    try:
+        _evaluate(run, cfg, task, spec, ckpt_path, source, progress=not args.no_progress)
+    except BaseException as err:
+        from benchmark.commands.run import _set_aside_if_nothing_to_resume
+
+        _set_aside_if_nothing_to_resume(run, quiet=isinstance(err, UsageError))
+        raise
+    print(reporting.summary_table(run))
+    return 0
+
+
+def _evaluate(run, cfg, task, spec, ckpt_path: Path, source: dict, *, progress: bool) -> None:
+    from benchmark import evaluation, reporting
+
     run.write_json("source.json", source)
     if spec.trainable:
         from baselines.policy_agent import decoding, load_agent
@@ -173,8 +257,6 @@ def main(args: argparse.Namespace) -> int:
     controls = cfg.eval.controls if spec.trainable else ()  # as benchmark run: learned only
     start = time.perf_counter()
     episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
-                                                 progress=not args.no_progress)  # fmt: skip
+                                                 progress=progress)  # fmt: skip
     reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
                                 extra={"source": source})  # fmt: skip
-    print(reporting.summary_table(run))
-    return 0

@@ -103,6 +103,16 @@ def package_versions() -> dict[str, str | None]:
     return versions
 
 
+def source_started(run_dir: Path) -> str | None:
+    """When the run at ``run_dir`` was started (``meta.json``): what tells an evaluation
+    record of it (``benchmark eval``) that the run was retrained since (None: unknown)."""
+    try:
+        meta = json.loads((run_dir / "meta.json").read_text())
+        return meta.get("started") if isinstance(meta, dict) else None
+    except (OSError, ValueError):
+        return None
+
+
 @dataclass
 class Run:
     """An open run directory. Create with :meth:`open`."""
