@@ -1,9 +1,14 @@
 """Statistics for results: bootstrap confidence intervals and per-difficulty aggregates.
 
-Pure functions over plain arrays and DataFrames. Every interval is a seeded percentile
-bootstrap of the mean: over a run's episodes in its summary (``benchmark/reporting.py``)
-and over the pooled episodes of a table row's runs (``benchmark/tables.py``). rliable's
-stratified bootstrap and IQM across seeds are not used yet (docs/reference.md §6).
+Pure functions over plain arrays and DataFrames. A run's summary (``benchmark/reporting.py``)
+and a table cell with one seed give the mean of the episodes with a seeded percentile
+bootstrap CI over them; a table cell with several seeds gives the interquartile mean
+(IQM) of the runs' scores with a stratified bootstrap CI over runs, as Agarwal et al.
+(NeurIPS 2021) and their rliable library recommend for few-run deep RL
+(:func:`iqm_ci`; docs/reference.md §6). ``rliable.metrics.aggregate_iqm`` is scipy's 25%
+trimmed mean, computed here the same way; rliable's own bootstrap (``rliable.library``)
+cannot run beside pandas 3 (its ``arch`` dependency fails to import), so the stratified
+bootstrap is the few lines below.
 
 Example:
     >>> mean, lo, hi = bootstrap_ci([1, 1, 1, 1])
@@ -38,6 +43,34 @@ def bootstrap_ci(
     tail = (1.0 - confidence) / 2.0 * 100.0
     lo, hi = np.percentile(means, [tail, 100.0 - tail])
     return float(x.mean()), float(lo), float(hi)
+
+
+def iqm(scores: Sequence[float] | np.ndarray) -> float:
+    """Interquartile mean: the mean after cutting ``int(0.25 n)`` scores from each end
+    (``scipy.stats.trim_mean(x, 0.25)``, rliable's ``aggregate_iqm``)."""
+    x = np.sort(np.asarray(scores, dtype=np.float64).ravel())
+    if x.size == 0:
+        return float("nan")
+    k = int(0.25 * x.size)
+    return float(x[k : x.size - k].mean())
+
+
+def iqm_ci(
+    scores: np.ndarray, reps: int = 2000, confidence: float = 0.95, seed: int = 0
+) -> tuple[float, float, float]:
+    """IQM of ``scores`` (runs x tasks) and its stratified-bootstrap percentile CI: each
+    replicate resamples the runs of every task (column) with replacement (rliable's
+    ``StratifiedBootstrap``)."""
+    x = np.asarray(scores, dtype=np.float64)
+    x = x.reshape(-1, 1) if x.ndim == 1 else x
+    if x.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    gen = rng("stratified-bootstrap", seed, *x.shape)
+    picks = gen.integers(0, x.shape[0], size=(reps, *x.shape))  # (reps, runs, tasks)
+    stats = [iqm(np.take_along_axis(x, p, axis=0)) for p in picks]
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    lo, hi = np.percentile(stats, [tail, 100.0 - tail])
+    return iqm(x), float(lo), float(hi)
 
 
 def aggregate(

@@ -3,8 +3,10 @@
 A :class:`TableDef` says which paper table (``results/paper/<file>.csv``, long format:
 method, setting, metric, value, unit, notes) it mirrors, which of our runs fill each row,
 and which of the paper's claims it tests. ``build_all`` writes Markdown, LaTeX and CSV
-under ``results/tables/``. Our cells are means over seeds of the runs' overall rows with a
-95% bootstrap CI over their pooled episodes; a row without a recorded run says so.
+under ``results/tables/``. A cell of one seed is the mean of its run's episodes with a 95%
+bootstrap CI over them; a cell of several seeds is the IQM of the runs' means with a 95%
+stratified bootstrap CI over runs (``benchmark/stats.py``); the ``seeds`` column says
+which. A row without a recorded run says so and names the command that fills it.
 """
 
 from __future__ import annotations
@@ -160,7 +162,7 @@ def build_table(
                 if not row.agent:  # another method's row: the paper's numbers only
                     out[f"{key} (ours)"] = "-"
                 elif len(part) and column in part:
-                    mean, lo, hi = stats.bootstrap_ci(part[column].to_numpy(float))
+                    mean, lo, hi = _cell(part, column)
                     means[(row.label, key)] = (mean, lo, hi)
                     digits = 1 if scale == 100.0 else 2
                     out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
@@ -169,6 +171,15 @@ def build_table(
         out_rows.append(out)
     verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
     return pd.DataFrame(out_rows), verdicts
+
+
+def _cell(part: pd.DataFrame, column: str) -> tuple[float, float, float]:
+    """One seed: the episodes' mean and bootstrap CI. Several: the IQM of the seeds' run
+    means and its stratified bootstrap CI over runs (``stats.iqm_ci``)."""
+    seeds = part.groupby("run_seed")[column].mean()
+    if len(seeds) < 2:
+        return stats.bootstrap_ci(part[column].to_numpy(float))
+    return stats.iqm_ci(seeds.to_numpy(float))
 
 
 def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: str | None):
@@ -228,7 +239,9 @@ def write_table(
     note = (
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
         f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
-        f"evaluation episodes ({', '.join(table.splits_for(profile))}) of the recorded runs "
+        f"evaluation episodes ({', '.join(table.splits_for(profile))}) of a row's run, or, "
+        "where the seeds column says 2 or more, the interquartile mean of its runs' means "
+        "[95% stratified bootstrap CI over runs] (Agarwal et al. 2021), of the recorded runs "
         "in results/runs/ and of their evaluation records in results/evals/ (`benchmark "
         "eval`: a trained run evaluated on another task or split; its source.json names the "
         "run; each record's meta.json holds its command line and git commit). "

@@ -66,3 +66,19 @@ def test_aggregate_rows_per_difficulty_and_all():
 def test_format_ci():
     assert stats.format_ci(0.904, 0.881, 0.925) == "90.4 [88.1, 92.5]"
     assert stats.format_ci(float("nan"), 0, 0) == "-"
+
+
+@pytest.mark.parametrize("scores", [[1, 2, 3, 4, 5, 6, 7, 8], [3, 1, 2, 9, 4], [0.2], [5, 5]])
+def test_iqm_is_the_25_percent_trimmed_mean(scores):
+    scipy_stats = pytest.importorskip("scipy.stats")
+    assert stats.iqm(scores) == pytest.approx(scipy_stats.trim_mean(scores, 0.25))
+
+
+def test_iqm_ci_resamples_runs_within_each_task():
+    runs = np.array([[0.1, 0.9], [0.2, 0.8], [0.3, 0.7], [0.9, 0.1]])  # 4 runs x 2 tasks
+    mean, lo, hi = stats.iqm_ci(runs, reps=500)
+    assert mean == pytest.approx(stats.iqm(runs)) and lo <= mean <= hi
+    assert stats.iqm_ci(runs, reps=500) == (mean, lo, hi)  # seeded
+    same = stats.iqm_ci(np.full((3, 1), 0.4), reps=200)
+    assert same == pytest.approx((0.4, 0.4, 0.4))  # no spread across runs, no interval
+    assert all(np.isnan(stats.iqm_ci(np.zeros((0, 1)))))

@@ -149,3 +149,24 @@ def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
     assert not any("eval.splits=houses-large/val,houses-novel/val" in c for c in paper)
     assert ("eval", "--run", "imagenav__mf__ppo__paper__seed0",
             "--task", "imagenav-perturbed") in paper  # fmt: skip
+
+
+def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
+    from benchmark import stats
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    per_seed = {0: [1.0, 0.0, 0.0, 0.0], 1: [1.0, 1.0, 0.0, 0.0], 2: [1.0, 1.0, 1.0, 1.0]}
+    for seed, successes in per_seed.items():
+        cfg = c.RunConfig(task="imagenav", agent="ef", profile="mini", trainer="dagger", seed=seed)
+        episodes = pd.DataFrame({
+            "task": "imagenav", "dataset": "rooms", "split": "val", "difficulty": "easy",
+            "episode_id": [str(i) for i in range(4)], "control": "", "success": successes,
+            "spl": successes, "soft_spl": successes,
+        })  # fmt: skip
+        reporting.record_evaluation(Run.open(cfg), episodes, wall_seconds=0.1)
+    build_all((FUSION,), root=results_dir, profile="mini", echo=lambda _: None)
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
+    row = frame.loc["FGPrompt-EF (early fusion)"]
+    mean, lo, hi = stats.iqm_ci([0.25, 0.5, 1.0])
+    assert row["seeds"] == 3 and row["SR (ours)"] == stats.format_ci(mean, lo, hi, 100.0, 1)
+    assert lo < mean < hi  # the spread across seeds, not the pooled episodes' interval
