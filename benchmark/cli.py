@@ -26,6 +26,7 @@ COMMANDS = (
     "benchmark.commands.episodes",
     "benchmark.commands.record",
     "benchmark.commands.contact_sheet",
+    "benchmark.commands.activation_maps",
     "benchmark.commands.probe",
     "benchmark.commands.speed",
     "benchmark.commands.soak",

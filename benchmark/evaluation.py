@@ -53,12 +53,23 @@ def eval_splits(cfg: RunConfig, task_spec: TaskSpec) -> list[tuple[str, str]]:
     return list(task_spec.eval_splits)
 
 
+def episode_plan(cfg: RunConfig, task_spec: TaskSpec, dataset: str, split: str) -> list[dict]:
+    """The episodes :func:`evaluate` runs on ``dataset/split`` under ``cfg``."""
+    return _plan(cfg, task_spec.entry_point, dataset, split)
+
+
+def make_eval_env(cfg: RunConfig, task_spec: TaskSpec, dataset: str, split: str, plan: list):
+    """The evaluation env of ``task_spec`` for ``plan`` (as :func:`evaluate` builds it)."""
+    task = TaskRef(task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
+    return _make_env(cfg, task, dataset, split, plan)
+
+
 def check_spaces(cfg: RunConfig, task_spec: TaskSpec, spaces: tuple, *, source: str) -> None:
     """Raise (one line) unless ``task_spec``'s evaluation env under ``cfg`` gives the
     observation and action spaces ``spaces`` that a policy (of run ``source``) was built for."""
     dataset, split = eval_splits(cfg, task_spec)[0]
-    task = TaskRef(task_spec.name, task_spec.entry_point, dict(task_spec.kwargs))
-    env = _make_env(cfg, task, dataset, split, _plan(cfg, task_spec.entry_point, dataset, split))
+    plan = episode_plan(cfg, task_spec, dataset, split)
+    env = make_eval_env(cfg, task_spec, dataset, split, plan)
     try:
         got = (env.observation_space, env.action_space)
     finally:
