@@ -104,21 +104,13 @@ def demo(session: nox.Session) -> None:
 
 @nox.session
 def ablations(session: nox.Session) -> None:
-    """The runs behind the paper's tables, then the tables: ``nox -s ablations -- mini``."""
+    """The runs behind the paper's tables, then the tables:
+    ``nox -s ablations -- mini [--only TABLE ...] [--seeds 0,1,2] [--dry-run]``."""
     _env(session)
     profile = session.posargs[0] if session.posargs else "smoke"
-    sys.path.insert(0, str(ROOT))
-    from benchmark.table_defs import TABLES
-    from benchmark.tables import table_commands
-
-    # Each run once (a control row is evaluated by its agent's run), then the evaluations
-    # of trained runs on other tasks/splits (benchmark eval). Smoke runs are cheap and
-    # git-ignored: redo them. Real ones are kept: a finished record is reused, an
-    # interrupted run resumed.
-    flag = "--overwrite" if profile == "smoke" else "--skip-recorded"
-    for cmd in table_commands(TABLES, profile):
-        _bench(session, *cmd, flag)
-    _bench(session, "tables", "--profile", profile)
+    # benchmark sweep prints the plan, skips recorded runs and evaluations (smoke redoes
+    # them: they are cheap and git-ignored), goes on past a failure and exits 1 if any.
+    _bench(session, "sweep", "--profile", profile, *session.posargs[1:])
 
 
 @nox.session

@@ -22,6 +22,7 @@ COMMANDS = (
     "benchmark.commands.run",
     "benchmark.commands.eval_cmd",
     "benchmark.commands.tables",
+    "benchmark.commands.sweep",
     "benchmark.commands.demos",
     "benchmark.commands.episodes",
     "benchmark.commands.record",

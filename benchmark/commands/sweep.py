@@ -1,0 +1,62 @@
+"""``benchmark sweep``: every run and evaluation behind the tables, then the tables.
+
+Prints the plan first (how many steps, how many are recorded, the estimated time of the
+rest from the recorded steps' wall times), runs what is not recorded one step after the
+other (``--skip-recorded``: an interrupted run resumes; ``smoke`` redoes everything), goes
+on past a failed step and exits 1 if any failed. ``nox -s ablations -- PROFILE [...]``
+calls this. See :mod:`benchmark.sweep`.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from benchmark.core.errors import UsageError
+
+NAME = "sweep"
+HELP = "run every run/evaluation behind the tables that is not recorded, then the tables"
+
+
+def seeds(text: str) -> tuple[int, ...]:
+    try:
+        out = tuple(int(part) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds like 0,1,2, got '{text}'") from None
+    if not out or min(out) < 0:
+        raise argparse.ArgumentTypeError(f"expected seeds >= 0 like 0,1,2, got '{text}'")
+    return tuple(dict.fromkeys(out))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--profile", default="smoke", help="smoke, mini or paper (default: smoke)")
+    parser.add_argument("--only", nargs="+", default=None, metavar="TABLE",
+                        help="only these tables (names as in results/tables/)")  # fmt: skip
+    parser.add_argument("--seeds", type=seeds, default=(0,), help="e.g. 0,1,2 (default: 0)")
+    parser.add_argument("--dry-run", action="store_true", help="print the plan and stop")
+
+
+def main(args: argparse.Namespace) -> int:
+    from benchmark import sweep
+    from benchmark.core.errors import UnknownNameError
+    from benchmark.core.registry import PROFILES, load_builtins
+    from benchmark.table_defs import TABLES
+    from benchmark.tables import build_all
+
+    load_builtins()
+    PROFILES.get(args.profile)
+    names = [t.name for t in TABLES]
+    for name in args.only or ():
+        if name not in names:
+            raise UnknownNameError("table", name, names, where="in --only")
+    tables = tuple(t for t in TABLES if args.only is None or t.name in args.only)
+    steps = sweep.plan(tables, args.profile, args.seeds)
+    if not steps:
+        raise UsageError("nothing to run for these tables")
+    print(sweep.describe(steps), flush=True)
+    if args.dry_run:
+        return 0
+    flag = "--overwrite" if args.profile == "smoke" else "--skip-recorded"
+    failed = sweep.run(steps, flag, echo=lambda line: print(line, flush=True))
+    build_all(tables, profile=args.profile)
+    print(f"sweep: {len(steps)} steps, {failed} failed")
+    return 1 if failed else 0

@@ -1,0 +1,150 @@
+"""The sweep behind the tables: which commands, which are recorded, how long the rest take.
+
+``plan(tables, profile, seeds)`` lists every ``benchmark run`` behind the rows of the
+tables (one per task x agent x seed; a control row is evaluated by its agent's run) and
+then every ``benchmark eval`` of those runs on the tasks/splits that their own evaluation
+does not cover (``benchmark/tables.py``, :func:`~benchmark.tables.row_commands`). Each
+step knows its record, so a recorded one is skipped and the estimate of the rest comes
+from the wall times of the recorded steps of the same kind (same task, agent and
+profile). ``benchmark sweep`` (and ``nox -s ablations``) runs the plan one step after the
+other in child processes: a step that fails is reported and the sweep goes on; the exit
+code is 1 if any failed.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from benchmark.core.runs import results_root
+
+
+@dataclass(frozen=True)
+class Step:
+    argv: tuple[str, ...]
+    """After ``python -m benchmark``."""
+    record: Path
+    """The record (run or evaluation directory) the step writes; ``summary.json`` in it
+    marks it done."""
+    kind: str
+    """Steps of one kind take about as long: ``run task agent`` or ``eval agent task ...``."""
+    family: str
+    """A coarser kind for an estimate when no step of the kind is recorded: ``run task``
+    (another agent's time) or ``eval task``."""
+
+    @property
+    def recorded(self) -> bool:
+        return (self.record / "summary.json").exists()
+
+    def command(self) -> str:
+        return "python -m benchmark " + " ".join(self.argv)
+
+
+def _with_seed(cmd: tuple[str, ...], seed: int) -> tuple[str, ...]:
+    if cmd[0] == "run":
+        return (*cmd, "--seed", str(seed)) if seed else cmd
+    run_id = cmd[2].replace("__seed0", f"__seed{seed}")
+    return (cmd[0], cmd[1], run_id, *cmd[3:])
+
+
+def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
+    from benchmark.commands.eval_cmd import record_name
+    from benchmark.core import config as config_mod
+    from benchmark.core.registry import default_trainer, resolve_agent
+    from benchmark.core.runs import run_id
+    from benchmark.tables import _evaluated_splits
+
+    args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    if cmd[0] == "run":
+        spec, _ = resolve_agent(args["--agent"])
+        trainer = default_trainer(profile, args["--task"]) if spec.trainable else "none"
+        cfg = config_mod.RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer,
+                                   profile=profile, seed=int(args.get("--seed", 0)))  # fmt: skip
+        return Step(cmd, root / "runs" / run_id(cfg), f"run {args['--task']} {args['--agent']}",
+                    f"run {args['--task']}")  # fmt: skip
+    source = args["--run"]
+    src_task = source.split("__")[0]
+    task = args.get("--task", src_task)
+    sets = args.get("--set", "")
+    splits = (sets.partition("=")[2].split(",") if sets.startswith("eval.splits=")
+              else list(_evaluated_splits(profile, src_task)))  # fmt: skip
+    cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
+    name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
+    kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"
+    return Step(cmd, root / "evals" / name, kind, f"eval {task} {','.join(splits)}")
+
+
+def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None = None) -> list:
+    """The sweep's steps in order: every run (each seed), then every evaluation."""
+    from benchmark.tables import table_commands
+
+    root = root or results_root()
+    cmds = table_commands(tables, profile)
+    steps = [_step(_with_seed(c, s), profile, root) for c in cmds if c[0] == "run" for s in seeds]
+    steps += [_step(_with_seed(c, s), profile, root) for c in cmds if c[0] == "eval"
+              for s in seeds]  # fmt: skip
+    return steps
+
+
+def _wall(step: Step) -> float | None:
+    try:
+        return float(json.loads((step.record / "summary.json").read_text())["wall_seconds"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def estimate(steps: list[Step]) -> tuple[float, int]:
+    """Seconds the unrecorded steps should take (from the recorded steps of the same kind)
+    and how many of them have no such measurement."""
+    walls: dict[str, list[float]] = {}
+    for step in steps:
+        wall = _wall(step) if step.recorded else None
+        if wall is not None:
+            walls.setdefault(step.kind, []).append(wall)
+            walls.setdefault(step.family, []).append(wall)
+    total, unknown = 0.0, 0
+    for step in steps:
+        if step.recorded:
+            continue
+        known = walls.get(step.kind) or walls.get(step.family)
+        if known:
+            total += sum(known) / len(known)
+        else:
+            unknown += 1
+    return total, unknown
+
+
+def describe(steps: list[Step]) -> str:
+    done = sum(s.recorded for s in steps)
+    seconds, unknown = estimate(steps)
+    lines = [f"sweep: {len(steps)} steps ({sum(s.argv[0] == 'run' for s in steps)} runs, "
+             f"{sum(s.argv[0] == 'eval' for s in steps)} evaluations), {done} recorded, "
+             f"{len(steps) - done} to do; estimated {seconds / 60:.0f} min for "
+             f"{len(steps) - done - unknown} of them"
+             + (f" ({unknown} never measured here)" if unknown else "")]  # fmt: skip
+    lines += [f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}" for s in steps]
+    return "\n".join(lines)
+
+
+def run(steps: list[Step], flag: str, echo=print) -> int:
+    """Run the steps not yet recorded, each in a child process; report failures and go
+    on. Returns the number of failed steps."""
+    failed = []
+    todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
+    for k, step in enumerate(todo, 1):
+        echo(f"[{k}/{len(todo)}] {step.command()} {flag}")
+        start = time.perf_counter()
+        code = subprocess.call([sys.executable, "-m", "benchmark", *step.argv, flag])
+        took = time.perf_counter() - start
+        if code != 0:
+            failed.append((step, code))
+            echo(f"[{k}/{len(todo)}] failed (exit {code}) after {took:.0f} s; going on")
+        else:
+            echo(f"[{k}/{len(todo)}] done in {took:.0f} s")
+    for step, code in failed:
+        echo(f"failed (exit {code}): {step.command()}")
+    return len(failed)
