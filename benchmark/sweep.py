@@ -148,3 +148,46 @@ def run(steps: list[Step], flag: str, echo=print) -> int:
     for step, code in failed:
         echo(f"failed (exit {code}): {step.command()}")
     return len(failed)
+
+
+def run_step(argv: list[str]) -> int:
+    """One step as a job (submitit pickles this): ``python -m benchmark ARGV``."""
+    return subprocess.call([sys.executable, "-m", "benchmark", *argv])
+
+
+def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_min: int,
+           gpus: int, cpus: int, partition: str | None, echo=print) -> int:  # fmt: skip
+    """Submit the unrecorded steps through submitit as two job arrays, runs then
+    evaluations (on SLURM the second waits for the first: ``--dependency=afterany``; on
+    submitit's local executor, for testing, this waits for the runs). Returns the number of
+    failed jobs where it waited for them (local), else 0."""
+    import submitit
+
+    todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
+    extra = [flag] if flag else []
+    runs = [[*s.argv, *extra] for s in todo if s.argv[0] == "run"]
+    evals = [[*s.argv, *extra] for s in todo if s.argv[0] == "eval"]
+    executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
+    executor.update_parameters(timeout_min=timeout_min, gpus_per_node=gpus, cpus_per_task=cpus,
+                               nodes=1, tasks_per_node=1, name="fgbench-sweep")  # fmt: skip
+    if partition:
+        executor.update_parameters(slurm_partition=partition)
+    failed, jobs = 0, []
+    if runs:
+        jobs = executor.map_array(run_step, runs)
+        echo(f"submitted {len(jobs)} runs as job array {jobs[0].job_id.split('_')[0]} "
+             f"(logs in {folder})")  # fmt: skip
+    if evals:
+        if jobs and cluster == "slurm":
+            executor.update_parameters(slurm_additional_parameters={
+                "dependency": f"afterany:{jobs[0].job_id.split('_')[0]}"})  # fmt: skip
+        elif jobs:
+            failed += sum(job.result() != 0 for job in jobs)
+            jobs = []
+        more = executor.map_array(run_step, evals)
+        echo(f"submitted {len(more)} evaluations as job array {more[0].job_id.split('_')[0]}"
+             + (" (after the runs)" if cluster == "slurm" and runs else ""))  # fmt: skip
+        jobs += more
+    if cluster != "slurm":
+        failed += sum(job.result() != 0 for job in jobs)
+    return failed

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+
+import pytest
 
 from benchmark import sweep
 from benchmark.table_defs import CAMERA_PERTURBED, FUSION, TABLES
@@ -64,3 +67,45 @@ def test_recorded_wall_times_give_the_estimate(results_dir):
     summary.write_text(json.dumps({**data, "wall_seconds": 600.0}))
     steps = [s for s in sweep.plan((FUSION,), "mini", seeds=(0, 1)) if "ef" in s.argv]
     assert sweep.estimate(steps) == (600.0, 0)  # seed 1 takes what seed 0 took
+
+
+def _steps(tmp_path):
+    return [sweep.Step(("run", "--help"), tmp_path / "a", "k", "f"),
+            sweep.Step(("eval", "--run", "nope"), tmp_path / "b", "k", "f")]  # fmt: skip
+
+
+def test_submitit_local_runs_the_runs_then_the_evaluations(results_dir, tmp_path):
+    pytest.importorskip("submitit")
+    lines = []
+    failed = sweep.submit(_steps(tmp_path), "", cluster="local", folder=tmp_path / "jobs",
+                          timeout_min=5, gpus=0, cpus=1, partition=None,
+                          echo=lines.append)  # fmt: skip
+    assert failed == 1  # the evaluation of a run that does not exist: exit 2
+    assert lines[0].startswith("submitted 1 runs as job array")
+    assert lines[1].startswith("submitted 1 evaluations as job array")
+
+
+def test_slurm_submission_scripts_are_job_arrays_with_the_dependency(tmp_path, monkeypatch):
+    pytest.importorskip("submitit")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    sbatch = bin_dir / "sbatch"
+    sbatch.write_text('#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
+                      'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n')  # fmt: skip
+    sbatch.chmod(0o755)
+    (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")  # submitit looks for it
+    (bin_dir / "srun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    steps = [*_steps(tmp_path), sweep.Step(("run", "--task", "x"), tmp_path / "c", "k", "f")]
+    lines = []
+    failed = sweep.submit(steps, "--skip-recorded", cluster="slurm", folder=tmp_path / "jobs",
+                          timeout_min=90, gpus=1, cpus=8, partition="gpu",
+                          echo=lines.append)  # fmt: skip
+    assert failed == 0  # not waited for
+    scripts = sorted((tmp_path / "jobs").glob("*submission.sh"))
+    assert len(scripts) == 2 and len((bin_dir / "calls").read_text().splitlines()) == 2
+    runs, evals = ((tmp_path / "jobs" / f"{i}_submission.sh").read_text() for i in (4242, 4243))
+    assert "--array=0-1" in runs and "--partition=gpu" in runs and "--time=90" in runs
+    assert "--gpus-per-node=1" in runs and "--cpus-per-task=8" in runs
+    assert "--dependency=afterany:4242" in evals and "--partition=gpu" in evals
+    assert "after the runs" in lines[1]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 
+from benchmark.core.argtypes import at_least
 from benchmark.core.errors import UsageError
 
 NAME = "sweep"
@@ -33,6 +34,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="only these tables (names as in results/tables/)")  # fmt: skip
     parser.add_argument("--seeds", type=seeds, default=(0,), help="e.g. 0,1,2 (default: 0)")
     parser.add_argument("--dry-run", action="store_true", help="print the plan and stop")
+    parser.add_argument(
+        "--launcher",
+        choices=("local", "slurm", "submitit-local"),
+        default="local",
+        help="local: one step after the other here (default); slurm: job arrays through "
+        "submitit (runs, then evaluations); submitit-local: submitit's local executor",
+    )
+    parser.add_argument("--partition", default=None, help="SLURM partition")
+    parser.add_argument("--timeout-min", type=at_least(1), default=720,
+                        help="per job (default 720)")  # fmt: skip
+    parser.add_argument("--gpus", type=at_least(0), default=1, help="GPUs per job (default 1)")
+    parser.add_argument("--cpus", type=at_least(1), default=8, help="CPUs per job (default 8)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -56,7 +69,21 @@ def main(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     flag = "--overwrite" if args.profile == "smoke" else "--skip-recorded"
-    failed = sweep.run(steps, flag, echo=lambda line: print(line, flush=True))
+    echo = lambda line: print(line, flush=True)  # noqa: E731
+    if args.launcher == "local":
+        failed = sweep.run(steps, flag, echo=echo)
+    else:
+        from benchmark.core.runs import results_root
+
+        cluster = "slurm" if args.launcher == "slurm" else "local"
+        failed = sweep.submit(steps, flag, cluster=cluster, echo=echo,
+                              folder=results_root() / "sweeps" / "submitit",
+                              timeout_min=args.timeout_min, gpus=args.gpus, cpus=args.cpus,
+                              partition=args.partition)  # fmt: skip
+        if cluster == "slurm":  # the jobs write the records; tables once they are done
+            print("when the jobs are done: python -m benchmark tables --profile "
+                  f"{args.profile}")  # fmt: skip
+            return 0
     build_all(tables, profile=args.profile)
     print(f"sweep: {len(steps)} steps, {failed} failed")
     return 1 if failed else 0
