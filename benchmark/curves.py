@@ -25,6 +25,21 @@ def _pyplot():
     return plt
 
 
+def save_image_grid(fig, axes, out: str) -> str:
+    """Finish a grid of image panels (no ticks, tight layout) and write it to ``out``."""
+    import os
+
+    plt = _pyplot()
+    for ax in axes.ravel():
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(str(out)) or ".", exist_ok=True)
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+    return str(out)
+
+
 def _epochs(curve: pd.DataFrame) -> pd.DataFrame:
     rows = curve[curve["epoch"].notna()].copy() if "epoch" in curve else curve.iloc[0:0]
     rows["x"] = range(1, len(rows) + 1)

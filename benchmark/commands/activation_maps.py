@@ -36,7 +36,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def draw(frames: list[dict], columns: list[tuple[str, object]], out: str) -> str:
     """Rows = frames: goal | view | one heat-map overlay per (title, (N, H, W) maps)."""
-    import os
 
     import matplotlib
 
@@ -56,14 +55,9 @@ def draw(frames: list[dict], columns: list[tuple[str, object]], out: str) -> str
             ax.imshow(frame["rgb"])
             ax.imshow(maps[r], cmap="jet", alpha=0.45, vmin=0.0, vmax=1.0)
             ax.set_title(title, fontsize=6)
-    for ax in axes.ravel():
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    from benchmark.curves import save_image_grid
+
+    return save_image_grid(fig, axes, out)
 
 
 def main(args: argparse.Namespace) -> int:

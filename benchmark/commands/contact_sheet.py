@@ -8,7 +8,6 @@ so a person can see what the agents see. Written to ``results/figures/``.
 from __future__ import annotations
 
 import argparse
-import os
 
 from benchmark.core.argtypes import at_least, new_file, resolution
 
@@ -64,14 +63,9 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
         axes[row, 0].set_title(f"{name}/{split}\n{info['scene_id']}", fontsize=6)
         env.close()
         pert.close()
-    for ax in axes.ravel():
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(out) or ".", exist_ok=True)
-    fig.savefig(out, dpi=130)
-    plt.close(fig)
-    return out
+    from benchmark.curves import save_image_grid
+
+    return save_image_grid(fig, axes, out)
 
 
 def main(args: argparse.Namespace) -> int:
