@@ -141,7 +141,8 @@ def build_table(
 ) -> tuple[pd.DataFrame, list[str]]:
     """The table as a frame (one row per Row) and one verdict line per claim."""
     # Values as printed in the paper (13.0 stays "13.0").
-    paper = pd.read_csv(paper_dir / table.paper_file, dtype={"value": str})
+    # all text, no NaN: rows the paper labels "N/A" (Table 4) or "1" (Table 5) are names
+    paper = pd.read_csv(paper_dir / table.paper_file, dtype=str, keep_default_na=False)
     out_rows, means = [], {}
     settings = paper["setting"].fillna("") if "setting" in paper else pd.Series("", paper.index)
     columns = {}

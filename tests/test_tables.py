@@ -170,3 +170,23 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
     mean, lo, hi = stats.iqm_ci([0.25, 0.5, 1.0])
     assert row["seeds"] == 3 and row["SR (ours)"] == stats.format_ci(mean, lo, hi, 100.0, 1)
     assert lo < mean < hi  # the spread across seeds, not the pooled episodes' interval
+
+
+def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
+    from benchmark.core.registry import load_builtins, resolve_agent
+    from benchmark.table_defs import TABLES
+
+    load_builtins()
+    assert len({t.name for t in TABLES}) == len(TABLES)
+    for table in TABLES:
+        paper = pd.read_csv(PAPER / table.paper_file, dtype=str, keep_default_na=False)
+        labels = [r.label for r in table.rows]
+        assert len(set(labels)) == len(labels), table.name
+        for row in table.rows:
+            if row.paper_method is not None:
+                assert row.paper_method in set(paper["method"]), (table.name, row.paper_method)
+            if row.agent:
+                resolve_agent(row.agent)  # a registered agent[:variant]
+        metrics = {f"{m} {s}".strip() for m, _ in table.metrics for s, _ in table.groups(None)}
+        for claim in table.claims:
+            assert {claim.better, claim.worse} <= set(labels) and claim.metric in metrics, claim
