@@ -6,6 +6,16 @@ Row labels of the paper's side match ``method`` in ``results/paper/<file>.csv``
 
 from __future__ import annotations
 
+from benchmark.ablation_tables import (
+    EARLY_FUSION,
+    FILM_MAPPING,
+    JOINT_MODELING,
+    MF_DEPTH,
+    SUPP_FILM_VS_ATTENTION,
+    SUPP_FUSION_LAYER,
+    SUPP_MAPPING_METHODS,
+    SUPP_SF_REPRESENTATION,
+)
 from benchmark.tables import Claim, Row, TableDef
 
 _SHUFFLED = tuple(
@@ -254,94 +264,113 @@ CROSS_DOMAIN = TableDef(
 )
 
 
-def _ablation(name: str, title: str, paper_file: str, rows, claims) -> TableDef:
-    """An ImageNav ablation table: ``rows`` = (our label, the paper's row, agent[:variant]),
-    ``claims`` = (text, better label, worse label) on SR; SR and SPL columns."""
-    return TableDef(
-        name=name,
-        title=f"{title} (paper: Gibson; ours: houses/val, the mini profile: rooms/val, easy goals)",
-        paper_file=paper_file,
-        profile_splits={"mini": ("rooms/val",)},
-        rows=tuple(Row(label, paper, _NAV, agent) for label, paper, agent in rows),
-        metrics=(("SR", "success"), ("SPL", "spl")),
-        claims=tuple(Claim(text, better, worse, "SR") for text, better, worse in claims),
+def _setting(
+    backbone: str, sensors: str, split: str, pretrain: str = "N/A", memory: str = "no"
+) -> str:
+    """A ``setting`` of the paper's Table 1 / supp. Table 7 CSVs."""
+    return (
+        f"backbone={backbone}; pretrain={pretrain}; sensors={sensors}; memory={memory}; "
+        f"split={split}"
     )
 
 
-FILM_MAPPING = _ablation(
-    "film_mapping", "Table 4: how the goal's activations become FiLM parameters",
-    "film_mapping.csv",
-    [("no mapping (late fusion)", "N/A", "baseline"),
-     ("semantic mapping", "Semantic Mapping", "mf:semantic"),
-     ("fine-grained (FG/HR) mapping", "FG/HR Mapping", "mf")],
-    [("fine-grained mapping beats semantic mapping", "fine-grained (FG/HR) mapping",
-      "semantic mapping"),
-     ("semantic mapping beats no mapping", "semantic mapping", "no mapping (late fusion)")],
-)  # fmt: skip
+_PAPER_ONLY = (  # Table 1's other methods: (method, setting), the paper's rows only
+    ("NTS", _setting("ResNet9", "RGBD+Pose", "A")),
+    ("Act-Neur-SLAM", _setting("ResNet9", "RGB+Pose", "A")),
+    ("SPTM", _setting("ResNet9", "RGB+Pose", "A")),
+    ("ZSON", _setting("ResNet50", "RGB", "A", "OSD")),
+    ("OVRL", _setting("ResNet50", "RGB", "A", "OSD")),
+    ("OVRL-V2", _setting("ViT-Base", "RGB", "A", "HGSP")),
+    ("Mem-Aug", _setting("ResNet18", "4 RGB", "A", memory="yes")),
+    ("VGM", _setting("ResNet18", "4 RGB", "A", memory="yes")),
+    ("OVRL (4 RGB)", _setting("ResNet50", "4 RGB", "A", "OSD")),
+    ("TSGM", _setting("ResNet18", "4 RGB", "A", memory="yes")),
+    ("NRNS (split B)", _setting("ResNet18", "RGBD", "B")),
+)
+_EF, _EF4, _EFB = (
+    "FGPrompt-EF (ResNet9, 1 camera)",
+    "FGPrompt-EF (ResNet9, 4 cameras)",
+    "FGPrompt-EF (ResNet9, split B)",
+)
+_OURS = "FGPrompt-EF (Ours)"
 
-MF_DEPTH = _ablation(
-    "mf_depth", "Table 5: how many ResNet stages FiLM modulates", "mf_depth.csv",
-    [("FiLM on stage 1", "1", "mf"), ("FiLM on stages 1-2", "2", "mf:depth2"),
-     ("FiLM on all 4 stages", "4", "mf:depth4")],
-    [("FiLM on stage 1 beats all 4 stages", "FiLM on stage 1", "FiLM on all 4 stages"),
-     ("FiLM on stages 1-2 beats all 4 stages", "FiLM on stages 1-2", "FiLM on all 4 stages")],
-)  # fmt: skip
+SOTA_GIBSON = TableDef(
+    name="sota_gibson",
+    title=(
+        "Table 1: against other ImageNav methods (the paper's rows are theirs; ours on the "
+        "analog splits: houses/val for split A and its second sampler houses/val-b for "
+        "split B; the mini profile: rooms/val and rooms/val-b, easy goals)"
+    ),
+    paper_file="sota_gibson.csv",
+    profile_splits={"mini": ("rooms/val",)},
+    rows=(
+        *(
+            Row(f"{m} (the paper's row)", m.split(" (")[0], "", "", paper_setting=st)
+            for m, st in _PAPER_ONLY
+        ),
+        Row(_BLIND, None, _NAV, "blind"),
+        Row("ZER-style late fusion (ours: baseline)", "ZER", _NAV, "baseline"),
+        Row("FGPrompt-MF (ResNet9, 1 camera)", "FGPrompt-MF (Ours)", _NAV, "mf"),
+        Row(_EF, _OURS, _NAV, "ef", paper_setting=_setting("ResNet9", "RGB", "A")),
+        Row(
+            "FGPrompt-EF (ResNet50, 1 camera)",
+            _OURS,
+            _NAV,
+            "ef:r50",
+            paper_setting=_setting("ResNet50", "RGB", "A"),
+        ),
+        Row(_EF4, _OURS, "imagenav-pano", "ef", paper_setting=_setting("ResNet9", "4 RGB", "A")),
+        Row(_EFB, _OURS, _NAV, "ef", paper_setting=_setting("ResNet9", "RGB", "B"), split_b=True),
+    ),
+    metrics=(("SR", "success"), ("SPL", "spl")),
+    claims=(
+        Claim(
+            "EF beats ZER-style late fusion (SR)",
+            _EF,
+            "ZER-style late fusion (ours: baseline)",
+            "SR",
+        ),
+        Claim("EF with 4 cameras beats EF with 1 (SR)", _EF4, _EF, "SR"),
+        Claim(
+            "EF with ResNet50 beats EF with ResNet9 (SR)",
+            "FGPrompt-EF (ResNet50, 1 camera)",
+            _EF,
+            "SR",
+        ),
+        Claim("control: EF beats the blind agent (SR)", _EF, _BLIND, "SR"),
+    ),
+)
 
-EARLY_FUSION = _ablation(
-    "early_fusion", "Table 6: how early fusion joins goal and observation", "early_fusion.csv",
-    [("3D stack", "3D stack", "ef:stack3d"), ("edge concat", "Edge concat", "ef:edge"),
-     ("channel concat (FGPrompt-EF)", "Channel concat", "ef")],
-    [("channel concat beats edge concat", "channel concat (FGPrompt-EF)", "edge concat"),
-     ("edge concat beats the 3D stack", "edge concat", "3D stack")],
-)  # fmt: skip
+SUPP_MEMORY_BASED = TableDef(
+    name="supp_memory_based",
+    title=(
+        "Supp. Table 7: memoryless EF with 4 cameras against memory-based methods on "
+        "split B (the paper's rows are theirs; ours: houses/val-b, the mini profile: "
+        "rooms/val-b)"
+    ),
+    paper_file="supp_memory_based.csv",
+    profile_splits={"mini": ("rooms/val",)},
+    rows=(
+        Row("VGM (the paper's row)", "VGM", "", ""),
+        Row("TSGM (the paper's row)", "TSGM", "", ""),
+        Row(_EFB, None, _NAV, "ef", split_b=True),
+        Row(
+            "FGPrompt-EF (ResNet9, 4 cameras, split B)", _OURS, "imagenav-pano", "ef", split_b=True
+        ),
+    ),
+    metrics=(("SR", "success"), ("SPL", "spl")),
+    claims=(
+        Claim(
+            "EF with 4 cameras beats EF with 1 on split B (SR)",
+            "FGPrompt-EF (ResNet9, 4 cameras, split B)",
+            _EFB,
+            "SR",
+        ),
+    ),
+)
 
-JOINT_MODELING = _ablation(
-    "joint_modeling", "Table 7: separate, tied and joint modelling of goal and observation",
-    "joint_modeling.csv",
-    [("separate encoders (late fusion)", "Separate modeling", "baseline"),
-     ("tied encoder", "Tied modeling", "tied"),
-     ("joint modelling (FGPrompt-EF)", "Joint modeling", "ef")],
-    [("joint modelling beats the tied encoder", "joint modelling (FGPrompt-EF)",
-      "tied encoder"),
-     ("joint modelling beats separate encoders", "joint modelling (FGPrompt-EF)",
-      "separate encoders (late fusion)")],
-)  # fmt: skip
 
-SUPP_SF_REPRESENTATION = _ablation(
-    "supp_sf_representation", "Supp. Table 2: how skip fusion represents its matches",
-    "supp_sf_representation.csv",
-    [("match positions", "Position", "sf"), ("match descriptors", "Descriptors", "sf:descriptors"),
-     ("descriptors and positions", "Descriptors + Position", "sf:both")],
-    [("positions beat descriptors", "match positions", "match descriptors"),
-     ("positions beat descriptors and positions", "match positions",
-      "descriptors and positions")],
-)  # fmt: skip
-
-SUPP_FUSION_LAYER = _ablation(
-    "supp_fusion_layer", "Supp. Table 3: which single stage FiLM modulates",
-    "supp_fusion_layer.csv",
-    [("FiLM at stage 1", "1", "mf"), ("FiLM at stage 2", "2", "mf:layer2"),
-     ("FiLM at stage 3", "3", "mf:layer3"), ("FiLM at stage 4", "4", "mf:layer4")],
-    [(f"stage 1 beats stage {k}", "FiLM at stage 1", f"FiLM at stage {k}") for k in (2, 3, 4)],
-)  # fmt: skip
-
-SUPP_MAPPING_METHODS = _ablation(
-    "supp_mapping_methods", "Supp. Table 4: semantic mapping variants against FG/HR mapping",
-    "supp_mapping_methods.csv",
-    [("FG/HR mapping", "FG/HR", "mf"), ("semantic, each layer", "Semantic (each layer)",
-      "mf:semantic"), ("semantic, last layer", "Semantic (last layer)", "mf:semantic-last")],
-    [("FG/HR beats semantic mapping of each layer", "FG/HR mapping", "semantic, each layer"),
-     ("FG/HR beats semantic mapping of the last layer", "FG/HR mapping",
-      "semantic, last layer")],
-)  # fmt: skip
-
-SUPP_FILM_VS_ATTENTION = _ablation(
-    "supp_film_vs_attention", "Supp. Table 5: FiLM against self-attention as the mid fusion",
-    "supp_film_vs_attention.csv",
-    [("self-attention", "Self-attention", "mf:attention"), ("FiLM (FGPrompt-MF)", "Ours", "mf")],
-    [("FiLM beats self-attention", "FiLM (FGPrompt-MF)", "self-attention")],
-)  # fmt: skip
-
-TABLES = (FUSION, REARRANGEMENT, CAMERA_PERTURBED, CROSS_DOMAIN, FILM_MAPPING, MF_DEPTH,
-          EARLY_FUSION, JOINT_MODELING, SUPP_SF_REPRESENTATION, SUPP_FUSION_LAYER,
-          SUPP_MAPPING_METHODS, SUPP_FILM_VS_ATTENTION)  # fmt: skip
+TABLES = (SOTA_GIBSON, SUPP_MEMORY_BASED, FUSION, REARRANGEMENT, CAMERA_PERTURBED,
+          CROSS_DOMAIN, FILM_MAPPING, MF_DEPTH, EARLY_FUSION, JOINT_MODELING,
+          SUPP_SF_REPRESENTATION, SUPP_FUSION_LAYER, SUPP_MAPPING_METHODS,
+          SUPP_FILM_VS_ATTENTION)  # fmt: skip

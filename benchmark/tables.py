@@ -37,6 +37,18 @@ class Row:
     trained_on: str = ""
     """The task the agent was trained on when it is evaluated on ``task`` without
     retraining (an evaluation record of ``benchmark eval``); ``""``: trained on ``task``."""
+    paper_setting: str | None = None
+    """The paper's ``setting`` of this row where its method has several (Table 1: EF with
+    ResNet9 or ResNet50, 1 or 4 cameras, split A or B); None: the method's first row."""
+    split_b: bool = False
+    """Read the table's splits' second episode sampler (``val`` -> ``val-b``, the paper's
+    split B) instead of the splits themselves."""
+
+    def splits(self, table: TableDef, profile: str | None) -> tuple[str, ...]:
+        """The 'dataset/split's this row reads under ``profile``."""
+        splits = table.splits_for(profile)
+        return tuple(f"{s}-b" if s.endswith("/val") else s for s in splits) if self.split_b \
+            else splits  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -148,7 +160,7 @@ def build_table(
     columns = {}
     for row in table.rows:
         out = {"method": row.label}
-        sel = _select(episodes, row, table.splits_for(profile), profile)
+        sel = _select(episodes, row, row.splits(table, profile), profile)
         seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
         out["seeds"] = len(seeds)
         for setting, splits in table.groups(profile):
@@ -158,7 +170,9 @@ def build_table(
                 columns[key] = column
                 scale = table.scale.get(column, 100.0)
                 p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)
-                          & ((settings == setting) if setting else True)]  # fmt: skip
+                          & ((settings == setting) if setting else True)
+                          & ((settings == row.paper_setting) if row.paper_setting is not None
+                             else True)]  # fmt: skip
                 out[f"{key} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
                 if not row.agent:  # another method's row: the paper's numbers only
                     out[f"{key} (ours)"] = "-"
@@ -277,7 +291,7 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     source = row.trained_on or row.task
     run = ("run", "--task", source, "--agent", agent, "--profile", prof)
     own = () if row.trained_on else _evaluated_splits(prof, source)
-    missing = [split for split in table.splits_for(profile) if split not in own]
+    missing = [split for split in row.splits(table, profile) if split not in own]
     if not missing:  # the run's own evaluation covers the row's splits
         return [run]
     trainer = _profile_trainer(prof, source) if spec.trainable else "none"
@@ -285,7 +299,7 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     evaluate = ("eval", "--run", run_id)
     if row.trained_on:
         evaluate += ("--task", row.task)
-    if table.settings:
+    if table.settings or row.split_b:
         evaluate += ("--set", "eval.splits=" + ",".join(missing))
     return [run, evaluate]
 
@@ -361,7 +375,7 @@ def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profil
     for row in table.rows:
         if row.control:  # the same run as its agent's row
             continue
-        sel = _select(episodes, row, table.splits_for(profile), profile)
+        sel = _select(episodes, row, row.splits(table, profile), profile)
         if len(sel):
             first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
             run_dir = Path(first["run_dir"])
