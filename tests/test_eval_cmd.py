@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import gymnasium
 import pandas as pd
@@ -24,12 +25,32 @@ class WideToyEnv(ToyGoalEnv):
         self.action_space = spaces.Discrete(5)
 
 
+RUN = "toy__ef__bc__smoke__seed0"
+
+
+@pytest.fixture(scope="module")
+def _trained_once(tmp_path_factory):
+    """One toy EF run trained for the whole module (each test gets a copy of it)."""
+    from benchmark.cli import main
+    from benchmark.core.registry import load_builtins
+    from tests.toy_tasks import register_toy
+
+    root = tmp_path_factory.mktemp("trained")
+    load_builtins()
+    register_toy()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FGBENCH_DATA", str(root / "data"))
+        mp.setenv("FGBENCH_RESULTS", str(root / "results"))
+        assert main(["run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY]) == 0
+    TASKS._specs.pop("toy", None)
+    return root / "results" / "runs" / RUN
+
+
 @pytest.fixture
-def trained(toy_task, cli, results_dir, tmp_path, monkeypatch):
+def trained(_trained_once, toy_task, results_dir, tmp_path, monkeypatch):
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    code, _, err = cli("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY)
-    assert code == 0, err
-    return results_dir / "runs" / "toy__ef__bc__smoke__seed0"
+    shutil.copytree(_trained_once, results_dir / "runs" / RUN)
+    return results_dir / "runs" / RUN
 
 
 def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir):
