@@ -38,7 +38,19 @@ class Step:
 
     @property
     def recorded(self) -> bool:
-        return (self.record / "summary.json").exists()
+        """The record is finished, and (an evaluation) its run was not retrained since."""
+        if not (self.record / "summary.json").exists():
+            return False
+        if self.argv[0] != "eval":
+            return True
+        from benchmark.tables import _stale
+
+        try:
+            source = json.loads((self.record / "source.json").read_text())
+        except (OSError, ValueError):
+            return False
+        runs = self.record.parent.parent / "runs"
+        return isinstance(source, dict) and _stale(source, runs) is None
 
     def command(self) -> str:
         return "python -m benchmark " + " ".join(self.argv)
@@ -54,9 +66,8 @@ def _with_seed(cmd: tuple[str, ...], seed: int) -> tuple[str, ...]:
 def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     from benchmark.commands.eval_cmd import record_name
     from benchmark.core import config as config_mod
-    from benchmark.core.registry import default_trainer, resolve_agent
+    from benchmark.core.registry import PROFILES, TASKS, default_trainer, resolve_agent
     from benchmark.core.runs import run_id
-    from benchmark.tables import _evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
     if cmd[0] == "run":
@@ -64,14 +75,19 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
         trainer = default_trainer(profile, args["--task"]) if spec.trainable else "none"
         cfg = config_mod.RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer,
                                    profile=profile, seed=int(args.get("--seed", 0)))  # fmt: skip
+        pool = "learned" if spec.trainable else "reference"  # blind takes seconds, EF minutes
         return Step(cmd, root / "runs" / run_id(cfg), f"run {args['--task']} {args['--agent']}",
-                    f"run {args['--task']}")  # fmt: skip
+                    f"run {args['--task']} {pool}")  # fmt: skip
     source = args["--run"]
     src_task = source.split("__")[0]
     task = args.get("--task", src_task)
     sets = args.get("--set", "")
-    splits = (sets.partition("=")[2].split(",") if sets.startswith("eval.splits=")
-              else list(_evaluated_splits(profile, src_task)))  # fmt: skip
+    if sets.startswith("eval.splits="):
+        splits = sets.partition("=")[2].split(",")
+    else:  # the source run's eval.splits carry over; none set: the target task's own
+        resolved = PROFILES.get(profile).resolved(src_task).get("eval.splits")
+        splits = list(resolved) if resolved else [f"{d}/{s}" for d, s in
+                                                  TASKS.get(task).eval_splits]  # fmt: skip
     cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
     name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
     kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"
@@ -161,8 +177,12 @@ def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_
     evaluations (on SLURM the second waits for the first: ``--dependency=afterany``; on
     submitit's local executor, for testing, this waits for the runs). Returns the number of
     failed jobs where it waited for them (local), else 0."""
-    import submitit
+    try:
+        import submitit
+    except ImportError:
+        from benchmark.core.errors import UsageError
 
+        raise UsageError("--launcher needs submitit: pip install submitit") from None
     todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
     extra = [flag] if flag else []
     runs = [[*s.argv, *extra] for s in todo if s.argv[0] == "run"]
@@ -174,7 +194,7 @@ def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_
         executor.update_parameters(slurm_partition=partition)
     failed, jobs = 0, []
     if runs:
-        jobs = executor.map_array(run_step, runs)
+        jobs = _map(executor, runs, cluster)
         echo(f"submitted {len(jobs)} runs as job array {jobs[0].job_id.split('_')[0]} "
              f"(logs in {folder})")  # fmt: skip
     if evals:
@@ -182,12 +202,36 @@ def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_
             executor.update_parameters(slurm_additional_parameters={
                 "dependency": f"afterany:{jobs[0].job_id.split('_')[0]}"})  # fmt: skip
         elif jobs:
-            failed += sum(job.result() != 0 for job in jobs)
+            failed += _failures(jobs)
             jobs = []
-        more = executor.map_array(run_step, evals)
+        more = _map(executor, evals, cluster)
         echo(f"submitted {len(more)} evaluations as job array {more[0].job_id.split('_')[0]}"
              + (" (after the runs)" if cluster == "slurm" and runs else ""))  # fmt: skip
         jobs += more
     if cluster != "slurm":
-        failed += sum(job.result() != 0 for job in jobs)
+        failed += _failures(jobs)
+    return failed
+
+
+def _map(executor, argvs: list[list[str]], cluster: str) -> list:
+    from benchmark.core.errors import UsageError
+
+    try:
+        return executor.map_array(run_step, argvs)
+    except FileNotFoundError as err:  # no sbatch here
+        raise UsageError(f"cannot submit to {cluster}: {err.filename or err} not found; "
+                         "--launcher slurm runs on a SLURM login node") from None  # fmt: skip
+    except Exception as err:  # noqa: BLE001 - submitit's FailedJobError, sbatch's refusals
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise UsageError(f"submission to {cluster} failed: {first}") from None
+
+
+def _failures(jobs: list) -> int:
+    """Jobs that exited non-zero, crashed or timed out (waited for)."""
+    failed = 0
+    for job in jobs:
+        try:
+            failed += job.result() != 0
+        except Exception:  # noqa: BLE001 - a crashed or timed-out job is a failed step
+            failed += 1
     return failed

@@ -242,3 +242,29 @@ def test_cosine_schedule_falls_from_lr_to_zero_and_is_applied_per_update(
     for fit in (session_lrs[:restart], session_lrs[restart:]):
         assert fit[0] == pytest.approx(cfg.il.lr) and fit[-1] < 0.5 * cfg.il.lr
         assert fit == sorted(fit, reverse=True)
+
+
+def test_shared_demos_wait_for_the_process_recording_them(toy, tmp_path, capsys):
+    """Runs that share demos (a sweep's parallel jobs) take turns on an OS lock: one that
+    finds the lock held waits, then loads the finished recording instead of deleting it."""
+    import fcntl
+    import threading
+
+    from baselines.trainers.common import recorded
+
+    cfg, root = toy_cfg(), tmp_path / "demos" / "key"
+    root.parent.mkdir(parents=True)
+    out: list = []
+    with open(root.parent / ".key.lock", "a+") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        worker = threading.Thread(target=lambda: out.append(recorded(cfg, root, 3, "demos",
+                                                                     progress=False)))  # fmt: skip
+        worker.start()
+        worker.join(timeout=2.0)
+        assert worker.is_alive() and not root.exists()  # waiting, nothing written yet
+    worker.join(timeout=120)
+    assert not worker.is_alive() and len(out[0].starts) == 3
+    assert "waiting for another process recording key" in capsys.readouterr().out
+    mtime = (root / "complete.json").stat().st_mtime_ns
+    assert len(recorded(cfg, root, 3, "demos", progress=False).starts) == 3  # loaded, kept
+    assert (root / "complete.json").stat().st_mtime_ns == mtime

@@ -79,6 +79,10 @@ def test_iqm_ci_resamples_runs_within_each_task():
     mean, lo, hi = stats.iqm_ci(runs, reps=500)
     assert mean == pytest.approx(stats.iqm(runs)) and lo <= mean <= hi
     assert stats.iqm_ci(runs, reps=500) == (mean, lo, hi)  # seeded
+    # runs are resampled within each task, not as whole rows: rows (0, 1) and (1, 0) have
+    # the same mean, so resampling rows would give a zero-width interval
+    _, lo2, hi2 = stats.iqm_ci(np.array([[0.0, 1.0], [1.0, 0.0]]), reps=500)
+    assert lo2 < 0.5 < hi2
     same = stats.iqm_ci(np.full((3, 1), 0.4), reps=200)
     assert same == pytest.approx((0.4, 0.4, 0.4))  # no spread across runs, no interval
     assert all(np.isnan(stats.iqm_ci(np.zeros((0, 1)))))

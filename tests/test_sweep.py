@@ -26,8 +26,10 @@ def test_plan_has_every_seed_runs_first_and_knows_what_is_recorded(results_dir):
                                           "imagenav__ef__dagger__mini__seed2"]  # fmt: skip
     assert all(s.record.parent.name == "evals" for s in evals)
     seconds, unknown = sweep.estimate(steps)
-    # the other imagenav runs borrow the recorded run's 0.1 s; evaluations were never timed
-    assert seconds > 0 and unknown == len([s for s in steps if s.argv[0] == "eval"])
+    # the other learned imagenav runs borrow the recorded run's 0.1 s; the blind agent's
+    # runs (a reference agent: seconds, not minutes) and the evaluations were never timed
+    never = [s for s in steps if s.argv[0] == "eval" or "blind" in s.argv]
+    assert seconds > 0 and unknown == len(never)
     text = sweep.describe(steps)
     assert text.startswith(f"sweep: {len(steps)} steps") and "1 recorded" in text
 

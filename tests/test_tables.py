@@ -185,6 +185,9 @@ def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
         for row in table.rows:
             if row.paper_method is not None:
                 assert row.paper_method in set(paper["method"]), (table.name, row.paper_method)
+            if row.paper_setting is not None:
+                mine = paper[paper["method"] == row.paper_method]
+                assert row.paper_setting in set(mine["setting"]), (table.name, row.label)
             if row.agent:
                 resolve_agent(row.agent)  # a registered agent[:variant]
         metrics = {f"{m} {s}".strip() for m, _ in table.metrics for s, _ in table.groups(None)}

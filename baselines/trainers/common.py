@@ -10,6 +10,7 @@ an interrupted recording is redone, never half-read.
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import hashlib
 import json
@@ -63,14 +64,23 @@ def recorded(
 ) -> demo_io.DemoTensors:
     """The dataset at ``root``, recorded first (``imitation.record``) unless a finished
     recording is there (``complete.json``, written last); an interrupted one is redone.
-    The recording's stats go into ``run``'s curve, if given."""
-    if not (root / "complete.json").exists():
-        if root.exists():
-            shutil.rmtree(root)  # an interrupted recording: redo it
-        stats = imitation.record(cfg, root, episodes, tag=tag, progress=progress, **kwargs)
-        atomic_write_json(root / "complete.json", stats)
-        if run is not None:
-            run.append_curve({"stage": f"record-{tag}", **stats})
+    The recording's stats go into ``run``'s curve, if given. Runs that share the demos
+    (every agent of a sweep's jobs) take turns on an OS lock beside ``root``: one records,
+    the others wait and load what it recorded, none deletes a recording in progress."""
+    root.parent.mkdir(parents=True, exist_ok=True)
+    with open(root.parent / f".{root.name}.lock", "a+") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"waiting for another process recording {root.name}", flush=True)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (root / "complete.json").exists():
+            if root.exists():
+                shutil.rmtree(root)  # an interrupted recording: redo it
+            stats = imitation.record(cfg, root, episodes, tag=tag, progress=progress, **kwargs)
+            atomic_write_json(root / "complete.json", stats)
+            if run is not None:
+                run.append_curve({"stage": f"record-{tag}", **stats})
     return demo_io.load(root, f"fgbench/{cfg.task}-{tag}")
 
 
