@@ -187,7 +187,12 @@ def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_
     extra = [flag] if flag else []
     runs = [[*s.argv, *extra] for s in todo if s.argv[0] == "run"]
     evals = [[*s.argv, *extra] for s in todo if s.argv[0] == "eval"]
-    executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
+    try:
+        executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
+    except RuntimeError as err:  # e.g. 'Could not detect "srun"': not a SLURM node
+        from benchmark.core.errors import UsageError
+
+        raise UsageError(f"submission to {cluster} failed: {err}") from None
     executor.update_parameters(timeout_min=timeout_min, gpus_per_node=gpus, cpus_per_task=cpus,
                                nodes=1, tasks_per_node=1, name="fgbench-sweep")  # fmt: skip
     if partition:

@@ -111,3 +111,28 @@ def test_slurm_submission_scripts_are_job_arrays_with_the_dependency(tmp_path, m
     assert "--gpus-per-node=1" in runs and "--cpus-per-task=8" in runs
     assert "--dependency=afterany:4242" in evals and "--partition=gpu" in evals
     assert "after the runs" in lines[1]
+
+
+def test_no_slurm_here_is_one_line(tmp_path, monkeypatch):
+    pytest.importorskip("submitit")
+    from benchmark.core.errors import UsageError
+
+    monkeypatch.setenv("PATH", str(tmp_path))  # neither srun nor sbatch
+    with pytest.raises(UsageError, match=r"submission to slurm failed|not found"):
+        sweep.submit(_steps(tmp_path), "", cluster="slurm", folder=tmp_path / "jobs",
+                     timeout_min=5, gpus=0, cpus=1, partition=None,
+                     echo=lambda _: None)  # fmt: skip
+
+
+def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
+    fake_run("ef", [1.0])
+    steps = sweep.plan((CAMERA_PERTURBED,), "mini")
+    step = next(s for s in steps if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2])
+    step.record.mkdir(parents=True)
+    (step.record / "summary.json").write_text("{}")
+    run_dir = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0"
+    started = json.loads((run_dir / "meta.json").read_text())["started"]
+    (step.record / "source.json").write_text(json.dumps({"run": run_dir.name, "started": started}))
+    assert step.recorded
+    (step.record / "source.json").write_text(json.dumps({"run": run_dir.name, "started": "x"}))
+    assert not step.recorded  # the run was retrained after this evaluation
