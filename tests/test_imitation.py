@@ -266,5 +266,9 @@ def test_shared_demos_wait_for_the_process_recording_them(toy, tmp_path, capsys)
     assert not worker.is_alive() and len(out[0].starts) == 3
     assert "waiting for another process recording key" in capsys.readouterr().out
     mtime = (root / "complete.json").stat().st_mtime_ns
+    (root.parent / ".key.lock").unlink()
     assert len(recorded(cfg, root, 3, "demos", progress=False).starts) == 3  # loaded, kept
     assert (root / "complete.json").stat().st_mtime_ns == mtime
+    assert not (root.parent / ".key.lock").exists()  # a finished recording needs no lock
+    recorded(cfg, root, 3, "demos", progress=False, redo=True)  # demos --overwrite
+    assert (root / "complete.json").stat().st_mtime_ns != mtime

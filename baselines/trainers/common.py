@@ -60,13 +60,17 @@ def recorded(
     *,
     run: Any = None,
     progress: bool = True,
+    redo: bool = False,
     **kwargs: Any,
 ) -> demo_io.DemoTensors:
     """The dataset at ``root``, recorded first (``imitation.record``) unless a finished
     recording is there (``complete.json``, written last); an interrupted one is redone.
     The recording's stats go into ``run``'s curve, if given. Runs that share the demos
     (every agent of a sweep's jobs) take turns on an OS lock beside ``root``: one records,
-    the others wait and load what it recorded, none deletes a recording in progress."""
+    the others wait and load what it recorded, none deletes a recording in progress;
+    ``redo`` replaces a finished one (under the lock)."""
+    if (root / "complete.json").exists() and not redo:  # finished: no lock (read-only data)
+        return demo_io.load(root, f"fgbench/{cfg.task}-{tag}")
     root.parent.mkdir(parents=True, exist_ok=True)
     with open(root.parent / f".{root.name}.lock", "a+") as lock:
         try:
@@ -74,6 +78,8 @@ def recorded(
         except BlockingIOError:
             print(f"waiting for another process recording {root.name}", flush=True)
             fcntl.flock(lock, fcntl.LOCK_EX)
+        if redo and root.exists():  # benchmark demos --overwrite: under the lock
+            shutil.rmtree(root)
         if not (root / "complete.json").exists():
             if root.exists():
                 shutil.rmtree(root)  # an interrupted recording: redo it

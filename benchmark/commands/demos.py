@@ -45,13 +45,9 @@ def main(args: argparse.Namespace) -> int:
     graphics.require(task.renderer)
     from baselines.trainers.common import recorded
 
-    if out.exists():
-        import shutil
-
-        shutil.rmtree(out)
     start = time.perf_counter()
     data = recorded(cfg, out, args.episodes, "demos", noise=cfg.il.demo_noise,
-                    progress=not args.no_progress)  # fmt: skip
+                    progress=not args.no_progress, redo=args.overwrite)  # fmt: skip
     stats = json.loads((out / "complete.json").read_text())
     print(
         f"wrote {stats['episodes']} episodes / {stats['frames']} frames to {out} in "
