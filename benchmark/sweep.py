@@ -66,8 +66,9 @@ def _with_seed(cmd: tuple[str, ...], seed: int) -> tuple[str, ...]:
 def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     from benchmark.commands.eval_cmd import record_name
     from benchmark.core import config as config_mod
-    from benchmark.core.registry import PROFILES, TASKS, default_trainer, resolve_agent
+    from benchmark.core.registry import default_trainer, resolve_agent
     from benchmark.core.runs import run_id
+    from benchmark.tables import evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
     if cmd[0] == "run":
@@ -82,12 +83,8 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     src_task = source.split("__")[0]
     task = args.get("--task", src_task)
     sets = args.get("--set", "")
-    if sets.startswith("eval.splits="):
-        splits = sets.partition("=")[2].split(",")
-    else:  # the source run's eval.splits carry over; none set: the target task's own
-        resolved = PROFILES.get(profile).resolved(src_task).get("eval.splits")
-        splits = list(resolved) if resolved else [f"{d}/{s}" for d, s in
-                                                  TASKS.get(task).eval_splits]  # fmt: skip
+    splits = (sets.partition("=")[2].split(",") if sets.startswith("eval.splits=")
+              else list(evaluated_splits(profile, src_task, task)))  # fmt: skip
     cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
     name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
     kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"

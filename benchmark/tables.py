@@ -290,13 +290,16 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     prof = profile or "paper"
     source = row.trained_on or row.task
     run = ("run", "--task", source, "--agent", agent, "--profile", prof)
-    own = () if row.trained_on else _evaluated_splits(prof, source)
+    own = () if row.trained_on else evaluated_splits(prof, source)
     missing = [split for split in row.splits(table, profile) if split not in own]
     if not missing:  # the run's own evaluation covers the row's splits
         return [run]
+    from benchmark.core.config import RunConfig
+    from benchmark.core.runs import run_id
+
     trainer = _profile_trainer(prof, source) if spec.trainable else "none"
-    run_id = f"{source}__{agent.replace(':', '-')}__{trainer}__{prof}__seed0"
-    evaluate = ("eval", "--run", run_id)
+    cfg = RunConfig(task=source, agent=agent, trainer=trainer or "none", profile=prof)
+    evaluate = ("eval", "--run", run_id(cfg))
     if row.trained_on:
         evaluate += ("--task", row.task)
     if table.settings or row.split_b:
@@ -326,15 +329,18 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
     return out
 
 
-def _evaluated_splits(profile: str, task: str) -> tuple[str, ...]:
-    """The 'dataset/split's a run of ``task`` under ``profile`` evaluates on."""
+def evaluated_splits(profile: str, task: str, target: str | None = None) -> tuple[str, ...]:
+    """The 'dataset/split's a run of ``task`` under ``profile`` evaluates on ``target``
+    (default: ``task``): the profile's ``eval.splits`` for ``task`` (which carry over to
+    ``benchmark eval``), else ``target``'s own evaluation splits."""
     from benchmark.core.registry import PROFILES, TASKS, load_builtins
 
     load_builtins()
-    if profile not in PROFILES.names() or task not in TASKS.names():
+    target = target or task
+    if profile not in PROFILES.names() or target not in TASKS.names():
         return ()
     splits = PROFILES.get(profile).resolved(task).get("eval.splits")
-    return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(task).eval_splits)
+    return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(target).eval_splits)
 
 
 def build_all(

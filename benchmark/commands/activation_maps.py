@@ -65,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
 
     from baselines.policy_agent import load_agent
     from benchmark.activation_maps import activation_maps, fusion_layer, held_out_frames
-    from benchmark.commands.eval_cmd import _stored_config, source_run
+    from benchmark.commands.eval_cmd import source_run, stored_config
     from benchmark.core import graphics
     from benchmark.core.registry import TASKS, load_builtins, resolve_agent
     from benchmark.core.runs import results_root
@@ -74,7 +74,7 @@ def main(args: argparse.Namespace) -> int:
     runs = []
     for text in args.runs:
         path = source_run(text)
-        cfg = _stored_config(path)
+        cfg = stored_config(path)
         if not resolve_agent(cfg.agent)[0].trainable or not (path / "checkpoint.pt").exists():
             raise UsageError(f"run {path.name} has no checkpoint.pt to draw (a trained EF or "
                              "MF run of this machine is needed; checkpoints are not "

@@ -94,7 +94,7 @@ def _read_json(path: Path) -> dict:
                          "with --overwrite") from None  # fmt: skip
 
 
-def _stored_config(path: Path) -> config_mod.RunConfig:
+def stored_config(path: Path) -> config_mod.RunConfig:
     try:
         return config_mod.from_dict(json.loads((path / "config.json").read_text()))
     except (OSError, ValueError, KeyError, TypeError, UsageError) as err:
@@ -139,27 +139,22 @@ def covered(path: Path, task: str, src_task: str, evals: Path, name: str) -> set
     """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
     record (if ``task`` is its task) and its other finished evaluation records. A new
     record may not repeat them (the tables would count those episodes twice)."""
+    summaries = [path / "summary.json"] if task == src_task else []
+    prefix = f"{path.name}__on__{task}__"
+    summaries += [p for p in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir()
+                  and p.parent.name != name]  # fmt: skip
     out: set[str] = set()
-    if task == src_task:
-        for agg in _read_json(path / "summary.json").get("aggregates", []):
+    for summary in summaries:
+        for agg in _read_json(summary).get("aggregates", []):
             if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
                 out.add(f"{agg['dataset']}/{agg['split']}")
-    prefix = f"{path.name}__on__{task}__"
-    for other in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir() else []:
-        if other.parent.name != name:
-            summary = _read_json(other)
-            for agg in summary.get("aggregates", []):
-                if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
-                    out.add(f"{agg['dataset']}/{agg['split']}")
     return out
 
 
 def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
-    from benchmark.core.runs import source_started
-
     meta = _read_json(path / "meta.json") if (path / "meta.json").exists() else {}
-    sessions = meta.get("sessions") or [{}]
-    return {"run": path.name, "task": src.task, "started": source_started(path),
+    sessions = meta.get("sessions") or [{}]  # "started": what runs.source_started reads
+    return {"run": path.name, "task": src.task, "started": meta.get("started"),
             "commit": sessions[-1].get("commit") if isinstance(sessions[-1], dict) else None,
             "checkpoint_sha256": checkpoint_sha256(path / "checkpoint.pt") if trainable
             else None}  # fmt: skip
@@ -184,7 +179,7 @@ def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | No
 def main(args: argparse.Namespace) -> int:
     load_builtins()
     path = source_run(args.run)
-    src = _stored_config(path)
+    src = stored_config(path)
     spec, _ = resolve_agent(src.agent)
     target = args.task or src.task
     task = TASKS.get(target)
