@@ -85,10 +85,18 @@ PROFILES.register(
             }
         ),
         trainers=MappingProxyType(
-            {t: "dagger" for t in ("imagenav", "imagenav-pano", "imagenav-perturbed")}
+            {
+                t: "dagger"
+                for t in ("imagenav", "imagenav-pano", "imagenav-perturbed", "instance-imagenav")
+            }
         ),
         task_overrides=MappingProxyType(
             {
+                # Instance ImageNav needs multi-room houses (a same-category distractor in
+                # another room; tasks/instance_episodes.py): no `rooms` rung.
+                "instance-imagenav": MappingProxyType(
+                    {"env.train_dataset": "houses", "eval.splits": ("houses/val",)}
+                ),
                 # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
                 # 128x128. The navigation recipe, adapted (README, "The `mini` protocol"):
                 # a feedforward policy on ~10k DART-noised oracle decisions (15% a random
@@ -113,7 +121,7 @@ PROFILES.register(
                         "eval.episodes_per_difficulty": 34,
                         "eval.deterministic": True,
                     }
-                )
+                ),
             }
         ),
     )

@@ -14,7 +14,12 @@ import gymnasium
 from benchmark.core.registry import register_task
 
 _NAV_ENV = "tasks.configs:NavEnvConfig"
-_NAV_SPLITS = (("houses", "val"), ("houses-large", "val"), ("houses-novel", "val"))
+_NAV_SPLITS = (
+    ("houses", "val"),
+    ("houses-large", "val"),
+    ("houses-novel", "val"),
+    ("houses-pybullet", "val"),
+)
 
 _TASKS = (
     dict(
@@ -40,6 +45,16 @@ _TASKS = (
         gym_id="fgbench/ImageNavPerturbed-v0",
         entry_point="tasks.imagenav:ImageNavPerturbedEnv",
         description="ImageNav, perturbed goal camera: height U(0.8,1.5) m, pitch +-5, HFOV 60-120",
+        renderer="egl",
+        eval_splits=(("houses", "val"),),
+        env_config=_NAV_ENV,
+    ),
+    dict(
+        name="instance-imagenav",
+        gym_id="fgbench/InstanceImageNav-v0",
+        entry_point="tasks.instance_imagenav:InstanceImageNavEnv",
+        description="instance ImageNav: reach the object instance in the goal image "
+        "(same-category distractors; goal camera height 0.8-1.5 m, pitch +-5, HFOV 60-120)",
         renderer="egl",
         eval_splits=(("houses", "val"),),
         env_config=_NAV_ENV,

@@ -17,6 +17,10 @@ Every episode depends only on its own (dataset, split, scene, difficulty, group)
 a group is :data:`GROUP` consecutive episodes that share one goal position (one geodesic
 field), so a file of ``n`` episodes is a prefix of a file of ``m > n``. Files are per scene:
 ``<data>/episodes/v<VERSION>/<dataset>/<split>/<scene>.json.gz``.
+
+The same files, bins and prefix rule serve other episode *kinds*: ``kind="instance"``
+(instance ImageNav, ``tasks/instance_episodes.py``) has its own generator and folder
+(``<data>/instance-episodes/v<VERSION>/...``); every function below takes ``kind``.
 """
 
 from __future__ import annotations
@@ -33,7 +37,14 @@ import numpy as np
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.seeding import rng
 from tasks.geometry import OccupancyGrid
-from tasks.houses import GENERATOR_VERSION, data_dir, dataset, generate_house, scene_id
+from tasks.houses import (
+    GENERATOR_VERSION,
+    data_dir,
+    dataset,
+    generate_house,
+    scene_id,
+    scene_source,
+)
 
 VERSION = 1
 """Episode format/sampler version (with the house generator's version in the path)."""
@@ -65,11 +76,14 @@ def quaternion_yaw(q) -> float:
 
 
 def _pick_starts(g, field_vals, pts, goal, lo, hi, sampler, count):
-    """Indices into ``pts`` of ``count`` starts in [lo, hi], or None if too few fit."""
+    """Indices into ``pts`` of ``count`` starts in [lo, hi], or None if too few fit;
+    ``goal`` is a point (x, z) or ``(K, 2)`` points (the Euclidean distance is to the
+    nearest: instance ImageNav's view points)."""
     cand = np.nonzero((field_vals >= lo) & (field_vals <= hi))[0]
     if len(cand) < count:
         return None
-    euclid = np.hypot(pts[cand, 0] - goal[0], pts[cand, 1] - goal[1])
+    goals = np.asarray(goal, dtype=np.float64).reshape(-1, 2)
+    euclid = np.hypot(pts[cand, 0, None] - goals[:, 0], pts[cand, 1, None] - goals[:, 1]).min(1)
     ratio = field_vals[cand] / np.maximum(euclid, 1e-6)
     if sampler == "a":
         # Weighted choice == habitat's accept/reject with these accept probabilities.
@@ -148,8 +162,26 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     return out
 
 
-def episode_path(dataset_name: str, split: str, index: int, root: str | None = None) -> str:
-    folder = os.path.join(root or data_dir(), "episodes", f"v{GENERATOR_VERSION}.{VERSION}")
+KINDS = ("imagenav", "instance")
+"""Episode kinds: ImageNav (this module) and instance ImageNav (``tasks/instance_episodes``)."""
+
+
+def _kind(kind: str):
+    """(generator, folder name, format version) of an episode kind."""
+    if kind == "imagenav":
+        return scene_episodes, "episodes", VERSION
+    if kind == "instance":
+        from tasks import instance_episodes as IE  # renders (coverage checks): lazy
+
+        return IE.scene_episodes, "instance-episodes", IE.VERSION
+    raise UnknownNameError("episode kind", kind, KINDS)
+
+
+def episode_path(
+    dataset_name: str, split: str, index: int, root: str | None = None, kind: str = "imagenav"
+) -> str:
+    _, name, version = _kind(kind)
+    folder = os.path.join(root or data_dir(), name, f"v{GENERATOR_VERSION}.{version}")
     return os.path.join(folder, dataset_name, split, f"{index:03d}.json.gz")
 
 
@@ -182,9 +214,10 @@ def read_episodes(path: str) -> tuple[int, list[dict]]:
     return per, episodes
 
 
-def _generate_one(job: tuple[str, str, int, int, str]) -> int:
-    dataset_name, split, index, per, root = job
-    write_episodes(episode_path(dataset_name, split, index, root), scene_episodes(
+def _generate_one(job: tuple[str, str, int, int, str, str]) -> int:
+    dataset_name, split, index, per, root, kind = job
+    generate = _kind(kind)[0]
+    write_episodes(episode_path(dataset_name, split, index, root, kind), generate(
         dataset_name, split, index, per), per)  # fmt: skip
     return 3 * per
 
@@ -198,20 +231,23 @@ def ensure_episodes(
     workers: int = 1,
     progress: bool = True,
     root: str | None = None,
+    kind: str = "imagenav",
 ) -> None:
     """Generate the per-scene files that are missing or hold fewer episodes than needed."""
+    dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     scene_split, _ = resolve_split(dataset_name, split)
     scenes = range(dataset(dataset_name).splits[scene_split]) if scenes is None else scenes
     jobs = []
     for index in scenes:
-        path = episode_path(dataset_name, split, index, root)
+        path = episode_path(dataset_name, split, index, root, kind)
         if not os.path.exists(path) or read_episodes(path)[0] < per_difficulty:
-            jobs.append((dataset_name, split, index, per_difficulty, root or data_dir()))
+            jobs.append((dataset_name, split, index, per_difficulty, root or data_dir(), kind))
     if not jobs:
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=len(jobs), desc=f"episodes {dataset_name}/{split}", unit="scene",
+    label = "episodes" if kind == "imagenav" else f"{kind} episodes"
+    bar = tqdm(total=len(jobs), desc=f"{label} {dataset_name}/{split}", unit="scene",
                disable=not progress)  # fmt: skip
     if workers > 1 and len(jobs) > 1:
         # spawn/forkserver, never fork: fork hangs once a process has rendered
@@ -229,8 +265,10 @@ def ensure_episodes(
 
 def load_scene(dataset_name: str, split: str, index: int, per_difficulty: int, **kw) -> list[dict]:
     """The first ``per_difficulty`` episodes per difficulty of one scene (generated if missing)."""
+    dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     ensure_episodes(dataset_name, split, per_difficulty, [index], **kw)
-    _, episodes = read_episodes(episode_path(dataset_name, split, index, kw.get("root")))
+    path = episode_path(dataset_name, split, index, kw.get("root"), kw.get("kind", "imagenav"))
+    _, episodes = read_episodes(path)
     bins = dataset(dataset_name).difficulties
     by = {d: [e for e in episodes if e["info"]["difficulty"] == d] for d in bins}
     return [e for d in bins for e in by[d][:per_difficulty]]
@@ -245,13 +283,15 @@ def eval_episodes(
     Episode ``k`` of a difficulty comes from scene ``k % num_scenes`` (its ``k //
     num_scenes``-th episode there), so a smaller evaluation is a prefix of a larger one.
     """
+    dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     scene_split, _ = resolve_split(dataset_name, split)
     n_scenes = dataset(dataset_name).splits[scene_split]
     need = math.ceil(per_difficulty / n_scenes)
     used = range(min(n_scenes, per_difficulty))
     ensure_episodes(dataset_name, split, need, used, **kw)
-    per_scene = {s: load_scene(dataset_name, split, s, need, progress=False,
-                               root=kw.get("root")) for s in used}  # fmt: skip
+    same = {k: kw[k] for k in ("root", "kind") if k in kw}
+    per_scene = {s: load_scene(dataset_name, split, s, need, progress=False, **same)
+                 for s in used}  # fmt: skip
     out = []
     bins = dataset(dataset_name).difficulties
     for difficulty in [d for d in bins if not difficulties or d in difficulties]:
@@ -270,11 +310,13 @@ def train_episodes(
 ) -> list[dict]:
     """``per_scene`` episodes (a third per difficulty) of the first ``scenes`` training
     scenes (default: all of them); only those of ``difficulties`` if given (a curriculum)."""
+    dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     per = max(1, per_scene // 3)
     n = dataset(dataset_name).splits["train"]
     n = n if scenes is None else min(int(scenes), n)
     keep = set(difficulties) or set(DIFFICULTIES)
     ensure_episodes(dataset_name, "train", per, range(n), **kw)
+    same = {k: kw[k] for k in ("root", "kind") if k in kw}
     return [e for s in range(n) for e in load_scene(dataset_name, "train", s, per, progress=False,
-                                                     root=kw.get("root"))
+                                                     **same)
             if e["info"]["difficulty"] in keep]  # fmt: skip

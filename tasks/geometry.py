@@ -206,6 +206,21 @@ class OccupancyGrid:
         dist = dijkstra(self.graph(), indices=i * self.free.shape[1] + j, limit=limit)
         return (dist + offset).reshape(self.free.shape).astype(np.float32)
 
+    def field_to_cells(self, cells: np.ndarray, limit: float = np.inf) -> np.ndarray:
+        """Geodesic distance (m) from every cell centre to the nearest of ``cells`` (a
+        ``(K, 2)`` array of navigable (row, col)): one multi-source Dijkstra. Instance
+        ImageNav's goal is a set of view points (``tasks/instance_episodes.py``).
+
+        Raises:
+            ValueError: if ``cells`` is empty or holds a cell that is not navigable.
+        """
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        if not len(cells) or not self.navigable[cells[:, 0], cells[:, 1]].all():
+            raise ValueError("goal cells must be a non-empty set of navigable cells")
+        index = cells[:, 0] * self.free.shape[1] + cells[:, 1]
+        dist = dijkstra(self.graph(), indices=index, limit=limit, min_only=True)
+        return dist.reshape(self.free.shape).astype(np.float32)
+
     def distance(self, field: np.ndarray, p: Sequence[float], snap: float = 0.0) -> float:
         """Geodesic distance from point ``p`` using a goal's ``field`` (inf if unreachable).
 
@@ -258,10 +273,14 @@ class GeodesicCache:
 
     def field(self, key: str, grid: OccupancyGrid, goal: Sequence[float]) -> np.ndarray:
         k = (key, *grid.cell_of(goal), round(goal[0], 4), round(goal[1], 4))
+        return self.get(k, lambda: grid.field(goal))
+
+    def get(self, k: tuple, compute) -> np.ndarray:
+        """The field cached under ``k``, computed by ``compute()`` on a miss."""
         if k in self._fields:
             self._fields.move_to_end(k)
             return self._fields[k]
-        value = grid.field(goal)
+        value = compute()
         self._fields[k] = value
         if len(self._fields) > self.capacity:
             self._fields.popitem(last=False)

@@ -141,6 +141,10 @@ class DatasetSpec:
     description: str
     difficulties: tuple[str, ...] = ("easy", "medium", "hard")
     """The geodesic bins (``tasks.episodes.DIFFICULTIES``) whose episodes fit its scenes."""
+    renderer: str = "miniworld"
+    """``miniworld`` (``tasks/world.py``) or ``pybullet`` (``tasks/pybullet_world.py``)."""
+    scenes_of: str = ""
+    """A dataset whose scenes and episodes this one shows unchanged (another renderer)."""
 
 
 DATASETS: dict[str, DatasetSpec] = {
@@ -161,7 +165,17 @@ DATASETS: dict[str, DatasetSpec] = {
         "houses-novel", {"val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "novel",
         "HM3D analog: texture/picture/object banks unseen in `houses` (cross-domain)",
     ),
+    "houses-pybullet": DatasetSpec(
+        "houses-pybullet", {"val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "base",
+        "the `houses` val scenes and episodes rendered by pybullet, not MiniWorld "
+        "(cross-renderer)", renderer="pybullet", scenes_of="houses",
+    ),
 }  # fmt: skip
+
+
+def scene_source(name: str) -> str:
+    """The dataset whose scenes and episodes ``name`` uses (itself unless an alias)."""
+    return dataset(name).scenes_of or name
 
 
 def dataset(name: str) -> DatasetSpec:
@@ -373,6 +387,8 @@ def generate_house(dataset_name: str, split: str, index: int) -> HouseSpec:
         (True, True)
     """
     spec = dataset(dataset_name)
+    if spec.scenes_of:
+        return generate_house(spec.scenes_of, split, index)
     count = num_scenes(dataset_name, split)
     if not 0 <= index < count:
         raise UnknownNameError(

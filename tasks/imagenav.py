@@ -30,7 +30,7 @@ from tasks.contract import Metric
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
 from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
-from tasks.world import CAMERA_HEIGHT, HFOV, make_world
+from tasks.world import CAMERA_HEIGHT, HFOV, make_renderer
 
 SUCCESS_DISTANCE = 1.0
 """Success radius in m (ZER / habitat ImageNav, docs/reference.md §1-3)."""
@@ -104,6 +104,8 @@ class ImageNavEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
     num_views = 1
+    EPISODE_KIND = "imagenav"
+    """Which episode files the env reads (``tasks/episodes.py``)."""
 
     def __init__(
         self,
@@ -189,7 +191,8 @@ class ImageNavEnv(gymnasium.Env):
         for d in difficulties:
             if d not in E.DIFFICULTIES:
                 raise UnknownNameError("bin", d, list(E.DIFFICULTIES), where="in eval.difficulties")
-        episodes = E.eval_episodes(dataset, split, per_level, difficulties, progress=True)
+        episodes = E.eval_episodes(dataset, split, per_level, difficulties, progress=True,
+                                   kind=cls.EPISODE_KIND)  # fmt: skip
         return [{**ep, "reset": {"episode_index": i}} for i, ep in enumerate(episodes)]
 
     @classmethod
@@ -199,7 +202,8 @@ class ImageNavEnv(gymnasium.Env):
         if kwargs.get("split", "val") == "train" and kwargs.get("episodes") is None:
             per_scene = kwargs.get("episodes_per_scene") or TRAIN_EPISODES_PER_SCENE
             E.train_episodes(kwargs.get("dataset", "houses"), per_scene,
-                             kwargs.get("train_scenes"), workers=workers)  # fmt: skip
+                             kwargs.get("train_scenes"), workers=workers,
+                             kind=cls.EPISODE_KIND)  # fmt: skip
 
     # --- episodes and scenes --------------------------------------------------------
     @property
@@ -213,9 +217,11 @@ class ImageNavEnv(gymnasium.Env):
                     self._train_scenes,
                     progress=False,
                     difficulties=self._train_difficulties,
+                    kind=self.EPISODE_KIND,
                 )
             else:
-                self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty)
+                self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty,
+                                                 kind=self.EPISODE_KIND)  # fmt: skip
         return self._episodes
 
     def _scene(self, sid: str):
@@ -231,6 +237,16 @@ class ImageNavEnv(gymnasium.Env):
         """Camera of the goal image: height (m), pitch (deg), hfov (deg)."""
         del episode
         return {"height": CAMERA_HEIGHT, "pitch": 0.0, "hfov": HFOV}
+
+    def _goal_field(self, episode: dict) -> np.ndarray:
+        """The geodesic field the episode's distances are measured in (to the goal point)."""
+        goal = episode["goals"][0]["position"]
+        return self._fields.field(episode["scene_id"], self._grid, (goal[0], goal[2]))
+
+    def _goal_view(self, episode: dict) -> tuple[float, float, float]:
+        """(x, z, yaw) of the goal image's camera (ImageNav: the goal pose)."""
+        del episode
+        return self.goal_pose()
 
     # --- privileged state (reference agents, tests) -----------------------------------
     def agent_pose(self) -> tuple[float, float, float]:
@@ -298,14 +314,13 @@ class ImageNavEnv(gymnasium.Env):
                 raise UsageError(f"episode_index {index} out of range 0..{n - 1}")
             episode = self.episodes[index]
         if self._world is None:
-            self._world = make_world(self.resolution)
+            self._world = make_renderer(self.dataset, self.resolution)
         self.episode = episode
         house, self._grid = self._scene(episode["scene_id"])
-        goal = episode["goals"][0]["position"]
-        self._field = self._fields.field(episode["scene_id"], self._grid, (goal[0], goal[2]))
+        self._field = self._goal_field(episode)
         start = episode["start_position"]
         self._world.load(house, (start[0], start[2]), E.quaternion_yaw(episode["start_rotation"]))
-        gx, gz, gyaw = self.goal_pose()
+        gx, gz, gyaw = self._goal_view(episode)
         cam = self.goal_camera(episode)
         self._goal_image = self._world.render_view((gx, gz), gyaw, **cam)
         self._steps, self._collisions, self._path = 0, 0, 0.0

@@ -184,6 +184,19 @@ def _textured_box_class():
     return TexturedBox
 
 
+def make_renderer(dataset_name: str, resolution: int):
+    """The world a navigation env of ``dataset_name`` renders with: MiniWorld's
+    :class:`HouseWorld`, or pybullet's (``tasks/pybullet_world.py``) for a dataset whose
+    ``renderer`` is ``pybullet``."""
+    from tasks.houses import dataset
+
+    if dataset(dataset_name).renderer == "pybullet":
+        from tasks.pybullet_world import PybulletHouseWorld
+
+        return PybulletHouseWorld(resolution)
+    return make_world(resolution)
+
+
 def make_world(resolution: int):
     """A :class:`HouseWorld` rendering ``resolution`` x ``resolution`` images."""
     _, miniworld, _, params = _miniworld()
@@ -248,6 +261,7 @@ def make_world(resolution: int):
                 span = {"min_z": d.lo, "max_z": d.hi} if d.axis == "x" else {
                     "min_x": d.lo, "max_x": d.hi}  # fmt: skip
                 self.connect_rooms(rooms[d.a], rooms[d.b], max_y=d.height, **span)
+            self._object_ents = []
             for o in spec.objects:
                 if o.kind == "mesh":
                     ent = entity.MeshEnt(mesh_name=o.name, height=o.size[1], static=True)
@@ -256,6 +270,7 @@ def make_world(resolution: int):
                 else:
                     ent = textured_box(_tex(o.name), o.size)
                 self.place_entity(ent, pos=np.array([o.x, 0.0, o.z]), dir=o.dir)
+                self._object_ents.append(ent)
             for p in spec.pictures:
                 frame = entity.ImageFrame(
                     pos=[p.x, p.y, p.z], dir=p.dir, tex_name=_tex(p.tex), width=p.width
@@ -293,6 +308,35 @@ def make_world(resolution: int):
             finally:
                 agent.pos, agent.dir, agent.cam_height, agent.cam_pitch, agent.cam_fov_y = saved
             return img
+
+        def instance_views(
+            self, index: int, cameras: Sequence[dict], threshold: int = 12
+        ) -> list[tuple[np.ndarray, np.ndarray]]:
+            """(image, mask) per camera: ``mask`` (H, W) bool marks the pixels where object
+            ``index`` of the house spec is visible (occlusion included).
+
+            Each camera is a dict of :meth:`render_view`'s arguments (``pos``,
+            ``direction``, ``height``, ``pitch``, ``hfov``). The mask is the difference
+            between the view with the object and the view with the object removed (the
+            static display list is rebuilt without it, then restored): a pixel belongs
+            to the object when any channel changes by more than ``threshold``. Used by
+            instance ImageNav to measure a goal image's frame coverage.
+            """
+            ent = self._object_ents[index]
+            shown = [self.render_view(**cam) for cam in cameras]
+            at = self.entities.index(ent)
+            self.entities.pop(at)
+            try:
+                self._render_static()
+                hidden = [self.render_view(**cam) for cam in cameras]
+            finally:
+                self.entities.insert(at, ent)
+                self._render_static()
+            out = []
+            for img, bare in zip(shown, hidden, strict=True):
+                diff = np.abs(img.astype(np.int16) - bare.astype(np.int16)).max(axis=-1)
+                out.append((img, diff > threshold))
+            return out
 
         def collides(self, pos: Sequence[float]) -> bool:
             """MiniWorld's own collision test for the agent's circle at (x, z)."""

@@ -35,7 +35,14 @@ def test_large_houses_have_more_and_larger_rooms():
 def test_split_sizes():
     assert num_scenes("houses", "train") == 72 and num_scenes("houses", "val") == 14
     assert num_scenes("rooms", "train") == 72 and num_scenes("rooms", "val") == 14
-    assert set(DATASETS) == {"rooms", "houses", "houses-large", "houses-novel"}
+    assert set(DATASETS) == {"rooms", "houses", "houses-large", "houses-novel", "houses-pybullet"}
+
+
+def test_the_pybullet_split_shows_the_houses_scenes():
+    assert generate_house("houses-pybullet", "val", 3) == generate_house("houses", "val", 3)
+    assert num_scenes("houses-pybullet", "val") == 14
+    with pytest.raises(UnknownNameError):
+        num_scenes("houses-pybullet", "train")  # only the val scenes are rendered
 
 
 def test_novel_banks_are_disjoint_from_base():
