@@ -224,7 +224,12 @@ CROSS_DOMAIN = TableDef(
         "MP3D analog, and houses-novel/val, the HM3D analog; easy goals under mini)"
     ),
     paper_file="cross_domain.csv",
-    settings=(("MP3D", "houses-large/val"), ("HM3D", "houses-novel/val")),
+    # The third group is ours only: the houses val scenes drawn by another renderer.
+    settings=(
+        ("MP3D", "houses-large/val"),
+        ("HM3D", "houses-novel/val"),
+        ("pybullet (ours only)", "houses-pybullet/val"),
+    ),
     rows=(
         Row("Mem-Aug (the paper's row)", "Mem-Aug", "", ""),
         Row("NRNS (the paper's row)", "NRNS", "", ""),
@@ -370,7 +375,65 @@ SUPP_MEMORY_BASED = TableDef(
 )
 
 
+_IIN = "instance-imagenav"
+
+INSTANCE_IMAGENAV = TableDef(
+    name="instance_imagenav",
+    title=(
+        "Instance ImageNav (paper: trained on HM3D ImageNav, evaluated on the IIN test split; "
+        "ours: trained on imagenav, evaluated without retraining (benchmark eval) on "
+        "instance-imagenav houses/val: reach the object instance of the goal image among "
+        "same-category distractors; easy goals under mini)"
+    ),
+    paper_file="instance_imagenav.csv",
+    rows=(
+        Row("Oracle (reference, privileged)", None, _IIN, "oracle"),
+        Row(_BLIND, None, _IIN, "blind"),
+        Row("Random (reference)", None, _IIN, "random"),
+        Row("Late Fusion (baseline)", "Baseline (no fusion)", _IIN, "baseline", "", _NAV),
+        Row("FGPrompt-EF (early fusion)", "FGPrompt-EF (Ours)", _IIN, "ef", "", _NAV),
+        Row("FGPrompt-MF (mid fusion)", "FGPrompt-MF (Ours)", _IIN, "mf", "", _NAV),
+        Row("FGPrompt-EF (shuffled goal)", None, _IIN, "ef", "shuffled-goal", _NAV),
+        Row("FGPrompt-MF (shuffled goal)", None, _IIN, "mf", "shuffled-goal", _NAV),
+    ),
+    metrics=(("SR", "success"), ("SPL", "spl")),
+    claims=(
+        Claim(
+            "MF beats EF on instance ImageNav (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "FGPrompt-EF (early fusion)",
+            "SR",
+        ),
+        Claim(
+            "EF beats the baseline on instance ImageNav (SR)",
+            "FGPrompt-EF (early fusion)",
+            "Late Fusion (baseline)",
+            "SR",
+        ),
+        Claim(
+            "MF beats the baseline on instance ImageNav (SR)",
+            "FGPrompt-MF (mid fusion)",
+            "Late Fusion (baseline)",
+            "SR",
+        ),
+        Claim(
+            "control: EF beats the blind agent on instance ImageNav (SR)",
+            "FGPrompt-EF (early fusion)",
+            _BLIND,
+            "SR",
+        ),
+        Claim(
+            "control: EF beats its shuffled-goal control on instance ImageNav (SR)",
+            "FGPrompt-EF (early fusion)",
+            "FGPrompt-EF (shuffled goal)",
+            "SR",
+        ),
+    ),
+    paper_label="paper (HM3D -> IIN)",
+)
+
+
 TABLES = (SOTA_GIBSON, SUPP_MEMORY_BASED, FUSION, REARRANGEMENT, CAMERA_PERTURBED,
           CROSS_DOMAIN, FILM_MAPPING, MF_DEPTH, EARLY_FUSION, JOINT_MODELING,
           SUPP_SF_REPRESENTATION, SUPP_FUSION_LAYER, SUPP_MAPPING_METHODS,
-          SUPP_FILM_VS_ATTENTION)  # fmt: skip
+          SUPP_FILM_VS_ATTENTION, INSTANCE_IMAGENAV)  # fmt: skip

@@ -177,3 +177,18 @@ def test_no_results_dir_is_one_line(cli, tmp_path, monkeypatch):
     monkeypatch.setenv("FGBENCH_RESULTS", str(tmp_path / "nothing"))
     code, _, err = cli("eval", "--run", "nope")
     assert code == 2 and "no run 'nope'" in err
+
+
+def test_the_target_tasks_own_eval_settings_apply():
+    """A mini ImageNav run evaluated on instance-imagenav uses that task's splits (houses
+    only: its houses need several rooms), unless --set says otherwise; on another ImageNav
+    task it keeps its own splits."""
+    from benchmark.commands.eval_cmd import eval_config
+    from benchmark.speed import mini_config
+
+    src = mini_config("imagenav", "ef")
+    assert src.eval.splits == ("rooms/val", "houses/val")
+    assert eval_config(src, "instance-imagenav", []).eval.splits == ("houses/val",)
+    assert eval_config(src, "imagenav-perturbed", []).eval.splits == src.eval.splits
+    picked = eval_config(src, "instance-imagenav", ["eval.splits=houses-novel/val"])
+    assert picked.eval.splits == ("houses-novel/val",)

@@ -104,7 +104,8 @@ def stored_config(path: Path) -> config_mod.RunConfig:
 def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> config_mod.RunConfig:
     """The evaluation's config: the training run's identity and settings on ``task`` (its
     ``env`` keys that the target task's section has; the rest are the section's defaults
-    under the run's profile), then the ``eval.*`` overrides."""
+    under the run's profile), then the target task's own ``eval.*`` settings under that
+    profile (``ProfileSpec.task_overrides``), then the ``eval.*`` overrides."""
     from benchmark.core.registry import PROFILES
 
     sets = config_mod.parse_set_args(overrides)
@@ -118,7 +119,12 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
                    if k.startswith("env.")}  # fmt: skip
     keys = config_mod.settable_keys(cfg)
     trained = {k: v for k, v in config_mod.flatten(config_mod.to_dict(src)).items() if k in keys}
-    cfg = config_mod.apply_overrides(cfg, {**profile_env, **trained})
+    # The target task's own evaluation settings under the profile, if it has any (mini's
+    # instance-imagenav: houses/val only, its houses need several rooms), come next.
+    own = {} if task == src.task else {
+        k: v for k, v in PROFILES.get(src.profile).task_overrides.get(task, {}).items()
+        if k.startswith("eval.")}  # fmt: skip
+    cfg = config_mod.apply_overrides(cfg, {**profile_env, **trained, **own})
     return config_mod.apply_overrides(cfg, sets)
 
 

@@ -53,3 +53,29 @@ def test_reset_time(benchmark, episodes):
     benchmark.pedantic(reset, rounds=12, warmup_rounds=0)
     env.close()
     print(f"\nreset: {benchmark.stats.stats.mean * 1e3:.0f} ms mean")
+
+
+@pytest.mark.parametrize("resolution", [64, 128])
+@pytest.mark.parametrize("dataset", ["houses", "houses-pybullet"])
+def test_renderer_frames_per_second(benchmark, dataset, resolution, episodes):
+    """Frames/s of one renderer alone (MiniWorld, or pybullet's TinyRenderer for
+    houses-pybullet/val): the agent view of one pose turned 30 deg per frame."""
+    from tasks.world import make_renderer
+
+    world = make_renderer(dataset, resolution)
+    ep = episodes[0]
+    from tasks.houses import generate_house, parse_scene_id
+
+    world.load(generate_house(*parse_scene_id(ep["scene_id"])), ep["start_position"][::2], 0.0)
+    world.render_view()
+
+    def run():
+        for k in range(STEPS):
+            world.render_view(None, k * np.pi / 6)
+
+    benchmark.pedantic(run, rounds=3, warmup_rounds=0)
+    world.close()
+    rate = STEPS / benchmark.stats.stats.mean
+    benchmark.extra_info["frames_per_s"] = rate
+    print(f"\n{dataset} at {resolution}x{resolution}: {rate:.0f} frames/s")
+    assert rate > 1
