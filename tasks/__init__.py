@@ -50,6 +50,16 @@ _TASKS = (
         env_config=_NAV_ENV,
     ),
     dict(
+        name="imagenav-nobg",
+        gym_id="fgbench/ImageNavNoBackground-v0",
+        entry_point="tasks.imagenav_nobg:ImageNavNoBackgroundEnv",
+        description="ImageNav, goal image without background: walls, floors and ceilings "
+        "zeroed, objects and pictures kept (paper supp. Table 6)",
+        renderer="egl",
+        eval_splits=(("houses", "val"),),
+        env_config=_NAV_ENV,
+    ),
+    dict(
         name="instance-imagenav",
         gym_id="fgbench/InstanceImageNav-v0",
         entry_point="tasks.instance_imagenav:InstanceImageNavEnv",

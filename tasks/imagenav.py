@@ -243,6 +243,11 @@ class ImageNavEnv(gymnasium.Env):
         goal = episode["goals"][0]["position"]
         return self._fields.field(episode["scene_id"], self._grid, (goal[0], goal[2]))
 
+    def _render_goal(self, episode: dict) -> np.ndarray:
+        """The goal image: the goal camera's view (after the world is loaded)."""
+        gx, gz, gyaw = self._goal_view(episode)
+        return self._world.render_view((gx, gz), gyaw, **self.goal_camera(episode))
+
     def _goal_view(self, episode: dict) -> tuple[float, float, float]:
         """(x, z, yaw) of the goal image's camera (ImageNav: the goal pose)."""
         del episode
@@ -320,9 +325,7 @@ class ImageNavEnv(gymnasium.Env):
         self._field = self._goal_field(episode)
         start = episode["start_position"]
         self._world.load(house, (start[0], start[2]), E.quaternion_yaw(episode["start_rotation"]))
-        gx, gz, gyaw = self._goal_view(episode)
-        cam = self.goal_camera(episode)
-        self._goal_image = self._world.render_view((gx, gz), gyaw, **cam)
+        self._goal_image = self._render_goal(episode)
         self._steps, self._collisions, self._path = 0, 0, 0.0
         self._d_start = self.geodesic_distance((start[0], start[2]))
         self._potential = zer_potential(self._d_start, self.angle_to_goal())

@@ -309,34 +309,43 @@ def make_world(resolution: int):
                 agent.pos, agent.dir, agent.cam_height, agent.cam_pitch, agent.cam_fov_y = saved
             return img
 
-        def instance_views(
-            self, index: int, cameras: Sequence[dict], threshold: int = 12
+        def masked_views(
+            self, hide: Sequence, cameras: Sequence[dict], threshold: int = 12
         ) -> list[tuple[np.ndarray, np.ndarray]]:
-            """(image, mask) per camera: ``mask`` (H, W) bool marks the pixels where object
-            ``index`` of the house spec is visible (occlusion included).
+            """(image, mask) per camera: ``mask`` (H, W) bool marks the pixels where the
+            entities ``hide`` are visible (occlusion included).
 
             Each camera is a dict of :meth:`render_view`'s arguments (``pos``,
             ``direction``, ``height``, ``pitch``, ``hfov``). The mask is the difference
-            between the view with the object and the view with the object removed (the
-            static display list is rebuilt without it, then restored): a pixel belongs
-            to the object when any channel changes by more than ``threshold``. Used by
-            instance ImageNav to measure a goal image's frame coverage.
+            between the view as it is and the view with those entities removed (the
+            static display list is rebuilt without them, then restored): a pixel belongs
+            to them when any channel changes by more than ``threshold``.
             """
-            ent = self._object_ents[index]
             shown = [self.render_view(**cam) for cam in cameras]
-            at = self.entities.index(ent)
-            self.entities.pop(at)
+            kept = list(self.entities)
+            gone = {id(e) for e in hide}
+            self.entities = [e for e in kept if id(e) not in gone]
             try:
                 self._render_static()
                 hidden = [self.render_view(**cam) for cam in cameras]
             finally:
-                self.entities.insert(at, ent)
+                self.entities = kept
                 self._render_static()
             out = []
             for img, bare in zip(shown, hidden, strict=True):
                 diff = np.abs(img.astype(np.int16) - bare.astype(np.int16)).max(axis=-1)
                 out.append((img, diff > threshold))
             return out
+
+        def instance_views(self, index: int, cameras: Sequence[dict]):
+            """:meth:`masked_views` of object ``index`` of the house spec (instance
+            ImageNav measures a goal image's frame coverage with it)."""
+            return self.masked_views([self._object_ents[index]], cameras)
+
+        def foreground_views(self, cameras: Sequence[dict]):
+            """:meth:`masked_views` of every object and picture: what is not background
+            (walls, floors, ceilings), as the paper's supp. Table 6 segments its goals."""
+            return self.masked_views([e for e in self.entities if e is not self.agent], cameras)
 
         def collides(self, pos: Sequence[float]) -> bool:
             """MiniWorld's own collision test for the agent's circle at (x, z)."""
