@@ -15,9 +15,9 @@ texture coordinates repeat at MiniWorld's density (512 texels per metre); boxes 
 textured boxes are pybullet boxes; MiniWorld's OBJ meshes are loaded from MiniWorld's own
 parsed vertex lists (one pybullet mesh per material); pictures are a black frame with the
 picture quad in front. Renderer: pybullet's TinyRenderer (CPU, headless everywhere; the
-EGL hardware renderer needs a plugin loaded before the scene and did not render textured
-meshes here, docs/reference.md §7). ``tests/tasks/test_pybullet_world.py`` checks that a
-pose renders the same geometry in both (depth maps).
+EGL plugin crashes on meshes given as vertex arrays, docs/reference.md §7).
+``tests/tasks/test_pybullet_world.py`` checks pybullet's depth against the spec's walls at
+several HFOVs, that one pose looks alike in both renderers, and identical dynamics.
 """
 
 from __future__ import annotations
