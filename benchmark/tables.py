@@ -370,7 +370,12 @@ def build_all(
             written.append(curves)
         echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
         written.append(out_dir / f"{table.name}.md")
-    return written
+    from benchmark.figures import sr_vs_params
+
+    split = "rooms/val" if profile == "mini" else "houses/val"
+    title = f"ImageNav SR against parameter count (ours, {profile or 'all'} runs, {split})"
+    figure = sr_vs_params(episodes, out_dir / "sr_vs_params.png", split, title)
+    return written + ([figure] if figure else [])
 
 
 def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
