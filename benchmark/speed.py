@@ -20,6 +20,9 @@ is compared with a limit (``ratio`` = rate / limit):
   64 px and the model's own bound: a rollout forward at ``num_envs`` per step plus
   ``ppo_epoch`` training steps per sample (:func:`ppo_model_bound`); on 2 CPU cores the
   model, not the env, is what PPO can approach.
+* ``matchers``: the same PPO loop for skip fusion with OpenCV SIFT (``sf``) and with
+  kornia's batched SIFT (``sf:torch``, on the GPU when there is one): the training frames/s
+  of supp. Table 1 (``benchmark tables`` puts them beside the paper's).
 
 Rates are steady-state. Recording and evaluation start processes and build envs (~20 s
 for 2 recorders on a busy 2-core machine): they are timed by their per-episode callbacks
@@ -45,8 +48,11 @@ from typing import Any
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.registry import TASKS, load_entry_point
 
-FIGURES = ("env", "demos", "dagger", "bc", "eval", "rearrange", "ppo")
+FIGURES = ("env", "demos", "dagger", "bc", "eval", "rearrange", "ppo", "matchers")
 PPO_AGENTS = ("ef", "baseline", "mf")
+MATCHER_AGENTS = ("sf", "sf:torch")
+"""Skip fusion with per-image OpenCV SIFT and with kornia's batched SIFT (paper supp.
+Table 1 compares the training FPS of SIFT with batched SuperPoint + SuperGlue)."""
 
 
 @dataclass(frozen=True)
@@ -377,10 +383,13 @@ class _Report:
                     "rearrange env", unit="decisions/s", tag="demos",
                     noise=cfg.il.demo_noise)  # fmt: skip
 
-    def fig_ppo(self) -> None:
+    def fig_matchers(self) -> None:
+        self.fig_ppo(MATCHER_AGENTS)
+
+    def fig_ppo(self, agents: Sequence[str] = PPO_AGENTS) -> None:
         env, base = self.env(64), mini_config(trainer="ppo")
         total = self.sizes.ppo_updates * base.ppo.num_steps * base.ppo.num_envs
-        for agent in PPO_AGENTS:
+        for agent in agents:
             sets = [f"train.total_steps={total}", "train.log_interval=1"]
             cfg = mini_config(agent=agent, trainer="ppo", overrides=sets)
             bound = ppo_model_bound(cfg, self.sizes.ppo_updates * 10)

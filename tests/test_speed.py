@@ -21,14 +21,15 @@ def test_speed_env_only_prints_and_writes_the_table(cli, results_dir, monkeypatc
     for column in ("rate", "unit", "limit", "ratio", "overhead_s"):
         assert f" {column} " in header
     assert "CPUs" in out and "torch threads" in out
-    data = pd.read_csv(results_dir / "speed" / "speed.csv")
+    assert not (results_dir / "speed" / "speed.csv").exists()  # a part never replaces it
+    data = pd.read_csv(results_dir / "speed" / "speed-env.csv")
     assert list(data.columns[:8]) == ["name", "rate", "unit", "limit", "limit_of", "ratio",
                                       "overhead_s", "note"]  # fmt: skip
     assert {"cpus", "torch_threads"} <= set(data.columns)
     assert list(data["name"]) == ["env 64px", "env 128px"]
     assert (data["rate"] > 0).all() and (data["unit"] == "steps/s").all()
     assert (data["torch_threads"] == 1).all() and (data["cpus"] >= 1).all()
-    assert "| env 64px" in (results_dir / "speed" / "speed.md").read_text()
+    assert "| env 64px" in (results_dir / "speed" / "speed-env.md").read_text()
 
 
 def test_speed_unknown_figure_is_one_line_exit_2(cli, results_dir):
@@ -47,3 +48,27 @@ def test_ticks_rate_starts_once_every_worker_has_reported():
     assert overhead == pytest.approx(3.0 - 40 / 20.0, abs=0.1)
     with pytest.raises(ValueError, match="too few"):
         speed.Ticks().steady(workers=1)
+
+
+def test_the_matcher_table_reads_the_speed_record(tmp_path):
+    """Supp. Table 1: ours from the matchers rows, the paper's beside them, a verdict."""
+    import shutil
+
+    from benchmark import speed_table
+    from benchmark.core.runs import REPO_ROOT
+
+    (tmp_path / "paper").mkdir()
+    shutil.copy(REPO_ROOT / "results" / "paper" / "supp_matching_speed.csv", tmp_path / "paper")
+    speed_table.build(tmp_path, tmp_path / "tables")
+    text = (tmp_path / "tables" / "supp_matching_speed.md").read_text()
+    assert "not run" in text and "untested" in text
+    (tmp_path / "speed").mkdir()
+    pd.DataFrame({"name": ["ppo sf", "ppo sf:torch"], "rate": [10.0, 30.0], "cpus": [2, 2]}
+                 ).to_csv(tmp_path / "speed" / "speed-matchers.csv", index=False)  # fmt: skip
+    speed_table.build(tmp_path, tmp_path / "tables")
+    text = (tmp_path / "tables" / "supp_matching_speed.md").read_text()
+    assert (
+        "| 10.0" in text
+        and "| 30.0" in text
+        and ": agree (ours: batched / per-image = 3.00" in text
+    )

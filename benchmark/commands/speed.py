@@ -3,7 +3,8 @@
 One table (``benchmark/speed.py`` says how each figure is measured and what it is
 compared with), printed and written to ``results/speed/speed.csv`` (with the machine's
 CPU count and torch thread count as columns) and ``speed.md``. ``--only`` measures some
-figures, and the env rates they are compared with; ``--quick`` uses small sizes.
+figures, and the env rates they are compared with, into ``speed-<figures>.csv/.md``;
+``--quick`` uses small sizes.
 """
 
 from __future__ import annotations
@@ -72,12 +73,12 @@ def machine(threads: int = 0) -> dict[str, int]:
 
 
 def write(rows: Sequence[Any], out_dir: Path, *, sizes: str, command: str,
-          threads: int = 0) -> list[Path]:  # fmt: skip
-    """``speed.csv`` (the rows plus machine columns) and ``speed.md`` under ``out_dir``."""
+          threads: int = 0, stem: str = "speed") -> list[Path]:  # fmt: skip
+    """``<stem>.csv`` (the rows plus machine columns) and ``<stem>.md`` under ``out_dir``."""
     from benchmark.core.runs import atomic_write_bytes, git_commit
 
     info, commit = machine(threads), git_commit()
-    csv, md = out_dir / "speed.csv", out_dir / "speed.md"
+    csv, md = out_dir / f"{stem}.csv", out_dir / f"{stem}.md"
     data = frame(rows).assign(**info, sizes=sizes)
     atomic_write_bytes(csv, data.to_csv(index=False).encode())
     when = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
@@ -109,8 +110,11 @@ def main(args: argparse.Namespace) -> int:
     rows = speed.measure(figures, speed.QUICK if args.quick else speed.DEFAULT,
                          threads=args.threads, progress=not args.no_progress)  # fmt: skip
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    # The full report is speed.csv; a report of some figures (--only) gets a file of its
+    # own (speed-matchers.csv), so it never replaces the full one.
+    stem = "speed" if args.only is None else "-".join(["speed", *figures])
     written = write(rows, results_root() / "speed", sizes=sizes, command=command,
-                    threads=args.threads)  # fmt: skip
+                    threads=args.threads, stem=stem)  # fmt: skip
     info = machine(args.threads)
     print(f"{info['cpus']} CPUs, {info['torch_threads']} torch threads, {sizes} sizes")
     print(table(rows))

@@ -20,9 +20,14 @@ def main(args: argparse.Namespace) -> int:
     load_builtins()
     if args.profile is not None:
         PROFILES.get(args.profile)
+    from benchmark import speed_table
+    from benchmark.core.runs import results_root
     from benchmark.table_defs import TABLES
     from benchmark.tables import build_all
 
     written = build_all(TABLES, profile=args.profile)
+    root = results_root()
+    out_dir = root / "tables" if args.profile is None else root / "tables" / args.profile
+    written += speed_table.build(root, out_dir)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
