@@ -41,12 +41,21 @@ class NavEnvConfig(EnvConfig):
     def train_step_cap(self) -> int:
         return self.max_episode_steps
 
-    def check_split(self, dataset: str, split: str) -> None:
+    def check_split(self, dataset: str, split: str, task: str = "") -> None:
         """Raise a one-line error unless ``dataset/split`` is an episode split of a
-        navigation dataset (``val-b`` included)."""
+        navigation dataset (``val-b`` included) that ``task`` can use: instance ImageNav
+        needs multi-room houses and has no split B, ``imagenav-nobg`` needs MiniWorld."""
         from tasks.episodes import resolve_split
 
         resolve_split(dataset, split)
+        if task == "instance-imagenav":
+            from tasks.instance_imagenav import InstanceImageNavEnv
+
+            InstanceImageNavEnv.check_split(dataset, split)
+        elif task == "imagenav-nobg":
+            from tasks.imagenav_nobg import ImageNavNoBackgroundEnv
+
+            ImageNavNoBackgroundEnv.check_split(dataset, split)
 
 
 @dataclass
@@ -64,10 +73,11 @@ class RearrangeEnvConfig(EnvConfig):
     def train_step_cap(self) -> int:
         return self.max_decisions
 
-    def check_split(self, dataset: str, split: str) -> None:
+    def check_split(self, dataset: str, split: str, task: str = "") -> None:
         """Raise a one-line error unless ``dataset/split`` is ``tabletop/train|val``."""
         from benchmark.core.errors import UnknownNameError
 
+        del task
         if dataset != self.train_dataset:
             raise UnknownNameError("dataset", dataset, (self.train_dataset,),
                                    where="for task rearrange")  # fmt: skip

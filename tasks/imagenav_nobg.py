@@ -30,10 +30,16 @@ class ImageNavNoBackgroundEnv(ImageNavEnv):
     """
 
     def __init__(self, dataset: str = "houses", split: str = "val", *args, **kwargs):
+        self.check_split(dataset, split)
+        super().__init__(dataset, split, *args, **kwargs)
+
+    @staticmethod
+    def check_split(dataset: str, split: str) -> None:
+        """Raise a one-line error unless MiniWorld draws ``dataset`` (it segments the goal)."""
+        del split
         if dataset_spec(dataset).renderer != "miniworld":
             raise UsageError(f"imagenav-nobg segments goals with MiniWorld; dataset {dataset!r} "
                              "is drawn by another renderer")  # fmt: skip
-        super().__init__(dataset, split, *args, **kwargs)
 
     def _render_goal(self, episode: dict) -> np.ndarray:
         gx, gz, gyaw = self._goal_view(episode)

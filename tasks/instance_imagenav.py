@@ -49,12 +49,17 @@ class InstanceImageNavEnv(ImageNavEnv):
     EPISODE_KIND = "instance"
 
     def __init__(self, dataset: str = "houses", split: str = "val", **kwargs: Any):
+        self.check_split(dataset, split)
+        super().__init__(dataset=dataset, split=split, **kwargs)
+
+    @staticmethod
+    def check_split(dataset: str, split: str) -> None:
+        """Raise a one-line error unless ``dataset/split`` has instance episodes."""
         IE.check_dataset(dataset)
         if split.endswith("-b"):
             E.resolve_split(dataset, split)  # unknown splits get the generic error first
             raise UnknownNameError("split", split, ("train", "val"),
                                    where="for instance ImageNav (no split-B sampler)")  # fmt: skip
-        super().__init__(dataset=dataset, split=split, **kwargs)
 
     def _image_goal(self, episode: dict) -> dict:
         return episode["goals"][0]["image_goals"][int(episode["goal_image_id"])]

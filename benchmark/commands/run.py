@@ -229,6 +229,11 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
         raise UnknownNameError("learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES,
                                where="in il.lr_schedule")  # fmt: skip
     train = getattr(cfg.env, "train_dataset", None)
+    if train in DATASETS and cfg.trainer != "none":
+        try:
+            cfg.env.check_split(train, "train", cfg.task)
+        except UsageError as err:
+            raise UsageError(f"--set env.train_dataset: {err}") from None
     if train in DATASETS:
         bins = DATASETS[train].difficulties
         for d in cfg.env.train_difficulties:
@@ -237,7 +242,7 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
                 raise UnknownNameError("bin", d, bins, where=where)
     for name, split in eval_splits(cfg, task):
         try:
-            cfg.env.check_split(name, split)
+            cfg.env.check_split(name, split, cfg.task)
         except UsageError as err:
             if not cfg.eval.splits:  # the task's own splits: not the user's to fix
                 raise

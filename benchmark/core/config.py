@@ -38,10 +38,11 @@ class EnvConfig:
     resolution: int = 128
     """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
 
-    def check_split(self, dataset: str, split: str) -> None:
-        """Raise a one-line ``UsageError`` unless ``dataset/split`` can be evaluated on; a
-        task's section checks its own datasets (the base accepts any)."""
-        del dataset, split
+    def check_split(self, dataset: str, split: str, task: str = "") -> None:
+        """Raise a one-line ``UsageError`` unless ``dataset/split`` can be evaluated on (by
+        ``task``, where a section serves several tasks); a task's section checks its own
+        datasets (the base accepts any)."""
+        del dataset, split, task
 
 
 @dataclass
