@@ -4,8 +4,11 @@ The paper plots SR on Gibson against each method's parameter count (FGPrompt-EF:
 success rate with only 1/50 model size compared to SOTA"). Its points are an image with no
 numbers in the source, so this figure shows ours only: every recorded ``imagenav`` run of a
 learned agent (each variant of ``benchmark list``) at its parameter count, its SR on the
-table split (mean and 95% bootstrap CI over episodes; IQM over seeds where there are
-several), with the blind agent's SR as a line. ``benchmark tables`` writes it as
+table split (mean and 95% bootstrap CI over episodes; where there are several seeds, the
+IQM of their means with the range of the seeds' SRs as the bar), with the blind agent's SR
+as a line. Only runs trained on ``imagenav`` under the figure's profile count (no evaluation
+records of agents trained elsewhere); an agent trained by several trainers gets one point
+per trainer. ``benchmark tables`` writes it as
 ``sr_vs_params.png`` beside the tables.
 """
 
@@ -29,16 +32,33 @@ def _params(agent: str) -> float | None:
     return float(load_entry_point(spec.param_counter)(spec.name, variant))
 
 
-def points(episodes: pd.DataFrame, split: str) -> pd.DataFrame:
-    """One row per learned imagenav agent: params, SR and its CI (fractions), seeds."""
-    sel = episodes[(episodes["task"] == "imagenav") & (episodes["run_task"] == "imagenav")
-                   & (episodes["control"].fillna("") == "")
-                   & (episodes["dataset"] + "/" + episodes["split"] == split)]  # fmt: skip
+def _imagenav(episodes: pd.DataFrame, split: str, profile: str | None) -> pd.DataFrame:
+    """Episodes of runs trained and evaluated on imagenav ``split`` (no controls)."""
+    source = episodes.get("run_source_task", pd.Series("", index=episodes.index)).fillna("")
+    mask = ((episodes["task"] == "imagenav") & (episodes["run_task"] == "imagenav")
+            & source.isin(["", "imagenav"]) & (episodes["control"].fillna("") == "")
+            & (episodes["dataset"] + "/" + episodes["split"] == split))  # fmt: skip
+    if profile is not None and "run_profile" in episodes:
+        mask &= episodes["run_profile"] == profile
+    elif "run_profile" in episodes:
+        mask &= episodes["run_profile"] != "smoke"
+    return episodes[mask]
+
+
+def points(episodes: pd.DataFrame, split: str, profile: str | None = None) -> pd.DataFrame:
+    """One row per learned imagenav agent and trainer: params, SR and its interval
+    (fractions), seeds."""
+    sel = _imagenav(episodes, split, profile)
+    if "run_trainer" not in sel:
+        sel = sel.assign(run_trainer="")
     rows = []
-    for agent, part in sel.groupby("run_agent"):
+    trainers = sel.groupby("run_agent")["run_trainer"].nunique()
+    for (agent, trainer), part in sel.groupby(["run_agent", "run_trainer"]):
         params = _params(str(agent))
         if params is None:  # reference agents have no parameters
             continue
+        if trainers[agent] > 1:
+            agent = f"{agent} ({trainer})"
         per_run = part.groupby("run_seed")["success"].mean()
         if len(per_run) > 1:
             mean, lo, hi = iqm(per_run.to_numpy()), per_run.min(), per_run.max()
@@ -48,9 +68,10 @@ def points(episodes: pd.DataFrame, split: str) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["agent", "params", "sr", "lo", "hi", "seeds"])
 
 
-def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str) -> Path | None:
+def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
+                 profile: str | None = None) -> Path | None:  # fmt: skip
     """Draw the figure to ``out``; None when no learned agent has a run on ``split``."""
-    pts = points(episodes, split)
+    pts = points(episodes, split, profile)
     if pts.empty:
         return None
     import matplotlib
@@ -65,8 +86,8 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str) -> P
         ax.annotate(f"{p['agent']}" + (f" ({p['seeds']} seeds)" if p["seeds"] > 1 else ""),
                     (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
                     xytext=(5, 4), fontsize=7)  # fmt: skip
-    blind = episodes[(episodes["task"] == "imagenav") & (episodes["run_agent"] == "blind")
-                     & (episodes["dataset"] + "/" + episodes["split"] == split)]  # fmt: skip
+    blind = _imagenav(episodes, split, profile)
+    blind = blind[blind["run_agent"] == "blind"]
     if len(blind):
         ax.axhline(blind["success"].mean() * 100, color="grey", ls="--", lw=1, label="blind")
         ax.legend(fontsize=7)

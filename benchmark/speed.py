@@ -384,9 +384,11 @@ class _Report:
                     noise=cfg.il.demo_noise)  # fmt: skip
 
     def fig_matchers(self) -> None:
-        self.fig_ppo(MATCHER_AGENTS)
+        import torch
 
-    def fig_ppo(self, agents: Sequence[str] = PPO_AGENTS) -> None:
+        self.fig_ppo(MATCHER_AGENTS, "cuda" if torch.cuda.is_available() else "cpu")
+
+    def fig_ppo(self, agents: Sequence[str] = PPO_AGENTS, device: str = "") -> None:
         env, base = self.env(64), mini_config(trainer="ppo")
         total = self.sizes.ppo_updates * base.ppo.num_steps * base.ppo.num_envs
         for agent in agents:
@@ -395,8 +397,8 @@ class _Report:
             bound = ppo_model_bound(cfg, self.sizes.ppo_updates * 10)
             self.add(f"ppo {agent} model bound", bound, "steps/s", limit_of="(a limit)")
             rate, overhead = ppo_rate(cfg, self.scratch / "ppo")
-            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead,
-                     f"{rate / bound:.2f} of its model bound")  # fmt: skip
+            note = f"{rate / bound:.2f} of its model bound" + (f"; {device}" if device else "")
+            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead, note)
 
 
 @contextlib.contextmanager

@@ -35,21 +35,38 @@ def _paper(root: Path) -> dict[str, tuple[str, str]]:
 def build(root: Path, out_dir: Path) -> list[Path]:
     """Write the table under ``out_dir``; ours are ``not run`` without a speed record."""
     paper = _paper(root)
-    stem = "speed-matchers" if (root / "speed" / "speed-matchers.csv").exists() else "speed"
-    csv = root / "speed" / f"{stem}.csv"
-    ours = pd.read_csv(csv) if csv.exists() else pd.DataFrame(columns=["name", "rate"])
+    # The newest speed report that has the matcher rows (the full one or a part of it).
+    found = (
+        [
+            (p.stat().st_mtime, p)
+            for p in (root / "speed").glob("speed*.csv")
+            if "ppo sf:torch" in set(pd.read_csv(p)["name"])
+        ]
+        if (root / "speed").is_dir()
+        else []
+    )
+    csv = max(found)[1] if found else root / "speed" / "speed.csv"
+    stem = csv.stem
+    ours = pd.read_csv(csv) if found else pd.DataFrame(columns=["name", "rate", "note"])
     rates = dict(zip(ours["name"], ours["rate"], strict=True))
+    notes = dict(zip(ours["name"], ours.get("note", pd.Series("", index=ours.index)).fillna(""),
+                     strict=True))  # fmt: skip
     cpus = f"{int(ours['cpus'].iloc[0])} CPU cores" if "cpus" in ours and len(ours) else ""
     rows = []
     for label, method, name in ROWS:
         value, device = paper[method]
         rate = rates.get(name)
-        rows.append({
-            "method (ours)": label, "paper's method": method, "device (paper)": device,
-            "FPS (paper)": value,
-            "FPS (ours)": "not run" if rate is None else f"{rate:.1f}",
-            "device (ours)": cpus if rate is not None else "",
-        })  # fmt: skip
+        on_gpu = str(notes.get(name, "")).endswith("cuda")
+        rows.append(
+            {
+                "method (ours)": label,
+                "paper's method": method,
+                "device (paper)": device,
+                "FPS (paper)": value,
+                "FPS (ours)": "not run" if rate is None else f"{rate:.1f}",
+                "device (ours)": "" if rate is None else "GPU" if on_gpu else cpus,
+            }
+        )
     frame = pd.DataFrame(rows)
     a, b = (rates.get(r[2]) for r in ROWS)
     if a is None or b is None:

@@ -374,7 +374,7 @@ def build_all(
 
     split = "rooms/val" if profile == "mini" else "houses/val"
     title = f"ImageNav SR against parameter count (ours, {profile or 'all'} runs, {split})"
-    figure = sr_vs_params(episodes, out_dir / "sr_vs_params.png", split, title)
+    figure = sr_vs_params(episodes, out_dir / "sr_vs_params.png", split, title, profile)
     return written + ([figure] if figure else [])
 
 

@@ -189,8 +189,9 @@ SUPP_BACKGROUND_CONTEXT = TableDef(
     name="supp_background_context",
     title=(
         "Supp. Table 6: goal images without background (paper: HM3D v2 semantic annotations "
-        "zero walls, floors and other stuff; ours: exact segmentation of objects and "
-        "pictures, imagenav-nobg; agents trained on imagenav, evaluated without retraining; "
+        "zero walls, floors and other stuff; ours: objects and pictures segmented by "
+        "rendering with and without them, imagenav-nobg; agents trained on imagenav, "
+        "evaluated without retraining; "
         "the mini profile: rooms/val, easy goals)"
     ),
     paper_file="supp_background_context.csv",

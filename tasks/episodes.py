@@ -285,9 +285,10 @@ def eval_episodes(
     """
     dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     scene_split, _ = resolve_split(dataset_name, split)
-    n_scenes = dataset(dataset_name).splits[scene_split]
+    scenes = _scenes(dataset_name, scene_split, kw.get("kind", "imagenav"), kw.get("root"))
+    n_scenes = len(scenes)
     need = math.ceil(per_difficulty / n_scenes)
-    used = range(min(n_scenes, per_difficulty))
+    used = scenes[: min(n_scenes, per_difficulty)]
     ensure_episodes(dataset_name, split, need, used, **kw)
     same = {k: kw[k] for k in ("root", "kind") if k in kw}
     per_scene = {s: load_scene(dataset_name, split, s, need, progress=False, **same)
@@ -296,9 +297,20 @@ def eval_episodes(
     bins = dataset(dataset_name).difficulties
     for difficulty in [d for d in bins if not difficulties or d in difficulties]:
         for k in range(per_difficulty):
-            scene = per_scene[k % n_scenes]
+            scene = per_scene[scenes[k % n_scenes]]
             out.append([e for e in scene if e["info"]["difficulty"] == difficulty][k // n_scenes])
     return out
+
+
+def _scenes(dataset_name: str, scene_split: str, kind: str, root: str | None) -> list[int]:
+    """The scenes of a split that have episodes of ``kind`` (instance ImageNav: those with
+    an eligible goal instance), in index order."""
+    if kind == "instance":
+        from tasks.instance_episodes import goal_scenes
+
+        return goal_scenes(dataset_name, scene_split, root)
+    _kind(kind)  # an unknown kind: the one-line error
+    return list(range(dataset(dataset_name).splits[scene_split]))
 
 
 def train_episodes(
@@ -315,8 +327,10 @@ def train_episodes(
     n = dataset(dataset_name).splits["train"]
     n = n if scenes is None else min(int(scenes), n)
     keep = set(difficulties) or set(DIFFICULTIES)
-    ensure_episodes(dataset_name, "train", per, range(n), **kw)
+    used = [s for s in _scenes(dataset_name, "train", kw.get("kind", "imagenav"), kw.get("root"))
+            if s < n]  # fmt: skip
+    ensure_episodes(dataset_name, "train", per, used, **kw)
     same = {k: kw[k] for k in ("root", "kind") if k in kw}
-    return [e for s in range(n) for e in load_scene(dataset_name, "train", s, per, progress=False,
-                                                     **same)
+    return [e for s in used for e in load_scene(dataset_name, "train", s, per, progress=False,
+                                                 **same)
             if e["info"]["difficulty"] in keep]  # fmt: skip

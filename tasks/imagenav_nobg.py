@@ -3,9 +3,11 @@
 Registered in ``tasks/__init__.py`` as ``imagenav-nobg`` / ``fgbench/ImageNavNoBackground-v0``.
 The paper zeroes the background pixels (walls, floors and other "uncountable" stuff) of
 the goal image from HM3D v2's semantic annotations and evaluates FGPrompt-MF on it; here
-the segmentation is exact: the goal view rendered with and without every object and
-picture of the house (``HouseWorld.foreground_views``), and the pixels that do not change
-are set to 0. Agents are trained on ``imagenav`` and evaluated here (``benchmark eval``).
+the segmentation comes from the renderer: the goal view rendered with and without every
+object and picture of the house (``HouseWorld.foreground_views``), and the pixels that do
+not change by more than 12 levels in some channel are set to 0. It is close, not exact: an
+object pixel that looks like the wall behind it is lost (about 3% of the object pixels of
+houses/val goal views, measured in review). Agents are trained on ``imagenav`` and evaluated here (``benchmark eval``).
 """
 
 from __future__ import annotations

@@ -44,8 +44,12 @@ from tasks import episodes as E
 from tasks.geometry import OccupancyGrid, wall_segments
 from tasks.houses import HouseSpec, ObjectSpec, dataset, generate_house, scene_id
 
-VERSION = 1
-"""Instance episode format/sampler version."""
+VERSION = 2
+"""Instance episode files' version (their folder): 2 has one geodesic field per instance,
+to the largest bin, so a file's episodes do not depend on how many were asked for (1 cut
+it at the first bin that used the instance: its medium/hard episodes could differ)."""
+SEED_VERSION = 1
+"""Part of every episode seed; unchanged by version 2, whose easy episodes equal 1's."""
 DATASETS = ("houses", "houses-large", "houses-novel")
 VIEW_RADIUS = 1.0
 """View points lie within this distance (m) of the instance's footprint (habitat: 1 m)."""
@@ -141,7 +145,7 @@ def goal_images(house: HouseSpec, grid: OccupancyGrid, index: int, seed_key: tup
     cand = cand[line_of_sight(cand, (obj.x, obj.z), wall_segments(house))]
     if not len(cand):
         return []
-    g = rng("instance-goal-images", *seed_key, index)
+    g = rng("instance-goal-images", *seed_key, index)  # no version: as in version 1
     world = _world()
     world.load(house, tuple(cand[0]), 0.0)
     kept: list[dict] = []
@@ -191,6 +195,33 @@ def _goal(house: HouseSpec, grid: OccupancyGrid, index: int, cells, distractors,
     }
 
 
+def goal_scenes(dataset_name: str, scene_split: str, root: str | None = None) -> list[int]:
+    """The scenes of a split that have an eligible goal instance (a few have none: no
+    category recurs in another room), cached as ``scenes.json`` beside the episode files."""
+    import json
+    import os
+
+    from tasks.houses import GENERATOR_VERSION, data_dir, num_scenes
+
+    path = os.path.join(root or data_dir(), "instance-episodes",
+                        f"v{GENERATOR_VERSION}.{VERSION}", dataset_name, scene_split,
+                        "scenes.json")  # fmt: skip
+    if os.path.exists(path):
+        with open(path) as f:
+            return [int(i) for i in json.load(f)]
+    scenes = []
+    for i in range(num_scenes(dataset_name, scene_split)):
+        house = generate_house(dataset_name, scene_split, i)
+        if eligible(house, OccupancyGrid.build(house)):
+            scenes.append(i)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w") as f:
+        json.dump(scenes, f)
+    os.replace(tmp, path)
+    return scenes
+
+
 def _cell_centres(grid: OccupancyGrid, cells: np.ndarray) -> np.ndarray:
     return np.stack([grid.x0 + (cells[:, 1] + 0.5) * grid.cell,
                      grid.z0 + (cells[:, 0] + 0.5) * grid.cell], 1)  # fmt: skip
@@ -217,6 +248,9 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     pts = grid.navigable_points()
     rows, cols = np.nonzero(grid.navigable)
     cands = eligible(house, grid)
+    if not cands:  # no goal here: the split's scene list leaves it out (goal_scenes)
+        return []
+    reach = max(E.DIFFICULTIES[d][1] for d in dataset(dataset_name).difficulties) + 0.5
     sid = scene_id(dataset_name, scene_split, index)
     goals: dict[int, dict | None] = {}  # object index -> goal dict (None: no goal image)
     fields: dict[int, np.ndarray] = {}
@@ -224,7 +258,8 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     for difficulty in dataset(dataset_name).difficulties:
         lo, hi = E.DIFFICULTIES[difficulty]
         for group in range(math.ceil(per_difficulty / E.GROUP)):
-            g = rng("instance-episodes", VERSION, dataset_name, split, index, difficulty, group)
+            key = (SEED_VERSION, dataset_name, split, index, difficulty, group)
+            g = rng("instance-episodes", *key)
             order = sorted(cands)
             starts, pick = None, None
             for k in g.permutation(len(order)):
@@ -237,7 +272,7 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                 if goals[pick] is None:
                     continue
                 if pick not in fields:
-                    fields[pick] = grid.field_to_cells(cands[pick][0], limit=hi + 0.5)
+                    fields[pick] = grid.field_to_cells(cands[pick][0], limit=reach)
                 vals = fields[pick][rows, cols]
                 views = _cell_centres(grid, cands[pick][0])
                 starts = E._pick_starts(g, vals, pts, views, lo, hi, "a", E.GROUP)

@@ -273,7 +273,10 @@ def _mesh_chunks(name: str):
         with open(obj_path) as f:
             for line in f:
                 if line.startswith("usemtl"):
-                    current = line.split()[1] if len(line.split()) > 1 else ""
+                    # MiniWorld's rule: a name the .mtl lacks is the default material ""
+                    # (white, with meshes/<name>.png as its texture when there is one).
+                    words = line.split()
+                    current = words[1] if len(words) > 1 and words[1] in materials else ""
                 elif line.startswith("f "):
                     used.add(current)
         chunks = []

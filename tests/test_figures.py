@@ -32,9 +32,10 @@ def _episodes():
 
 
 def test_points_are_learned_agents_with_their_parameters_and_sr():
-    pts = points(_episodes(), "rooms/val").set_index("agent")
+    pts = points(_episodes(), "rooms/val", "mini").set_index("agent")
     assert set(pts.index) == {"ef", "mf"}  # the blind agent has no parameters: a line
-    assert pts.loc["ef", "sr"] == pytest.approx(0.5)  # the shuffled-goal control not counted
+    # Not counted: the shuffled-goal control, a smoke run, an agent trained on another task.
+    assert pts.loc["ef", "sr"] == pytest.approx(0.5)
     assert pts.loc["mf", "seeds"] == 3 and pts.loc["mf", "sr"] == pytest.approx(0.25)
     assert 1e6 < pts.loc["ef", "params"] < pts.loc["mf", "params"] < 3e6
     assert pts.loc["ef", "lo"] <= 0.5 <= pts.loc["ef", "hi"]

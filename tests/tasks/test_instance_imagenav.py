@@ -54,8 +54,18 @@ def test_episode_fields_follow_habitat_instance_imagenav(scene0):
 
 def test_generation_is_deterministic_and_a_prefix(scene0):
     assert IE.scene_episodes("houses", "val", 0, 2) == scene0
-    more = IE.scene_episodes("houses", "val", 0, 3)
-    assert [e for e in more if int(e["episode_id"][-5:]) < 2] == scene0
+    # Across groups too: scene 10's medium/hard episodes once depended on how many easy
+    # groups had been drawn before them (a field cut at the easy bin's range, reused).
+    few = IE.scene_episodes("houses", "val", 10, 10)
+    more = IE.scene_episodes("houses", "val", 10, 20)
+    assert [e for e in more if int(e["episode_id"][-5:]) < 10] == few
+
+
+def test_scenes_without_a_goal_instance_are_left_out():
+    """houses-novel/val/009 has no category that recurs in another room."""
+    assert IE.scene_episodes("houses-novel", "val", 9, 2) == []
+    scenes = IE.goal_scenes("houses-novel", "val")
+    assert 9 not in scenes and len(scenes) == 13
 
 
 def test_distractors_share_the_category_in_other_rooms(scene0):

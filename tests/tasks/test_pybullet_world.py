@@ -125,3 +125,17 @@ def test_houses_pybullet_is_the_houses_val_split_with_other_pixels():
         infos.append([(round(i["distance_to_goal"], 6), i["collided"], i["pose"]) for i in trace])
         env.close()
     assert infos[0] == infos[1]  # dynamics and measures are MiniWorld's in both
+
+
+def test_meshes_keep_miniworld_textures(worlds):
+    """A mesh whose material MiniWorld textures (its .mtl, or meshes/<name>.png for the
+    default material) is textured in pybullet too."""
+    import os
+
+    from tasks.houses import miniworld_dir
+    from tasks.pybullet_world import _mesh_chunks
+
+    for name in ("cone", "office_chair", "medkit", "barrel", "office_desk", "potion"):
+        textures = [chunk[4] for chunk in _mesh_chunks(name)[1]]
+        if os.path.exists(os.path.join(miniworld_dir(), "meshes", f"{name}.png")):
+            assert any(textures), name
