@@ -1,4 +1,5 @@
-"""The paper's model-size figure: ImageNav success rate against parameter count.
+"""The tables' figures: training curves per table, and the paper's model-size figure
+(ImageNav success rate against parameter count).
 
 The paper plots SR on Gibson against each method's parameter count (FGPrompt-EF: "90.4%
 success rate with only 1/50 model size compared to SOTA"). Its points are an image with no
@@ -15,11 +16,15 @@ per trainer. ``benchmark tables`` writes it as
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from benchmark.stats import bootstrap_ci, iqm
+
+if TYPE_CHECKING:
+    from benchmark.tables import TableDef
 
 
 def _params(agent: str) -> float | None:
@@ -101,3 +106,25 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
+    """``<table>_curves.png``: the training curves of the runs behind the table (first seed)."""
+    from benchmark.curves import plot_comparison
+    from benchmark.tables import _select
+
+    runs = {}
+    for row in table.rows:
+        if row.control:  # the same run as its agent's row
+            continue
+        sel = _select(episodes, row, row.splits(table, profile), profile)
+        if len(sel):
+            first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
+            run_dir = Path(first["run_dir"])
+            if first.get("run_source"):  # an evaluation record: its run's curve
+                run_dir = run_dir.parent.parent / "runs" / first["run_source"]
+            if (run_dir / "curve.csv").exists():
+                runs[row.label] = run_dir
+    return (
+        plot_comparison(runs, out_dir / f"{table.name}_curves.png", table.title) if runs else None
+    )

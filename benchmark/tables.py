@@ -357,12 +357,14 @@ def build_all(
     if profile is None and not episodes.empty:
         episodes = episodes[episodes["run_profile"] != "smoke"]
     out_dir = root / "tables" if profile is None else root / "tables" / profile
+    from benchmark.figures import curve_figure, sr_vs_params
+
     written = []
     for table in tables:
         frame, verdicts = build_table(table, episodes, root / "paper", profile)
         write_table(table, frame, verdicts, out_dir, profile, root)
         try:
-            curves = _curve_figure(table, episodes, out_dir, profile)
+            curves = curve_figure(table, episodes, out_dir, profile)
         except Exception as err:  # noqa: BLE001 - the tables matter more than the picture
             echo(f"warning: no curve figure for {table.name}: {err}")
             curves = None
@@ -370,33 +372,11 @@ def build_all(
             written.append(curves)
         echo(f"## {table.title}\n{_markdown(frame)}\n" + "\n".join(verdicts))
         written.append(out_dir / f"{table.name}.md")
-    from benchmark.figures import sr_vs_params
 
     split = "rooms/val" if profile == "mini" else "houses/val"
     title = f"ImageNav SR against parameter count (ours, {profile or 'all'} runs, {split})"
     figure = sr_vs_params(episodes, out_dir / "sr_vs_params.png", split, title, profile)
     return written + ([figure] if figure else [])
-
-
-def _curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
-    """``<table>_curves.png``: the training curves of the runs behind the table (first seed)."""
-    from benchmark.curves import plot_comparison
-
-    runs = {}
-    for row in table.rows:
-        if row.control:  # the same run as its agent's row
-            continue
-        sel = _select(episodes, row, row.splits(table, profile), profile)
-        if len(sel):
-            first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
-            run_dir = Path(first["run_dir"])
-            if first.get("run_source"):  # an evaluation record: its run's curve
-                run_dir = run_dir.parent.parent / "runs" / first["run_source"]
-            if (run_dir / "curve.csv").exists():
-                runs[row.label] = run_dir
-    return (
-        plot_comparison(runs, out_dir / f"{table.name}_curves.png", table.title) if runs else None
-    )
 
 
 def _markdown(frame: pd.DataFrame) -> str:
