@@ -277,7 +277,8 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     """The ``benchmark`` commands (argv after ``python -m benchmark``) that fill ``row``
     under ``profile``, in order: ``run`` of the agent on the task it is trained on, then,
     for a row evaluated elsewhere (``Row.trained_on``, or a table of settings' splits that
-    the run's own evaluation does not cover), ``eval`` of that run on what is missing. A
+    the run's own evaluation does not cover), ``eval`` of that run on what is missing (one
+    per column group of a table of settings: a group added later is one more record). A
     control row comes with its agent's run (the same commands); a row of another method
     (no agent) needs none."""
     if not row.agent:
@@ -302,7 +303,9 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     evaluate = ("eval", "--run", run_id(cfg))
     if row.trained_on:
         evaluate += ("--task", row.task)
-    if table.settings or row.split_b:
+    if table.settings:  # one evaluation record per column group (a group can come later)
+        return [run, *(evaluate + ("--set", f"eval.splits={split}") for split in missing)]
+    if row.split_b:
         evaluate += ("--set", "eval.splits=" + ",".join(missing))
     return [run, evaluate]
 

@@ -140,13 +140,14 @@ def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
     assert ("run", "--task", "imagenav", "--agent", "ef", "--profile", "mini") in mini
     assert ("eval", "--run", "imagenav__ef__dagger__mini__seed0",
             "--task", "imagenav-perturbed") in mini  # fmt: skip
-    cross = ("eval", "--run", "imagenav__blind__none__mini__seed0",
-             "--set", "eval.splits=houses-large/val,houses-novel/val")  # fmt: skip
-    assert cross in mini  # mini evaluates its rung and houses/val only
+    for split in ("houses-large/val", "houses-novel/val", "houses-pybullet/val"):
+        # mini evaluates its rung and houses/val only: one record per column group
+        assert ("eval", "--run", "imagenav__blind__none__mini__seed0",
+                "--set", f"eval.splits={split}") in mini  # fmt: skip
     assert not any(c[0] == "run" and c[2] == "imagenav-perturbed" for c in mini)
     # the paper profile's imagenav runs evaluate houses-large/novel themselves: no eval
     paper = table_commands(TABLES, "paper")
-    assert not any("eval.splits=houses-large/val,houses-novel/val" in c for c in paper)
+    assert not any(c[-1].startswith("eval.splits=houses-") for c in paper if c[0] == "eval")
     assert ("eval", "--run", "imagenav__mf__ppo__paper__seed0",
             "--task", "imagenav-perturbed") in paper  # fmt: skip
 
