@@ -35,12 +35,17 @@ class Step:
     family: str
     """A coarser kind for an estimate when no step of the kind is recorded: ``run task``
     (another agent's time) or ``eval task``."""
+    splits: tuple[str, ...] = ()
+    """An evaluation's 'dataset/split's (its task is ``kind``'s third word)."""
 
     @property
     def recorded(self) -> bool:
-        """The record is finished, and (an evaluation) its run was not retrained since."""
+        """The record is finished, and (an evaluation) its run was not retrained since; or
+        (an evaluation) other records of its run already hold all its splits, as when an
+        earlier command evaluated several splits at once (``benchmark eval`` refuses to
+        repeat them)."""
         if not (self.record / "summary.json").exists():
-            return False
+            return self.argv[0] == "eval" and self._covered()
         if self.argv[0] != "eval":
             return True
         from benchmark.tables import _stale
@@ -51,6 +56,17 @@ class Step:
             return False
         runs = self.record.parent.parent / "runs"
         return isinstance(source, dict) and _stale(source, runs) is None
+
+    def _covered(self) -> bool:
+        from benchmark.commands.eval_cmd import covered
+
+        run = self.argv[self.argv.index("--run") + 1]
+        path = self.record.parent.parent / "runs" / run
+        if not path.is_dir() or not self.splits:
+            return False
+        task = self.kind.split(" ")[2]
+        have = covered(path, task, run.split("__")[0], self.record.parent, self.record.name)
+        return set(self.splits) <= have
 
     def command(self) -> str:
         return "python -m benchmark " + " ".join(self.argv)
@@ -88,7 +104,8 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
     name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
     kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"
-    return Step(cmd, root / "evals" / name, kind, f"eval {task} {','.join(splits)}")
+    return Step(cmd, root / "evals" / name, kind, f"eval {task} {','.join(splits)}",
+                tuple(splits))
 
 
 def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None = None) -> list:

@@ -304,7 +304,7 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     if row.trained_on:
         evaluate += ("--task", row.task)
     if table.settings:  # one evaluation record per column group (a group can come later)
-        return [run, *(evaluate + ("--set", f"eval.splits={split}") for split in missing)]
+        return [run, *((*evaluate, "--set", f"eval.splits={split}") for split in missing)]
     if row.split_b:
         evaluate += ("--set", "eval.splits=" + ",".join(missing))
     return [run, evaluate]

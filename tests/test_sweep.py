@@ -136,3 +136,23 @@ def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
     assert step.recorded
     (step.record / "source.json").write_text(json.dumps({"run": run_dir.name, "started": "x"}))
     assert not step.recorded  # the run was retrained after this evaluation
+
+
+def test_an_evaluation_covered_by_a_record_of_several_splits_is_recorded(results_dir):
+    """One record of houses-large and houses-novel (an earlier command) holds what the
+    cross-domain table's per-split commands ask for; a split it lacks is still to do."""
+    from benchmark.table_defs import CROSS_DOMAIN
+
+    fake_run("ef", [1.0])
+    steps = [s for s in sweep.plan((CROSS_DOMAIN,), "mini")
+             if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2]]  # fmt: skip
+    assert sorted(s.splits for s in steps) == [("houses-large/val",), ("houses-novel/val",),
+                                               ("houses-pybullet/val",)]  # fmt: skip
+    assert not any(s.recorded for s in steps)
+    both = results_dir / "evals" / "imagenav__ef__dagger__mini__seed0__on__imagenav__two"
+    both.mkdir(parents=True)
+    aggs = [{"dataset": d, "split": "val"} for d in ("houses-large", "houses-novel")]
+    (both / "summary.json").write_text(json.dumps({"aggregates": aggs}))
+    done = {s.splits[0]: s.recorded for s in steps}
+    assert done == {"houses-large/val": True, "houses-novel/val": True,
+                    "houses-pybullet/val": False}  # fmt: skip
