@@ -192,3 +192,13 @@ def test_the_target_tasks_own_eval_settings_apply():
     assert eval_config(src, "imagenav-perturbed", []).eval.splits == src.eval.splits
     picked = eval_config(src, "instance-imagenav", ["eval.splits=houses-novel/val"])
     assert picked.eval.splits == ("houses-novel/val",)
+    # The run's training dataset (one-room `rooms`) is not instance ImageNav's to use, but
+    # an evaluation does not train: only a run is refused for it.
+    from benchmark.commands.run import check_values
+    from benchmark.core.errors import UsageError
+    from benchmark.core.registry import TASKS
+
+    cfg = eval_config(src, "instance-imagenav", [])
+    check_values(cfg, TASKS.get("instance-imagenav"), training=False)
+    with pytest.raises(UsageError, match="env.train_dataset"):
+        check_values(cfg, TASKS.get("instance-imagenav"))

@@ -195,7 +195,7 @@ def main(args: argparse.Namespace) -> int:
     from benchmark.core.runs import Run, results_root
 
     cfg = eval_config(src, task.name, args.overrides)
-    check_values(cfg, task)
+    check_values(cfg, task, training=False)
     splits = evaluation.eval_splits(cfg, task)
     evals = results_root() / "evals"
     name = record_name(path.name, cfg, splits)

@@ -200,8 +200,9 @@ def _check_checkpoints(path, cfg: config_mod.RunConfig) -> None:
             ckpt.load(file, expect=config_mod.to_dict(cfg))
 
 
-def check_values(cfg: config_mod.RunConfig, task) -> None:
-    """Range and membership checks that a field's type cannot express (one-line errors)."""
+def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None:
+    """Range and membership checks that a field's type cannot express (one-line errors);
+    ``training=False`` (``benchmark eval``): the training dataset is not the task's to use."""
     from baselines.policy import MEMORIES
     from baselines.trainers.imitation import LR_SCHEDULES
     from benchmark.evaluation import CONTROLS, eval_splits
@@ -229,7 +230,7 @@ def check_values(cfg: config_mod.RunConfig, task) -> None:
         raise UnknownNameError("learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES,
                                where="in il.lr_schedule")  # fmt: skip
     train = getattr(cfg.env, "train_dataset", None)
-    if train in DATASETS and cfg.trainer != "none":
+    if train in DATASETS and cfg.trainer != "none" and training:
         try:
             cfg.env.check_split(train, "train", cfg.task)
         except UsageError as err:
