@@ -87,7 +87,13 @@ PROFILES.register(
         trainers=MappingProxyType(
             {
                 t: "dagger"
-                for t in ("imagenav", "imagenav-pano", "imagenav-perturbed", "instance-imagenav")
+                for t in (
+                    "imagenav",
+                    "imagenav-pano",
+                    "imagenav-perturbed",
+                    "imagenav-nobg",
+                    "instance-imagenav",
+                )
             }
         ),
         task_overrides=MappingProxyType(

@@ -104,8 +104,7 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
     name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
     kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"
-    return Step(cmd, root / "evals" / name, kind, f"eval {task} {','.join(splits)}",
-                tuple(splits))
+    return Step(cmd, root / "evals" / name, kind, f"eval {task} {','.join(splits)}", tuple(splits))
 
 
 def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None = None) -> list:

@@ -210,7 +210,9 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     mask &= control == row.control
     if profile:
         mask &= episodes["run_profile"] == profile
-        trainer = _profile_trainer(profile, row.task)
+        # the trainer of the task the run was trained on (an evaluation row's own task
+        # may have another default)
+        trainer = _profile_trainer(profile, row.trained_on or row.task)
         if trainer is not None:  # e.g. not a mini PPO run pooled with the mini DAgger run
             mask &= episodes["run_trainer"].isin([trainer, "none"])
     return episodes[mask]
@@ -334,7 +336,8 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
 
 def evaluated_splits(profile: str, task: str, target: str | None = None) -> tuple[str, ...]:
     """The 'dataset/split's a run of ``task`` under ``profile`` evaluates on ``target``
-    (default: ``task``): the profile's ``eval.splits`` for ``task`` (which carry over to
+    (default: ``task``): the profile's ``eval.splits`` for ``target`` itself when it has
+    its own (mini's instance-imagenav), else those for ``task`` (which carry over to
     ``benchmark eval``), else ``target``'s own evaluation splits."""
     from benchmark.core.registry import PROFILES, TASKS, load_builtins
 
@@ -342,7 +345,9 @@ def evaluated_splits(profile: str, task: str, target: str | None = None) -> tupl
     target = target or task
     if profile not in PROFILES.names() or target not in TASKS.names():
         return ()
-    splits = PROFILES.get(profile).resolved(task).get("eval.splits")
+    spec = PROFILES.get(profile)
+    own = spec.task_overrides.get(target, {}).get("eval.splits") if target != task else None
+    splits = own or spec.resolved(task).get("eval.splits")  # as benchmark eval's eval_config
     return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(target).eval_splits)
 
 

@@ -7,7 +7,8 @@ the segmentation comes from the renderer: the goal view rendered with and withou
 object and picture of the house (``HouseWorld.foreground_views``), and the pixels that do
 not change by more than 12 levels in some channel are set to 0. It is close, not exact: an
 object pixel that looks like the wall behind it is lost (about 3% of the object pixels of
-houses/val goal views, measured in review). Agents are trained on ``imagenav`` and evaluated here (``benchmark eval``).
+houses/val goal views, measured in review). Agents are trained on ``imagenav`` and
+evaluated here (``benchmark eval``).
 """
 
 from __future__ import annotations

@@ -200,5 +200,5 @@ def test_the_target_tasks_own_eval_settings_apply():
 
     cfg = eval_config(src, "instance-imagenav", [])
     check_values(cfg, TASKS.get("instance-imagenav"), training=False)
-    with pytest.raises(UsageError, match="env.train_dataset"):
+    with pytest.raises(UsageError, match=r"env\.train_dataset"):
         check_values(cfg, TASKS.get("instance-imagenav"))

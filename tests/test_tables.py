@@ -194,3 +194,14 @@ def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
         metrics = {f"{m} {s}".strip() for m, _ in table.metrics for s, _ in table.groups(None)}
         for claim in table.claims:
             assert {claim.better, claim.worse} <= set(labels) and claim.metric in metrics, claim
+
+
+def test_evaluated_splits_follow_the_target_tasks_own_settings():
+    """As benchmark eval does: mini's instance-imagenav evaluates houses/val only, while an
+    imagenav-perturbed evaluation keeps the run's own splits."""
+    from benchmark.tables import evaluated_splits
+
+    assert evaluated_splits("mini", "imagenav") == ("rooms/val", "houses/val")
+    assert evaluated_splits("mini", "imagenav", "instance-imagenav") == ("houses/val",)
+    assert evaluated_splits("mini", "imagenav", "imagenav-perturbed") == ("rooms/val",
+                                                                          "houses/val")  # fmt: skip

@@ -148,13 +148,25 @@ def covered(path: Path, task: str, src_task: str, evals: Path, name: str) -> set
     summaries = [path / "summary.json"] if task == src_task else []
     prefix = f"{path.name}__on__{task}__"
     summaries += [p for p in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir()
-                  and p.parent.name != name]  # fmt: skip
+                  and p.parent.name != name and not _stale_record(p.parent)]  # fmt: skip
     out: set[str] = set()
     for summary in summaries:
         for agg in _read_json(summary).get("aggregates", []):
             if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
                 out.add(f"{agg['dataset']}/{agg['split']}")
     return out
+
+
+def _stale_record(record: Path) -> bool:
+    """Whether an evaluation record is of an earlier training of its run (the tables skip
+    it, so it covers nothing)."""
+    from benchmark.tables import _stale
+
+    try:
+        source = json.loads((record / "source.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(source, dict) and _stale(source, record.parent.parent / "runs") is not None
 
 
 def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
