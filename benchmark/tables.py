@@ -330,6 +330,13 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
             continue
         if len(cmds) > 1 and (runs / cmds[-1][2] / "summary.json").exists():
             cmds = cmds[-1:]  # the run is recorded: only its evaluation is missing
+            if (
+                (runs / cmds[-1][2] / "config.json").exists()
+                and not (runs / cmds[-1][2] / "checkpoint.pt").exists()
+                and "__none__" not in cmds[-1][2]
+            ):
+                # its checkpoint is not here (checkpoints are not committed): retrain first
+                cmds = [(*row_commands(table, row, profile)[0], "--overwrite"), *cmds]
         out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
     return out
 

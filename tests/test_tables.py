@@ -119,6 +119,15 @@ def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
 
     shutil.copytree(PAPER, results_dir / "paper")
     fake_run("ef", [1.0, 0.0])
+    # Without its checkpoint (checkpoints are not committed) the run must be retrained
+    # before it can be evaluated: the command says so.
+    build_all((CAMERA_PERTURBED,), root=results_dir, profile="mini", echo=lambda _: None)
+    perturbed = (results_dir / "tables" / "mini" / "camera_perturbed.md").read_text()
+    assert "- FGPrompt-EF (early fusion): `python -m benchmark run --task imagenav --agent ef " \
+           "--profile mini --overwrite && python -m benchmark eval --run " \
+           "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed  # fmt: skip
+    run_dir = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0"
+    (run_dir / "checkpoint.pt").write_bytes(b"weights")
     build_all((FUSION, CAMERA_PERTURBED), root=results_dir, profile="mini", echo=lambda _: None)
     fusion = (results_dir / "tables" / "mini" / "fusion.md").read_text()
     assert "- FGPrompt-MF (mid fusion): `python -m benchmark run --task imagenav --agent mf " \
