@@ -43,19 +43,17 @@ class NavEnvConfig(EnvConfig):
 
     def check_split(self, dataset: str, split: str, task: str = "") -> None:
         """Raise a one-line error unless ``dataset/split`` is an episode split of a
-        navigation dataset (``val-b`` included) that ``task`` can use: instance ImageNav
-        needs multi-room houses and has no split B, ``imagenav-nobg`` needs MiniWorld."""
+        navigation dataset (``val-b`` included) that ``task`` can use: its env class's own
+        ``check_split``, where it has one (instance ImageNav: multi-room houses, no split
+        B; ``imagenav-nobg``: MiniWorld only)."""
+        from benchmark.core.registry import TASKS, load_entry_point
         from tasks.episodes import resolve_split
 
         resolve_split(dataset, split)
-        if task == "instance-imagenav":
-            from tasks.instance_imagenav import InstanceImageNavEnv
-
-            InstanceImageNavEnv.check_split(dataset, split)
-        elif task == "imagenav-nobg":
-            from tasks.imagenav_nobg import ImageNavNoBackgroundEnv
-
-            ImageNavNoBackgroundEnv.check_split(dataset, split)
+        if task:
+            own = getattr(load_entry_point(TASKS.get(task).entry_point), "check_split", None)
+            if own is not None:
+                own(dataset, split)
 
 
 @dataclass

@@ -200,25 +200,21 @@ def goal_scenes(dataset_name: str, scene_split: str, root: str | None = None) ->
     category recurs in another room), cached as ``scenes.json`` beside the episode files."""
     import json
     import os
+    from pathlib import Path
 
-    from tasks.houses import GENERATOR_VERSION, data_dir, num_scenes
+    from benchmark.core.runs import atomic_write_bytes
+    from tasks.houses import num_scenes
 
-    path = os.path.join(root or data_dir(), "instance-episodes",
-                        f"v{GENERATOR_VERSION}.{VERSION}", dataset_name, scene_split,
-                        "scenes.json")  # fmt: skip
+    folder = Path(E.episode_path(dataset_name, scene_split, 0, root, "instance")).parent
+    path = folder / "scenes.json"
     if os.path.exists(path):
-        with open(path) as f:
-            return [int(i) for i in json.load(f)]
+        return [int(i) for i in json.loads(path.read_text())]
     scenes = []
     for i in range(num_scenes(dataset_name, scene_split)):
         house = generate_house(dataset_name, scene_split, i)
         if eligible(house, OccupancyGrid.build(house)):
             scenes.append(i)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with open(tmp, "w") as f:
-        json.dump(scenes, f)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, json.dumps(scenes).encode())
     return scenes
 
 

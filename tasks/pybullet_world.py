@@ -101,16 +101,17 @@ class PybulletHouseWorld:
                                     uvs=[list(map(float, u)) for u in uvs],
                                     normals=[list(map(float, n)) for n in normals],
                                     meshScale=[scale] * 3, physicsClientId=c)  # fmt: skip
-        body = p.createMultiBody(0, -1, shape, basePosition=list(pos),
-                                 baseOrientation=p.getQuaternionFromEuler([0, yaw, 0]),
-                                 physicsClientId=c)  # fmt: skip
-        kw = {"textureUniqueId": self._texture(texture)[0]} if texture else {}
-        p.changeVisualShape(body, -1, rgbaColor=list(rgba), physicsClientId=c, **kw)
+        self._body(shape, pos, yaw, rgba, texture)
 
     def _box(self, size, pos, yaw, rgba, texture: str | None = None) -> None:
-        p, c = self._p, self._client
+        p = self._p
         shape = p.createVisualShape(p.GEOM_BOX, halfExtents=[s / 2 for s in size],
-                                    physicsClientId=c)  # fmt: skip
+                                    physicsClientId=self._client)  # fmt: skip
+        self._body(shape, pos, yaw, rgba, texture)
+
+    def _body(self, shape: int, pos, yaw: float, rgba, texture: str | None) -> None:
+        """A static body of visual ``shape`` at ``pos``, turned ``yaw`` about +y."""
+        p, c = self._p, self._client
         body = p.createMultiBody(0, -1, shape, basePosition=list(pos),
                                  baseOrientation=p.getQuaternionFromEuler([0, yaw, 0]),
                                  physicsClientId=c)  # fmt: skip
