@@ -20,6 +20,11 @@ register_trainer(
     description="decentralised distributed PPO over torch.distributed (launch with torchrun)",
 )
 register_trainer(
+    name="ppo-ft",
+    entry_point="baselines.trainers.ppo:fine_tune",
+    description="PPO fine-tuning from the same agent's imitation run (critic warm-up first)",
+)
+register_trainer(
     name="bc",
     entry_point="baselines.trainers.bc:train",
     description="behaviour cloning from oracle demonstrations stored as a LeRobotDataset",

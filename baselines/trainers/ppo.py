@@ -9,11 +9,13 @@ over environment-wise mini-batches, log, checkpoint}. The arithmetic lives in
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -31,6 +33,7 @@ from baselines.trainers.distributed import (
 )
 from baselines.trainers.envs import episode_infos, make_vector_env
 from benchmark.core import config as config_mod
+from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
 from benchmark.core.registry import TASKS, resolve_agent
 from benchmark.core.seeding import stable_seed
@@ -52,6 +55,24 @@ def train(
                              **decoding(cfg))  # fmt: skip
 
 
+def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
+              dist_ctx: DistContext | None = None) -> Callable[[], Any]:  # fmt: skip
+    """Trainer ``ppo-ft``: PPO from the policy of the same agent's finished run under the
+    profile's imitation trainer (``ppo.init_from`` names another source)."""
+    from benchmark.core.registry import default_trainer
+    from benchmark.core.runs import run_id
+
+    if not cfg.ppo.init_from:
+        imitation = default_trainer(cfg.profile, cfg.task)
+        if imitation in ("ppo", "ddppo", "ppo-ft"):
+            raise UsageError(f"trainer ppo-ft needs an imitation run to start from; profile "
+                             f"'{cfg.profile}' trains {cfg.task} with {imitation}: --set "
+                             "ppo.init_from=RUN")  # fmt: skip
+        source = dataclasses.replace(cfg, trainer=imitation)
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=run_id(source)))
+    return train(cfg, run, progress=progress, dist_ctx=dist_ctx)
+
+
 def train_policy(
     cfg: config_mod.RunConfig,
     run: Any,
@@ -69,10 +90,10 @@ def train_policy(
     task = TASKS.get(cfg.task)
     envs = make_vector_env(task, cfg, split="train", num_envs=p.num_envs, rank=rank)
     spec, variant = resolve_agent(cfg.agent)
-    build_kwargs: dict[str, Any] = {}
-    policy = build(
-        spec.name, variant, envs.single_observation_space, envs.single_action_space, **build_kwargs
-    ).to(device)
+    spaces = (envs.single_observation_space, envs.single_action_space)
+    init = init_source(cfg, spaces) if p.init_from else None
+    build_kwargs: dict[str, Any] = dict(init[1].get("build_kwargs", {})) if init else {}
+    policy = build(spec.name, variant, *spaces, **build_kwargs).to(device)
     optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
     config_dict = config_mod.to_dict(cfg)
     path = run.path / "checkpoint.pt" if run is not None else None
@@ -83,6 +104,8 @@ def train_policy(
         ckpt.load_policy_state(policy, payload["policy"], path)
         optimizer.load_state_dict(payload["optimizer"])
         step, update = payload["step"], payload["update"]
+    elif init is not None:
+        ckpt.load_policy_state(policy, init[1]["policy"], init[0])
     if dist_ctx is not None:
         from baselines.trainers.distributed import broadcast_parameters
 
@@ -100,7 +123,7 @@ def train_policy(
             optimizer=optimizer.state_dict(),
             step=step,
             update=update,
-            spaces=(envs.single_observation_space, envs.single_action_space),
+            spaces=spaces,
             build_kwargs=build_kwargs,
         )
 
@@ -127,8 +150,9 @@ def train_policy(
             returns, adv = pm.gae(roll.seq["r"], roll.seq["v"], roll.seq["masks"], next_value,
                                   carry.masks, p.gamma, p.tau)  # fmt: skip
             adv = pm.normalize_advantages(adv)
+            warmup = init is not None and update < p.critic_warmup_updates
             losses = _update(policy, optimizer, p, roll.obs, roll.seq, roll.hidden0, returns, adv,
-                             gen, world)  # fmt: skip
+                             gen, world, critic_only=warmup)  # fmt: skip
             if world > 1:
                 sync_running_stats(policy, world)
             step += T * n * world
@@ -199,8 +223,32 @@ def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
     return Rollout(obs, seq, hidden0)
 
 
-def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world):
-    """``ppo_epoch`` epochs of environment-wise mini-batches; mean losses over them."""
+def init_source(cfg: config_mod.RunConfig, spaces: tuple) -> tuple[Path, dict[str, Any]]:
+    """``ppo.init_from``'s checkpoint (a run id under the results directory, or a path) and
+    its payload, checked: the same agent, the same observation and action spaces."""
+    from benchmark.core.runs import results_root
+
+    src = cfg.ppo.init_from
+    path = Path(src) if src.endswith(".pt") else results_root() / "runs" / src / "checkpoint.pt"
+    if not path.exists() or (path.name == "checkpoint.pt" and not src.endswith(".pt")
+                             and not (path.parent / "summary.json").exists()):  # fmt: skip
+        raise UsageError(f"--set ppo.init_from={src}: no finished run's checkpoint at {path} "
+                         "(a finished imitation run id under results/runs/, or a checkpoint "
+                         "path)")  # fmt: skip
+    payload = ckpt.load(path)
+    if payload["config"]["agent"] != cfg.agent:
+        raise UsageError(f"--set ppo.init_from={src}: its agent is "
+                         f"'{payload['config']['agent']}', this run's '{cfg.agent}'")  # fmt: skip
+    if repr(payload.get("spaces")) != repr(spaces):
+        raise UsageError(f"--set ppo.init_from={src}: its observation/action spaces "
+                         f"{payload.get('spaces')} are not this task's {spaces}")  # fmt: skip
+    return path, payload
+
+
+def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world,
+            critic_only: bool = False):  # fmt: skip
+    """``ppo_epoch`` epochs of environment-wise mini-batches; mean losses over them.
+    ``critic_only``: only the critic head learns, from the value loss (a critic warm-up)."""
     policy.train()
     totals: dict[str, float] = {}
     count = 0
@@ -219,9 +267,12 @@ def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, worl
                 returns[:, idx], entropy, p.clip_param, p.value_loss_coef, p.entropy_coef,
             )  # fmt: skip
             optimizer.zero_grad(set_to_none=True)
-            out.total.backward()
+            (out.value if critic_only else out.total).backward()
             if world > 1:
                 average_gradients(policy, world)
+            for name, param in policy.named_parameters() if critic_only else ():
+                if not name.startswith("critic."):
+                    param.grad = None  # Adam skips parameters without a gradient
             torch.nn.utils.clip_grad_norm_(policy.parameters(), p.max_grad_norm)
             optimizer.step()
             for k, v in out._asdict().items():

@@ -67,6 +67,16 @@ class PPOConfig:
     """DD-PPO preemption threshold."""
     num_envs: int = 10
     """Environments per process (the README command: 10 per GPU)."""
+    init_from: str = ""
+    """Fine-tune: start from this imitation run's policy (a run id under ``results/runs/``
+    or a checkpoint path) with its architecture (``memory``, ``prev_action``); "" = PPO from
+    a random init, as the paper (trainer ``ppo-ft``: the same agent's run of the profile's
+    imitation trainer). The source's agent and observation/action spaces must be this
+    run's."""
+    critic_warmup_updates: int = 20
+    """Fine-tunes only (``init_from`` set): the first updates train the critic head alone
+    (the actor and trunk stay as loaded): an imitation policy has no value function, and
+    PPO's first advantages would otherwise come from a random critic."""
 
 
 @dataclass
