@@ -89,6 +89,60 @@ class PolicyAgent:
         self._prev = torch.full((1,), int(action), dtype=torch.long, device=self.policy.device)
 
 
+class BatchPolicyAgent:
+    """:class:`PolicyAgent` for ``slots`` episodes at once, one batched policy call per step
+    (envs stepped in lockstep: ``baselines/trainers/recorders.py``). Each slot keeps what a
+    ``PolicyAgent`` keeps (recurrent state, previous action, goal cache, and a sampling
+    generator seeded per episode the same way); ``act`` takes the slots that are running."""
+
+    def __init__(self, policy: torch.nn.Module, slots: int, deterministic: bool = True,
+                 seed: int = 0, temperature: float = 1.0, logit_offset=None):  # fmt: skip
+        one = PolicyAgent(policy, deterministic, seed, temperature, logit_offset)  # checks
+        self.policy, self.offset, self.seed = one.policy, one.offset, seed
+        self.deterministic, self.temperature = deterministic, one.temperature
+        dev = policy.device
+        self._hidden = policy.initial_hidden(slots)
+        self._prev = torch.zeros(slots, dtype=torch.long, device=dev)
+        self._mask = torch.zeros(slots, device=dev)
+        self._goal: tuple | None = None
+        self._gens = [torch.Generator() for _ in range(slots)]
+
+    def reset(self, slot: int, seed: int) -> None:
+        self._hidden[:, slot] = 0
+        self._prev[slot], self._mask[slot] = 0, 0
+        self._gens[slot].manual_seed(stable_seed("policy-agent", self.seed, seed))
+
+    @torch.no_grad()
+    def act(self, slots: list[int], obs: list[dict], infos: list[dict]) -> list[int]:
+        dev = self.policy.device
+        idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
+        batch = {k: torch.as_tensor(np.stack([np.asarray(o[k]) for o in obs])).to(dev)
+                 for k in obs[0]}  # fmt: skip
+        goal = None if self._goal is None else tuple(g[idx] for g in self._goal)
+        out = self.policy(batch, self._hidden[:, idx], self._prev[idx], self._mask[idx], goal)
+        if self._goal is None:  # every slot starts an episode at the first call
+            self._goal = tuple(g.new_zeros((len(self._gens), *g.shape[1:])) for g in out.goal_cache)
+        for full, new in zip(self._goal, out.goal_cache, strict=True):
+            full[idx] = new.to(full.dtype)
+        self._hidden[:, idx] = out.hidden
+        logits = out.logits if self.offset is None else out.logits + self.offset
+        actions = []
+        for j, slot in enumerate(slots):
+            row = masked_logits(logits[j : j + 1], infos[j].get("action_mask"))
+            if self.deterministic:
+                actions.append(int(row.argmax(-1).item()))
+            else:
+                probs = torch.softmax(row.float().cpu() / self.temperature, -1)
+                actions.append(int(torch.multinomial(probs, 1, generator=self._gens[slot]).item()))
+        self._prev[idx] = torch.as_tensor(actions, dtype=torch.long, device=dev)
+        self._mask[idx] = 1.0
+        return actions
+
+    def executed(self, slot: int, action: int) -> None:
+        """The action really executed in ``slot`` (DAgger mixes in the oracle)."""
+        self._prev[slot] = int(action)
+
+
 def decoding(cfg: Any) -> dict[str, Any]:
     """How a run config's learned agent picks actions: :func:`load_agent`'s keywords."""
     return {"deterministic": cfg.eval.deterministic, "temperature": cfg.eval.temperature,

@@ -29,6 +29,7 @@ COMMANDS = (
     "benchmark.commands.contact_sheet",
     "benchmark.commands.activation_maps",
     "benchmark.commands.probe",
+    "benchmark.commands.goal_views",
     "benchmark.commands.speed",
     "benchmark.commands.soak",
 )

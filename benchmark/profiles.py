@@ -58,6 +58,8 @@ PROFILES.register(
                 "il.dagger_episodes": 1000,
                 "il.dagger_beta0": 0.3,
                 "il.record_workers": 2,
+                # 8 envs in lockstep per recorder: one batched policy call per DAgger step.
+                "il.record_envs": 8,
                 # Evaluation: the rung's held-out scenes and the paper's analog (zero-shot),
                 # easy goals, sampled actions (greedy decoding of a memoryless policy
                 # loops), and each learned agent again with a shuffled goal image.
@@ -122,6 +124,7 @@ PROFILES.register(
                         "il.dagger_iterations": 1,
                         "il.dagger_episodes": 200,
                         "il.dagger_epochs": 2,
+                        "il.record_envs": 1,  # a ManiSkill scene per env; its env is the bound
                         "eval.splits": (),
                         "eval.difficulties": (),
                         "eval.episodes_per_difficulty": 34,

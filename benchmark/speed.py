@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
+import math
 import os
 import tempfile
 import time
@@ -61,7 +62,7 @@ class Sizes:
 
     env_steps: int = 1500
     demo_episodes: int = 40  # 2 recorders; 1 recorder records half as many
-    dagger_episodes: int = 24
+    dagger_episodes: int = 64  # 2 recorders x 8 envs in lockstep: 4 waves of episodes
     bc_steps: int = 5  # timed batches of the BC-step limit
     eval_episodes: int = 48  # evaluation hands out jobs of 4 episodes
     rearrange_episodes: int = 10
@@ -69,7 +70,7 @@ class Sizes:
 
 
 DEFAULT = Sizes()
-QUICK = Sizes(env_steps=300, demo_episodes=10, dagger_episodes=6, bc_steps=2, eval_episodes=24,
+QUICK = Sizes(env_steps=300, demo_episodes=10, dagger_episodes=32, bc_steps=2, eval_episodes=24,
               rearrange_episodes=4, ppo_updates=3)  # fmt: skip
 
 
@@ -119,8 +120,9 @@ class Ticks:
 
     def steady(self, workers: int) -> tuple[float, float]:
         """(rate, overhead s). The rate runs from the ``workers``-th tick (by then each
-        process has about finished its first item) to the last; the overhead is the time
-        since this object was made beyond the work done at that rate (start-up, finish)."""
+        process, or each env of a lockstep recorder, has about finished its first item) to
+        the last; the overhead is the time since this object was made beyond the work done
+        at that rate (start-up, finish)."""
         if len(self.marks) <= workers:
             raise ValueError(f"{len(self.marks)} ticks from {workers} workers: too few to time")
         (t0, w0), (t1, w1) = self.marks[workers - 1], self.marks[-1]
@@ -160,7 +162,9 @@ def record_rate(cfg, root: Path, episodes: int, **record_kwargs: Any):
 
     ticks = Ticks()
     imitation.record(cfg, root, episodes, progress=False, on_episode=ticks, **record_kwargs)
-    return (*ticks.steady(cfg.il.record_workers), ticks.counts[1] / ticks.counts[0])
+    lockstep = cfg.il.record_envs if record_kwargs.get("policy") is not None else 1
+    envs = cfg.il.record_workers * min(lockstep, math.ceil(episodes / cfg.il.record_workers))
+    return (*ticks.steady(envs), ticks.counts[1] / ticks.counts[0])
 
 
 def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
@@ -349,9 +353,17 @@ class _Report:
 
     def fig_dagger(self) -> None:
         env, s, workers = self.env(64), self.session("il"), self.nav.il.record_workers
-        self.record(f"dagger {workers} proc", self.nav, self.sizes.dagger_episodes,
-                    workers * env, f"{workers} x env 64px", tag="dagger1", policy=s.policy,
-                    build=(s.spaces, s.build_kwargs), beta=0.0)  # fmt: skip
+        # The untrained policy drives (beta 0) and never STOPs (its STOP logit offset by
+        # -30), so each rollout runs to the step cap as a learning policy's early ones do;
+        # without the offset a random policy STOPs after ~4 steps and resets dominate.
+        never_stop = [-30.0] + [0.0] * (s.policy.num_actions - 1)
+        learner = {"policy": s.policy, "build": (s.spaces, s.build_kwargs), "beta": 0.0}
+        # mini's recorders step il.record_envs envs in lockstep; 1 env each = the old loop
+        for envs in dict.fromkeys((self.nav.il.record_envs, 1)):
+            cfg = mini_config(overrides=[f"il.record_envs={envs}"])
+            self.record(f"dagger {workers} proc x {envs} env", cfg, self.sizes.dagger_episodes,
+                        workers * env, f"{workers} x env 64px", tag="dagger1",
+                        logit_offset=never_stop, **learner)  # fmt: skip
 
     def fig_bc(self) -> None:
         from baselines.trainers import imitation

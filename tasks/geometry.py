@@ -69,6 +69,21 @@ def wall_segments(house) -> np.ndarray:
     return np.asarray(segs, dtype=np.float64).reshape(-1, 2, 2)
 
 
+def ray_wall_distance(segs: np.ndarray, origin: Sequence[float], heading: float) -> float:
+    """Distance from ``origin`` (x, z) along MiniWorld heading ``heading`` (direction
+    ``(cos h, -sin h)``, as ``Entity.dir_vec``) to the first of the wall segments ``segs``
+    (``wall_segments``); inf if the ray meets none (it leaves through a doorway)."""
+    d = np.array([math.cos(heading), -math.sin(heading)])
+    a, e = segs[:, 0], segs[:, 1] - segs[:, 0]
+    w = a - np.asarray(origin, dtype=np.float64)
+    denom = d[0] * e[:, 1] - d[1] * e[:, 0]  # d x e
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / denom  # (w x e) / (d x e)
+        s = (w[:, 0] * d[1] - w[:, 1] * d[0]) / denom  # (w x d) / (d x e)
+    hit = (np.abs(denom) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
+    return float(t[hit].min()) if hit.any() else math.inf
+
+
 def obstacle_circles(house) -> np.ndarray:
     """``(M, 3)`` circles (x, z, radius) of objects and pictures (pictures: radius 0)."""
     rows = [(o.x, o.z, o.radius) for o in house.objects]

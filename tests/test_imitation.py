@@ -159,6 +159,39 @@ def test_dart_demos_keep_oracle_labels_and_replay_exactly(toy, tmp_path):
     assert torch.equal(_replay(cfg, data, range(6)), data.rgb)  # no frame lost or reordered
 
 
+def test_lockstep_recording_gives_the_sequential_dataset(toy, tmp_path):
+    """``il.record_envs`` envs in lockstep (one batched policy call per step) record the
+    dataset that one env at a time records: the same episodes in index order, frame for
+    frame, with the same labels and executed actions, for DAgger rollouts of a policy and
+    for DART demos (which step one env whatever ``il.record_envs`` says); each episode
+    replays exactly."""
+    from baselines.agents import build
+    from baselines.trainers import demos, imitation
+    from baselines.trainers.envs import make_env
+    from benchmark.core.registry import TASKS
+
+    one = toy_cfg(**{"il.demo_noise": 0.5})
+    env = make_env(TASKS.get("toy"), one)
+    spaces = (env.observation_space, env.action_space)
+    env.close()
+    kwargs = {"memory": "none", "prev_action": False}
+    torch.manual_seed(0)
+    policy = build("ef", "default", *spaces, **kwargs, device="cpu")
+    learner = {"policy": policy, "build": (spaces, kwargs), "beta": 0.3}
+    for tag, extra in (("demos", {}), ("dagger1", learner)):
+        got = []
+        for envs in (1, 3):
+            cfg = toy_cfg(**{"il.demo_noise": 0.5, "il.record_envs": envs})
+            root = tmp_path / f"{tag}-{envs}"
+            imitation.record(cfg, root, 7, tag=tag, noise=0.5, progress=False, **extra)
+            got.append(demos.load(root, f"fgbench/toy-{tag}"))
+        a, b = got
+        assert len(set(a.lengths.tolist())) > 1  # episodes end at different steps
+        for field in ("rgb", "goal", "action", "executed", "starts", "lengths"):
+            assert torch.equal(getattr(a, field), getattr(b, field)), (tag, field)
+        assert torch.equal(_replay(one, b, range(7), tag=tag), b.rgb)
+
+
 def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):
     from baselines.trainers import demos, imitation
     from benchmark.core.registry import load_builtins

@@ -131,3 +131,49 @@ def test_collect_rollout_shapes_carry_and_early_stop(toy):
         assert short.seq["act"].shape == (3, 2)  # stopped early (DD-PPO preemption)
     finally:
         envs.close()
+
+
+def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
+    toy, results_dir, tmp_path, monkeypatch
+):
+    """``ppo.init_from``: PPO builds the imitation run's architecture (feedforward, no
+    previous action) from its weights; during the critic warm-up only the critic's weights
+    move (the running observation statistics keep accumulating, as in every PPO update);
+    afterwards the actor learns too. A source that is not a finished run, or another
+    agent's, is a one-line error."""
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import bc, ppo
+
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    il_over = {"il.demos": "6", "il.epochs": "1", "il.batch_episodes": "4", "il.bptt": "1",
+               "il.memory": "none"}  # fmt: skip
+    src_cfg = c.apply_overrides(
+        c.RunConfig(task="toy", agent="ef", trainer="bc", profile="smoke"),
+        {"env.resolution": 64, "env.max_episode_steps": 8, "device": "cpu", **il_over},
+    )
+    src_run = Run.open(src_cfg)
+    bc.train(src_cfg, src_run, progress=False)
+    source = ckpt.load(src_run.path / "checkpoint.pt")["policy"]
+
+    def fine_tune(total, warmup):
+        cfg = toy_cfg(total=total, **{"ppo.init_from": str(src_run.path / "checkpoint.pt"),
+                                      "ppo.critic_warmup_updates": warmup})  # fmt: skip
+        cfg = c.RunConfig(**{**vars(cfg), "trainer": "ppo-ft", "seed": warmup})
+        run = Run.open(cfg)
+        make_agent = ppo.train(cfg, run, progress=False)
+        return make_agent().policy, ckpt.load(run.path / "checkpoint.pt")["policy"]
+
+    policy, warmed = fine_tune(total=32, warmup=2)  # 2 updates, both warm-up
+    assert policy.rnn is None and policy.prev_action_embedding is None
+    params = {name for name, _ in policy.named_parameters()}  # not the running obs statistics
+    moved = {k for k in params if not torch.equal(source[k], warmed[k])}
+    assert moved == {"critic.weight", "critic.bias"}, moved
+    _, tuned = fine_tune(total=32, warmup=1)  # the second update trains the actor too
+    assert any(not torch.equal(source[k], tuned[k]) for k in source if k.startswith("actor."))
+
+    with pytest.raises(UsageError, match="no finished run's checkpoint"):
+        ppo.init_source(toy_cfg(**{"ppo.init_from": "toy__ef__bc__smoke__seed0"}), ())
+    with pytest.raises(UsageError, match="its agent is 'ef', this run's 'mf'"):
+        ppo.init_source(
+            toy_cfg(agent="mf", **{"ppo.init_from": str(src_run.path / "checkpoint.pt")}), ()
+        )

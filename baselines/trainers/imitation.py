@@ -30,14 +30,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from baselines.policy_agent import PolicyAgent
-from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
-from baselines.trainers.envs import make_env
+from baselines.trainers.recorders import drain, record_shard, record_shard_queued
 from benchmark.core import config as config_mod
-from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
-from benchmark.core.registry import TASKS, resolve_agent
 from benchmark.core.seeding import rng, stable_seed
 
 VAL_FRACTION = 0.1
@@ -64,7 +60,8 @@ def record(
     build kwargs), from which each recording process rebuilds it. With
     ``il.record_workers`` k > 1, k processes record episodes ``i::k`` into the shards
     ``root/shard-i`` (each a LeRobotDataset; :func:`demos.load` reads them back in shard
-    order), each with one torch thread. ``on_episode(episodes, frames)`` is called here
+    order), each with one torch thread, each stepping ``il.record_envs`` envs in lockstep
+    (``baselines/trainers/recorders.py``). ``on_episode(episodes, frames)`` is called here
     after each finished episode with the totals so far (``benchmark/speed.py`` times by it).
     """
     workers = max(1, min(int(cfg.il.record_workers), episodes))
@@ -82,15 +79,15 @@ def record(
     procs: list = []
     try:
         if workers == 1:
-            stream = _record_shard(*jobs[0])
+            stream = record_shard(*jobs[0])
         else:
             ctx = mp.get_context("forkserver")  # fork hangs after rendering (docs/reference.md §7)
             queue = ctx.Queue()
-            procs = [ctx.Process(target=_record_shard_queued, args=(queue, *j), daemon=True)
+            procs = [ctx.Process(target=record_shard_queued, args=(queue, *j), daemon=True)
                      for j in jobs]  # fmt: skip
             for p in procs:
                 p.start()
-            stream = _drain(queue, procs)
+            stream = drain(queue, procs)
         for n_frames, success in stream:
             done, frames, successes = done + 1, frames + n_frames, successes + success
             bar.update(done, sr=successes / done, fps=frames / _since(started))
@@ -109,98 +106,6 @@ def record(
         "frames_per_s": frames / _since(started),
         "workers": workers,
     }
-
-
-def _drain(queue, procs):
-    """Yield the recorders' (frames, success) items until each has said it is done; a
-    recorder's error is raised here, a recorder that died silently too."""
-    import queue as queue_mod
-
-    finished = 0
-    while finished < len(procs):
-        try:
-            item = queue.get(timeout=5.0)
-        except queue_mod.Empty:
-            dead = [p for p in procs if not p.is_alive() and p.exitcode != 0]
-            if dead:
-                raise RuntimeError(f"a demo recorder died (exit code {dead[0].exitcode})") from None
-            continue
-        if item is None:
-            finished += 1
-        elif isinstance(item, tuple) and item and item[0] == "error":
-            _, usage, message, trace = item
-            if usage:  # bad input stays a one-line error, as with one recorder
-                raise UsageError(message)
-            raise RuntimeError(f"a demo recorder failed:\n{trace}")
-        else:
-            yield item
-
-
-def _record_shard_queued(queue, *job) -> None:
-    """A recorder process: one torch thread (k recorders share the cores)."""
-    import traceback
-
-    torch.set_num_threads(1)
-    try:
-        for item in _record_shard(*job):
-            queue.put(item)
-        queue.put(None)
-    except BaseException as err:  # noqa: BLE001 - reported to the parent, which raises it
-        queue.put(("error", isinstance(err, UsageError), str(err), traceback.format_exc()))
-
-
-def _record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float):
-    """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
-    success) per episode. ``learner`` = (agent, state_dict, build spec) or None."""
-    from baselines.agents import build
-    from benchmark.core.registry import load_builtins
-
-    load_builtins()  # a fresh recorder process has an empty registry
-    task = TASKS.get(cfg.task)
-    env = make_env(task, cfg)
-    base = env.unwrapped
-    oracle = OracleAgent()
-    agent = None
-    if learner is not None:
-        spec, variant = resolve_agent(learner[0])
-        spaces, kwargs = learner[2]
-        policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
-        policy.load_state_dict(learner[1])
-        agent = PolicyAgent(policy, deterministic=False, seed=cfg.seed, logit_offset=learner[3])
-    space = env.observation_space
-    writer = demo_io.DemoWriter(
-        root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
-    )
-    # The task's own noise (``dart_action``), else a random non-first action.
-    n_actions = int(env.action_space.n)
-    dart = getattr(base, "dart_action", lambda gen: int(gen.integers(1, n_actions)))
-    try:
-        for ep in indices:
-            seed = stable_seed("demo", cfg.seed, tag, ep)
-            mix = rng("dagger-mix", cfg.seed, tag, ep)
-            obs, info = env.reset(seed=seed)
-            oracle.reset(base, seed)
-            if agent is not None:
-                agent.reset(base, seed)
-            done, start = False, writer.frames
-            while not done:
-                label = oracle.act(obs, info)
-                act = label
-                if agent is not None:
-                    proposal = agent.act(obs, info)
-                    act = label if mix.random() < beta else proposal
-                if noise > 0 and mix.random() < noise:  # DART: the task's random action
-                    act = dart(mix)
-                if agent is not None:
-                    agent.executed(act)
-                writer.add(obs, label, act, cfg.task)
-                obs, _, term, trunc, info = env.step(act)
-                done = term or trunc
-            writer.end_episode()
-            yield writer.frames - start, float(info.get("success", 0.0))
-    finally:
-        env.close()
-    writer.finalize()
 
 
 def _since(t0: float) -> float:

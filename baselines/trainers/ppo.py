@@ -59,10 +59,16 @@ def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
               dist_ctx: DistContext | None = None) -> Callable[[], Any]:  # fmt: skip
     """Trainer ``ppo-ft``: PPO from the policy of the same agent's finished run under the
     profile's imitation trainer (``ppo.init_from`` names another source)."""
+    return train(with_init_source(cfg), run, progress=progress, dist_ctx=dist_ctx)
+
+
+def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
+    """``cfg`` with ``ppo.init_from`` filled in for trainer ``ppo-ft`` (the same agent's run
+    under the profile's imitation trainer), checked to be there (one-line error)."""
     from benchmark.core.registry import default_trainer
     from benchmark.core.runs import run_id
 
-    if not cfg.ppo.init_from:
+    if cfg.trainer == "ppo-ft" and not cfg.ppo.init_from:
         imitation = default_trainer(cfg.profile, cfg.task)
         if imitation in ("ppo", "ddppo", "ppo-ft"):
             raise UsageError(f"trainer ppo-ft needs an imitation run to start from; profile "
@@ -70,7 +76,15 @@ def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
                              "ppo.init_from=RUN")  # fmt: skip
         source = dataclasses.replace(cfg, trainer=imitation)
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=run_id(source)))
-    return train(cfg, run, progress=progress, dist_ctx=dist_ctx)
+        try:
+            init_source(cfg, spaces=None)
+        except UsageError as err:
+            raise UsageError(f"{err}; make it first: python -m benchmark run --task {cfg.task} "
+                             f"--agent {cfg.agent} --trainer {imitation} --profile "
+                             f"{cfg.profile} --seed {cfg.seed}") from None  # fmt: skip
+    elif cfg.ppo.init_from:
+        init_source(cfg, spaces=None)
+    return cfg
 
 
 def train_policy(
@@ -223,24 +237,24 @@ def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
     return Rollout(obs, seq, hidden0)
 
 
-def init_source(cfg: config_mod.RunConfig, spaces: tuple) -> tuple[Path, dict[str, Any]]:
+def init_source(cfg: config_mod.RunConfig, spaces: tuple | None) -> tuple[Path, dict[str, Any]]:
     """``ppo.init_from``'s checkpoint (a run id under the results directory, or a path) and
-    its payload, checked: the same agent, the same observation and action spaces."""
+    its payload, checked: the same agent, the same observation and action ``spaces``."""
     from benchmark.core.runs import results_root
 
     src = cfg.ppo.init_from
     path = Path(src) if src.endswith(".pt") else results_root() / "runs" / src / "checkpoint.pt"
-    if not path.exists() or (path.name == "checkpoint.pt" and not src.endswith(".pt")
-                             and not (path.parent / "summary.json").exists()):  # fmt: skip
-        raise UsageError(f"--set ppo.init_from={src}: no finished run's checkpoint at {path} "
-                         "(a finished imitation run id under results/runs/, or a checkpoint "
-                         "path)")  # fmt: skip
+    if not path.exists() or (
+        not src.endswith(".pt") and not (path.parent / "summary.json").exists()
+    ):
+        raise UsageError(f"ppo.init_from={src}: no finished run's checkpoint at {path} (a "
+                         "finished imitation run id, or a checkpoint path)")  # fmt: skip
     payload = ckpt.load(path)
     if payload["config"]["agent"] != cfg.agent:
-        raise UsageError(f"--set ppo.init_from={src}: its agent is "
+        raise UsageError(f"ppo.init_from={src}: its agent is "
                          f"'{payload['config']['agent']}', this run's '{cfg.agent}'")  # fmt: skip
-    if repr(payload.get("spaces")) != repr(spaces):
-        raise UsageError(f"--set ppo.init_from={src}: its observation/action spaces "
+    if spaces is not None and repr(payload.get("spaces")) != repr(spaces):
+        raise UsageError(f"ppo.init_from={src}: its observation/action spaces "
                          f"{payload.get('spaces')} are not this task's {spaces}")  # fmt: skip
     return path, payload
 

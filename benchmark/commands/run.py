@@ -114,6 +114,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "ppo.tau": (0, 1),
     "ppo.sync_frac": (0, 1),
     "ppo.num_envs": (1, None),
+    "ppo.critic_warmup_updates": (0, None),
     "train.total_steps": (1, None),
     "train.checkpoint_interval": (1, None),
     "train.log_interval": (1, None),
@@ -130,6 +131,7 @@ RANGES: dict[str, tuple[float | None, float | None]] = {
     "il.demo_noise": (0, 1),
     "il.shift_px": (0, None),
     "il.record_workers": (1, None),
+    "il.record_envs": (1, None),
     "eval.episodes_per_difficulty": (1, None),
     "eval.workers": (1, None),
     "eval.temperature": (1e-3, 100.0),
@@ -267,6 +269,10 @@ def main(args: argparse.Namespace) -> int:
     trainer_fn = TRAINERS.load(cfg.trainer) if cfg.trainer != "none" else None
     agent_factory = AGENTS.load(agent_spec.name)
     TASKS.load(task.name)
+    if cfg.trainer == "ppo-ft" or cfg.ppo.init_from:
+        from baselines.trainers.ppo import with_init_source
+
+        with_init_source(cfg)  # the source run is there and is this agent's
 
     from benchmark import reporting
     from benchmark.core.runs import Run, results_root, run_id

@@ -115,6 +115,10 @@ class ImitationConfig:
     """Random-shift augmentation: the same +-shift_px translation of view and goal."""
     record_workers: int = 1
     """Processes that record demonstrations / DAgger rollouts (one dataset shard each)."""
+    record_envs: int = 1
+    """Envs each recording process steps in lockstep when a policy acts: a DAgger rollout
+    asks the policy once per step for all of them (``baselines/trainers/recorders.py``);
+    the episodes and their order do not depend on it. Oracle demos step one env."""
 
 
 @dataclass

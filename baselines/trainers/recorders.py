@@ -1,0 +1,157 @@
+"""Recorder processes of :func:`baselines.trainers.imitation.record`: envs in lockstep.
+
+One recorder steps ``il.record_envs`` envs together when a policy acts, so that a DAgger
+rollout asks the policy once per step for all of them (oracle demos step one env: the
+oracle has nothing to batch) (a batched forward costs little more than one: on 2
+cores EF at 64 px takes 5.3 ms for one frame and 11.9 ms for eight; ``python -m benchmark
+speed``). Each episode keeps everything that made it sequential: its seed, its oracle, its
+DAgger-mixture and DART generator (``dagger-mix``), and the policy's sampling generator
+(seeded per episode as :class:`baselines.policy_agent.PolicyAgent` seeds it). Finished
+episodes are written in the order of their indices, whichever env finished first, so the
+dataset has the same episodes in the same order for any number of envs (oracle demos are
+identical; a policy's rollouts may differ where a batched forward rounds differently).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines.policy_agent import BatchPolicyAgent
+from baselines.reference import OracleAgent
+from baselines.trainers import demos as demo_io
+from baselines.trainers.envs import make_env
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.seeding import rng, stable_seed
+
+
+def drain(queue, procs):
+    """Yield the recorders' (frames, success) items until each has said it is done; a
+    recorder's error is raised here, a recorder that died silently too."""
+    import queue as queue_mod
+
+    finished = 0
+    while finished < len(procs):
+        try:
+            item = queue.get(timeout=5.0)
+        except queue_mod.Empty:
+            dead = [p for p in procs if not p.is_alive() and p.exitcode != 0]
+            if dead:
+                raise RuntimeError(f"a demo recorder died (exit code {dead[0].exitcode})") from None
+            continue
+        if item is None:
+            finished += 1
+        elif isinstance(item, tuple) and item and item[0] == "error":
+            _, usage, message, trace = item
+            if usage:  # bad input stays a one-line error, as with one recorder
+                raise UsageError(message)
+            raise RuntimeError(f"a demo recorder failed:\n{trace}")
+        else:
+            yield item
+
+
+def record_shard_queued(queue, *job) -> None:
+    """A recorder process: one torch thread (k recorders share the cores)."""
+    import traceback
+
+    torch.set_num_threads(1)
+    try:
+        for item in record_shard(*job):
+            queue.put(item)
+        queue.put(None)
+    except BaseException as err:  # noqa: BLE001 - reported to the parent, which raises it
+        queue.put(("error", isinstance(err, UsageError), str(err), traceback.format_exc()))
+
+
+class _Episode:
+    """One env's episode in progress: its generators, oracle, latest step and frames."""
+
+    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, agent, slot: int):
+        self.order, self.frames = order, []
+        seed = stable_seed("demo", cfg.seed, tag, ep)
+        self.mix = rng("dagger-mix", cfg.seed, tag, ep)
+        self.obs, self.info = env.reset(seed=seed)
+        self.oracle = OracleAgent()
+        self.oracle.reset(env.unwrapped, seed)
+        if agent is not None:
+            agent.reset(slot, seed)
+
+
+def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float
+                 ) -> Iterator[tuple[int, float]]:  # fmt: skip
+    """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
+    success) per episode, in index order. ``learner`` = (agent, state_dict, build spec,
+    logit offset) or None (oracle demos)."""
+    from baselines.agents import build
+    from benchmark.core.registry import load_builtins
+
+    load_builtins()  # a fresh recorder process has an empty registry
+    task = TASKS.get(cfg.task)
+    indices = list(indices)
+    lockstep = cfg.il.record_envs if learner is not None else 1  # oracle demos: nothing to batch
+    envs = [make_env(task, cfg) for _ in range(max(1, min(lockstep, len(indices))))]
+    agent = None
+    if learner is not None:
+        spec, variant = resolve_agent(learner[0])
+        spaces, kwargs = learner[2]
+        policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
+        policy.load_state_dict(learner[1])
+        agent = BatchPolicyAgent(policy, len(envs), deterministic=False, seed=cfg.seed,
+                                 logit_offset=learner[3])  # fmt: skip
+    space = envs[0].observation_space
+    writer = demo_io.DemoWriter(
+        root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape
+    )
+    # The task's own noise (``dart_action``), else a random non-first action.
+    n_actions = int(envs[0].action_space.n)
+
+    def dart(env, gen) -> int:
+        own = getattr(env.unwrapped, "dart_action", None)
+        return int(own(gen)) if own is not None else int(gen.integers(1, n_actions))
+
+    pending = iter(enumerate(indices))
+
+    def start(slot: int) -> _Episode | None:
+        order, ep = next(pending, (None, None))
+        return None if order is None else _Episode(order, envs[slot], cfg, tag, ep, agent, slot)
+
+    try:
+        running = [start(s) for s in range(len(envs))]
+        done: dict[int, tuple[list, float]] = {}
+        written = 0
+        while any(e is not None for e in running):
+            active = [s for s, e in enumerate(running) if e is not None]
+            labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
+            proposals = labels
+            if agent is not None:
+                obs, infos = [running[s].obs for s in active], [running[s].info for s in active]
+                proposals = agent.act(active, obs, infos)
+            for s, label, proposal in zip(active, labels, proposals, strict=True):
+                e, act = running[s], label
+                if agent is not None:
+                    act = label if e.mix.random() < beta else proposal
+                if noise > 0 and e.mix.random() < noise:  # DART: the task's random action
+                    act = dart(envs[s], e.mix)
+                if agent is not None:
+                    agent.executed(s, act)
+                e.frames.append(({k: np.array(v) for k, v in e.obs.items()}, label, act))
+                e.obs, _, term, trunc, e.info = envs[s].step(act)
+                if term or trunc:
+                    done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
+                    running[s] = start(s)
+            while written in done:  # write in index order
+                frames, success = done.pop(written)
+                for obs, label, act in frames:
+                    writer.add(obs, label, act, cfg.task)
+                writer.end_episode()
+                written += 1
+                yield len(frames), success
+    finally:
+        for env in envs:
+            env.close()
+    writer.finalize()
