@@ -29,6 +29,8 @@ from benchmark.core.errors import UsageError
 
 RAYS = (-0.4, 0.0, 0.4)
 """Ray headings about the goal camera's view axis (rad)."""
+TASKS = ("imagenav", "imagenav-pano", "imagenav-nobg")
+"""Tasks whose goal camera is the agent's (HFOV 90 deg, no perturbation)."""
 
 
 @functools.lru_cache(maxsize=64)
@@ -73,8 +75,9 @@ def record_frame(path: Path) -> pd.DataFrame:
         raise UsageError(f"{path} is not a finished run or evaluation record (no "
                          "episodes.parquet/config.json)")  # fmt: skip
     cfg = json.loads(config.read_text())
-    if not cfg["task"].startswith("imagenav"):
-        raise UsageError(f"{path.name}: goal views are measured on ImageNav tasks, not "
+    if cfg["task"] not in TASKS:
+        raise UsageError(f"{path.name}: goal views are measured on the tasks whose goal "
+                         f"camera is the agent's (90-deg HFOV): {', '.join(TASKS)}; not "
                          f"'{cfg['task']}'")  # fmt: skip
     df = pd.read_parquet(episodes)
     df["control"] = df["control"].fillna("")
@@ -85,6 +88,10 @@ def record_frame(path: Path) -> pd.DataFrame:
         dist = split_distances(ds, split, per, diffs)
         parts.append(part.merge(dist, on="episode_id", how="left", validate="many_to_one"))
     out = pd.concat(parts, ignore_index=True)
+    if out["wall_distance"].isna().any():
+        missing = out.loc[out["wall_distance"].isna(), "episode_id"].iloc[0]
+        raise UsageError(f"{path.name}: episode {missing} is not in the evaluation plan its "
+                         "config gives (episodes from another version?)")  # fmt: skip
     out.insert(0, "record", path.name)
     return out
 

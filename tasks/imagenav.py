@@ -305,6 +305,15 @@ class ImageNavEnv(gymnasium.Env):
         self._scene_left -= 1
         return self._scene_pool[int(self.np_random.integers(len(self._scene_pool)))]
 
+    def draw_episode_index(self, seed: int) -> int:
+        """The episode index that ``reset(seed=seed)`` would draw now, advancing the episode
+        iterator as that reset would. A recorder stepping several envs in lockstep draws
+        every episode on one env, in order, and resets the env that runs it with
+        ``options={"episode_index": ...}``: each episode is the one a single env would have
+        run (``baselines/trainers/recorders.py``)."""
+        gymnasium.Env.reset(self, seed=seed)  # seeds np_random exactly as reset does
+        return self._sample_index()
+
     # --- gymnasium API ----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -10,9 +10,11 @@ pattern only, and cannot load the portraits or our generated textures.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import os
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -224,6 +226,33 @@ def make_world(resolution: int):
                 max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
                 window_width=64, window_height=64, params=self._params,
             )  # fmt: skip
+
+        # MiniWorld compiles the static scene into display list 1 of the process's one GL
+        # context: with several worlds in one process (a lockstep recorder's envs) each
+        # would draw the scene built last. Each HouseWorld compiles and calls its own list.
+        def _render_static(self) -> None:
+            with self._own_display_list():
+                super()._render_static()
+
+        def _render_world(self, frame_buffer, render_agent):
+            with self._own_display_list():
+                return super()._render_world(frame_buffer, render_agent)
+
+        @contextlib.contextmanager
+        def _own_display_list(self):
+            import pyglet.gl as gl
+
+            mod = sys.modules[miniworld.MiniWorldEnv.__module__]
+            if getattr(self, "_display_list", None) is None:
+                self._display_list = int(gl.glGenLists(1))
+            own, saved = self._display_list, (mod.glDeleteLists, mod.glNewList, mod.glCallList)
+            mod.glDeleteLists = lambda _list, count: saved[0](own, count)
+            mod.glNewList = lambda _list, mode: saved[1](own, mode)
+            mod.glCallList = lambda _list: saved[2](own)
+            try:
+                yield
+            finally:
+                mod.glDeleteLists, mod.glNewList, mod.glCallList = saved
 
         def load(self, spec: HouseSpec, pos: Sequence[float], direction: float) -> None:
             """Build ``spec`` (if not already built) and put the agent at (x, z), dir."""

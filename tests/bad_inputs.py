@@ -74,6 +74,8 @@ CASES: tuple[Case, ...] = (
          ("run", "--task", "imagenav", "--agent", "ef", "--trainer", "ppo-ft", "--profile", "mini"),
          ("no finished run's checkpoint", "make it first: python -m benchmark run --task "
           "imagenav --agent ef --trainer dagger --profile mini")),
+    Case("a fine-tune source for another trainer", (*RUN, "--set", "ppo.init_from=x"),
+         ("ppo.init_from is read by trainer ppo-ft only", "--trainer ppo-ft")),
     Case("fine-tuning from a PPO profile", (*RUN, "--trainer", "ppo-ft"),
          ("ppo-ft needs an imitation run", "--set ppo.init_from=RUN")),
     Case("training a reference agent", ("run", "--task", "imagenav", "--agent", "oracle",

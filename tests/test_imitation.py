@@ -78,23 +78,24 @@ def test_bc_then_resume_does_not_refit(toy, results_dir):
 
 
 def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir, monkeypatch):
-    from baselines.trainers import common, dagger, demos, imitation
+    from baselines.trainers import common, dagger, demos, recorders
 
-    class ScriptedLearner(imitation.PolicyAgent):
-        """The trained policy runs as usual, but its proposal is replaced by a known script:
+    class ScriptedLearner(recorders.BatchPolicyAgent):
+        """The trained policy runs as usual, but its proposals are replaced by a known script:
         the no-op 2 (which the oracle never takes), then FORWARD, in turn. It never STOPs,
         and in 8 steps it shows all 4 colours, so the goal's, which the oracle labels STOP."""
 
-        def reset(self, env, seed):
-            super().reset(env, seed)
-            self.t = 0
+        def reset(self, slot, seed):
+            super().reset(slot, seed)
+            self.t = {**getattr(self, "t", {}), slot: 0}
 
-        def act(self, obs, info):
-            super().act(obs, info)
-            self.t += 1
-            return 2 if self.t % 2 else 1
+        def act(self, slots, obs, infos):
+            super().act(slots, obs, infos)
+            for s in slots:
+                self.t[s] += 1
+            return [2 if self.t[s] % 2 else 1 for s in slots]
 
-    monkeypatch.setattr(imitation, "PolicyAgent", ScriptedLearner)
+    monkeypatch.setattr(recorders, "BatchPolicyAgent", ScriptedLearner)
     cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})  # beta0 = 0: the policy drives
     run = Run.open(cfg)
     dagger.train(cfg, run, progress=False)
@@ -190,6 +191,39 @@ def test_lockstep_recording_gives_the_sequential_dataset(toy, tmp_path):
         for field in ("rgb", "goal", "action", "executed", "starts", "lengths"):
             assert torch.equal(getattr(a, field), getattr(b, field)), (tag, field)
         assert torch.equal(_replay(one, b, range(7), tag=tag), b.rgb)
+
+
+def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkeypatch):
+    """ImageNav's training env draws episodes in blocks of one scene (a stateful iterator):
+    envs in lockstep still run the episodes that one env would have run, in its order."""
+    from baselines.agents import build
+    from baselines.trainers import demos, imitation
+    from baselines.trainers.envs import make_env
+    from benchmark.core.registry import TASKS, load_builtins
+
+    load_builtins()
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    base = {"env.resolution": 32, "env.max_episode_steps": 12, "env.train_dataset": "rooms",
+            "env.train_scenes": 3, "env.train_episodes_per_scene": 6,
+            "env.train_scene_repeat_episodes": 2, "env.train_difficulties": "easy"}  # fmt: skip
+    cfgs = [c.apply_overrides(c.RunConfig(task="imagenav", agent="ef", trainer="dagger",
+                                          profile="smoke"), {**base, "il.record_envs": k})
+            for k in (1, 3)]  # fmt: skip
+    env = make_env(TASKS.get("imagenav"), cfgs[0])
+    spaces = (env.observation_space, env.action_space)
+    env.close()
+    kwargs = {"memory": "none", "prev_action": False}
+    torch.manual_seed(0)
+    learner = {"policy": build("ef", "default", *spaces, **kwargs, device="cpu"),
+               "build": (spaces, kwargs), "beta": 0.3}  # fmt: skip
+    got = []
+    for cfg in cfgs:
+        root = tmp_path / f"dagger-{cfg.il.record_envs}"
+        imitation.record(cfg, root, 6, tag="dagger1", progress=False, **learner)
+        got.append(demos.load(root, "fgbench/imagenav-dagger1"))
+    assert len(set(got[0].lengths.tolist())) > 1
+    for field in ("goal", "rgb", "action", "executed", "lengths"):
+        assert torch.equal(getattr(got[0], field), getattr(got[1], field)), field
 
 
 def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):

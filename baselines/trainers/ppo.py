@@ -64,11 +64,18 @@ def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
 
 def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     """``cfg`` with ``ppo.init_from`` filled in for trainer ``ppo-ft`` (the same agent's run
-    under the profile's imitation trainer), checked to be there (one-line error)."""
+    under the profile's imitation trainer), checked to be there (one-line error). Only
+    ``ppo-ft`` reads ``ppo.init_from``; another trainer given one is refused."""
     from benchmark.core.registry import default_trainer
     from benchmark.core.runs import run_id
 
-    if cfg.trainer == "ppo-ft" and not cfg.ppo.init_from:
+    if cfg.trainer != "ppo-ft":
+        if cfg.ppo.init_from:
+            raise UsageError(f"--set ppo.init_from is read by trainer ppo-ft only, not "
+                             f"'{cfg.trainer}': add --trainer ppo-ft")  # fmt: skip
+        return cfg
+    hint = ""
+    if not cfg.ppo.init_from:
         imitation = default_trainer(cfg.profile, cfg.task)
         if imitation in ("ppo", "ddppo", "ppo-ft"):
             raise UsageError(f"trainer ppo-ft needs an imitation run to start from; profile "
@@ -76,14 +83,10 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
                              "ppo.init_from=RUN")  # fmt: skip
         source = dataclasses.replace(cfg, trainer=imitation)
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=run_id(source)))
-        try:
-            init_source(cfg, spaces=None)
-        except UsageError as err:
-            raise UsageError(f"{err}; make it first: python -m benchmark run --task {cfg.task} "
-                             f"--agent {cfg.agent} --trainer {imitation} --profile "
-                             f"{cfg.profile} --seed {cfg.seed}") from None  # fmt: skip
-    elif cfg.ppo.init_from:
-        init_source(cfg, spaces=None)
+        hint = (f"; make it first: python -m benchmark run --task {cfg.task} --agent "
+                f"{cfg.agent} --trainer {imitation} --profile {cfg.profile} "
+                f"--seed {cfg.seed}")  # fmt: skip
+    init_source(cfg, spaces=None, missing_hint=hint)
     return cfg
 
 
@@ -105,16 +108,18 @@ def train_policy(
     envs = make_vector_env(task, cfg, split="train", num_envs=p.num_envs, rank=rank)
     spec, variant = resolve_agent(cfg.agent)
     spaces = (envs.single_observation_space, envs.single_action_space)
-    init = init_source(cfg, spaces) if p.init_from else None
-    build_kwargs: dict[str, Any] = dict(init[1].get("build_kwargs", {})) if init else {}
-    policy = build(spec.name, variant, *spaces, **build_kwargs).to(device)
-    optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
     config_dict = config_mod.to_dict(cfg)
     path = run.path / "checkpoint.pt" if run is not None else None
+    payload = ckpt.load(path, expect=config_dict) if path is not None and path.exists() else None
+    # A resume rebuilds the run's own architecture; a fine-tune's first start its source's.
+    init = init_source(cfg, spaces) if p.init_from and payload is None else None
+    source = payload if payload is not None else init[1] if init is not None else {}
+    build_kwargs: dict[str, Any] = dict(source.get("build_kwargs", {}))
+    policy = build(spec.name, variant, *spaces, **build_kwargs).to(device)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
 
     step, update = 0, 0
-    if path is not None and path.exists():
-        payload = ckpt.load(path, expect=config_dict)
+    if payload is not None:
         ckpt.load_policy_state(policy, payload["policy"], path)
         optimizer.load_state_dict(payload["optimizer"])
         step, update = payload["step"], payload["update"]
@@ -164,7 +169,7 @@ def train_policy(
             returns, adv = pm.gae(roll.seq["r"], roll.seq["v"], roll.seq["masks"], next_value,
                                   carry.masks, p.gamma, p.tau)  # fmt: skip
             adv = pm.normalize_advantages(adv)
-            warmup = init is not None and update < p.critic_warmup_updates
+            warmup = bool(p.init_from) and update < p.critic_warmup_updates
             losses = _update(policy, optimizer, p, roll.obs, roll.seq, roll.hidden0, returns, adv,
                              gen, world, critic_only=warmup)  # fmt: skip
             if world > 1:
@@ -237,7 +242,8 @@ def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
     return Rollout(obs, seq, hidden0)
 
 
-def init_source(cfg: config_mod.RunConfig, spaces: tuple | None) -> tuple[Path, dict[str, Any]]:
+def init_source(cfg: config_mod.RunConfig, spaces: tuple | None, missing_hint: str = ""
+                ) -> tuple[Path, dict[str, Any]]:  # fmt: skip
     """``ppo.init_from``'s checkpoint (a run id under the results directory, or a path) and
     its payload, checked: the same agent, the same observation and action ``spaces``."""
     from benchmark.core.runs import results_root
@@ -248,7 +254,8 @@ def init_source(cfg: config_mod.RunConfig, spaces: tuple | None) -> tuple[Path, 
         not src.endswith(".pt") and not (path.parent / "summary.json").exists()
     ):
         raise UsageError(f"ppo.init_from={src}: no finished run's checkpoint at {path} (a "
-                         "finished imitation run id, or a checkpoint path)")  # fmt: skip
+                         "finished imitation run id, or a checkpoint path)"
+                         f"{missing_hint}")  # fmt: skip
     payload = ckpt.load(path)
     if payload["config"]["agent"] != cfg.agent:
         raise UsageError(f"ppo.init_from={src}: its agent is "

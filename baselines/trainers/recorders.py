@@ -2,14 +2,17 @@
 
 One recorder steps ``il.record_envs`` envs together when a policy acts, so that a DAgger
 rollout asks the policy once per step for all of them (oracle demos step one env: the
-oracle has nothing to batch) (a batched forward costs little more than one: on 2
-cores EF at 64 px takes 5.3 ms for one frame and 11.9 ms for eight; ``python -m benchmark
-speed``). Each episode keeps everything that made it sequential: its seed, its oracle, its
+oracle has nothing to batch). A batched forward costs little more than one: on 2 cores EF
+at 64 px took 5.3 ms for one frame and 11.9 ms for eight (measured 2026-12-18; the
+rollout rates are the ``dagger`` rows of ``python -m benchmark speed``). Each episode keeps
+everything that made it sequential: its seed, the episode a single env would have drawn
+for it (an env with a stateful episode iterator, such as ImageNav's scene blocks, draws
+every episode on the first env, in order: ``draw_episode_index``), its oracle, its
 DAgger-mixture and DART generator (``dagger-mix``), and the policy's sampling generator
 (seeded per episode as :class:`baselines.policy_agent.PolicyAgent` seeds it). Finished
 episodes are written in the order of their indices, whichever env finished first, so the
-dataset has the same episodes in the same order for any number of envs (oracle demos are
-identical; a policy's rollouts may differ where a batched forward rounds differently).
+dataset has the same episodes in the same order for any number of envs (a policy's
+actions may still differ where a batched forward rounds differently).
 """
 
 from __future__ import annotations
@@ -71,11 +74,14 @@ def record_shard_queued(queue, *job) -> None:
 class _Episode:
     """One env's episode in progress: its generators, oracle, latest step and frames."""
 
-    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, agent, slot: int):
+    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, agent, slot: int,
+                 planner: Any):  # fmt: skip
         self.order, self.frames = order, []
         seed = stable_seed("demo", cfg.seed, tag, ep)
         self.mix = rng("dagger-mix", cfg.seed, tag, ep)
-        self.obs, self.info = env.reset(seed=seed)
+        draw = getattr(planner, "draw_episode_index", None)
+        options = {"episode_index": draw(seed)} if draw is not None else None
+        self.obs, self.info = env.reset(seed=seed, options=options)
         self.oracle = OracleAgent()
         self.oracle.reset(env.unwrapped, seed)
         if agent is not None:
@@ -87,14 +93,25 @@ def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise
     """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
     success) per episode, in index order. ``learner`` = (agent, state_dict, build spec,
     logit offset) or None (oracle demos)."""
-    from baselines.agents import build
     from benchmark.core.registry import load_builtins
 
     load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)
     indices = list(indices)
     lockstep = cfg.il.record_envs if learner is not None else 1  # oracle demos: nothing to batch
-    envs = [make_env(task, cfg) for _ in range(max(1, min(lockstep, len(indices))))]
+    envs: list = []
+    try:
+        for _ in range(max(1, min(lockstep, len(indices)))):
+            envs.append(make_env(task, cfg))
+        yield from _record(cfg, root, tag, indices, learner, beta, noise, envs)
+    finally:
+        for env in envs:
+            env.close()
+
+
+def _record(cfg, root, tag, indices, learner, beta, noise, envs):
+    from baselines.agents import build
+
     agent = None
     if learner is not None:
         spec, variant = resolve_agent(learner[0])
@@ -115,43 +132,42 @@ def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise
         return int(own(gen)) if own is not None else int(gen.integers(1, n_actions))
 
     pending = iter(enumerate(indices))
+    planner = envs[0].unwrapped  # draws every episode, in index order
 
     def start(slot: int) -> _Episode | None:
         order, ep = next(pending, (None, None))
-        return None if order is None else _Episode(order, envs[slot], cfg, tag, ep, agent, slot)
+        if order is None:
+            return None
+        return _Episode(order, envs[slot], cfg, tag, ep, agent, slot, planner)
 
-    try:
-        running = [start(s) for s in range(len(envs))]
-        done: dict[int, tuple[list, float]] = {}
-        written = 0
-        while any(e is not None for e in running):
-            active = [s for s, e in enumerate(running) if e is not None]
-            labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
-            proposals = labels
+    running = [start(s) for s in range(len(envs))]
+    done: dict[int, tuple[list, float]] = {}
+    written = 0
+    while any(e is not None for e in running):
+        active = [s for s, e in enumerate(running) if e is not None]
+        labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
+        proposals = labels
+        if agent is not None:
+            obs, infos = [running[s].obs for s in active], [running[s].info for s in active]
+            proposals = agent.act(active, obs, infos)
+        for s, label, proposal in zip(active, labels, proposals, strict=True):
+            e, act = running[s], label
             if agent is not None:
-                obs, infos = [running[s].obs for s in active], [running[s].info for s in active]
-                proposals = agent.act(active, obs, infos)
-            for s, label, proposal in zip(active, labels, proposals, strict=True):
-                e, act = running[s], label
-                if agent is not None:
-                    act = label if e.mix.random() < beta else proposal
-                if noise > 0 and e.mix.random() < noise:  # DART: the task's random action
-                    act = dart(envs[s], e.mix)
-                if agent is not None:
-                    agent.executed(s, act)
-                e.frames.append(({k: np.array(v) for k, v in e.obs.items()}, label, act))
-                e.obs, _, term, trunc, e.info = envs[s].step(act)
-                if term or trunc:
-                    done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
-                    running[s] = start(s)
-            while written in done:  # write in index order
-                frames, success = done.pop(written)
-                for obs, label, act in frames:
-                    writer.add(obs, label, act, cfg.task)
-                writer.end_episode()
-                written += 1
-                yield len(frames), success
-    finally:
-        for env in envs:
-            env.close()
+                act = label if e.mix.random() < beta else proposal
+            if noise > 0 and e.mix.random() < noise:  # DART: the task's random action
+                act = dart(envs[s], e.mix)
+            if agent is not None:
+                agent.executed(s, act)
+            e.frames.append(({k: np.array(v) for k, v in e.obs.items()}, label, act))
+            e.obs, _, term, trunc, e.info = envs[s].step(act)
+            if term or trunc:
+                done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
+                running[s] = start(s)
+        while written in done:  # write in index order
+            frames, success = done.pop(written)
+            for obs, label, act in frames:
+                writer.add(obs, label, act, cfg.task)
+            writer.end_episode()
+            written += 1
+            yield len(frames), success
     writer.finalize()

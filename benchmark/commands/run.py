@@ -272,7 +272,7 @@ def main(args: argparse.Namespace) -> int:
     if cfg.trainer == "ppo-ft" or cfg.ppo.init_from:
         from baselines.trainers.ppo import with_init_source
 
-        with_init_source(cfg)  # the source run is there and is this agent's
+        cfg = with_init_source(cfg)  # the source run is there, this agent's; config names it
 
     from benchmark import reporting
     from benchmark.core.runs import Run, results_root, run_id

@@ -75,7 +75,8 @@ class PPOConfig:
     run's."""
     critic_warmup_updates: int = 20
     """Fine-tunes only (``init_from`` set): the first updates train the critic head alone
-    (the actor and trunk stay as loaded): an imitation policy has no value function, and
+    (the actor's and trunk's weights stay as loaded; the running observation statistics
+    keep accumulating, as in every update): an imitation policy has no value function, and
     PPO's first advantages would otherwise come from a random critic."""
 
 

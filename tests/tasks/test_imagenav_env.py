@@ -20,6 +20,7 @@ from tasks import episodes as E
 from tasks.imagenav import (
     FORWARD,
     LEFT,
+    RIGHT,
     STOP,
     ImageNavEnv,
     ImageNavPanoEnv,
@@ -193,3 +194,22 @@ def test_training_curriculum_and_scene_grouping():
         e.close()
     with pytest.raises(UnknownNameError, match="unknown bin 'eazy'"):
         ImageNavEnv("houses", "train", RES, train_difficulties=("eazy",))
+
+
+def test_two_envs_in_one_process_each_draw_their_own_scene():
+    """MiniWorld compiles every world's static scene into the same GL display list; each
+    env must still draw its own house after another env in the process built a different
+    one (a lockstep recorder steps several envs in one process)."""
+    a = gymnasium.make("fgbench/ImageNav-v0", resolution=32, split="val", dataset="houses")
+    b = gymnasium.make("fgbench/ImageNav-v0", resolution=32, split="val", dataset="houses")
+    try:
+        first, _ = a.reset(seed=0, options={"episode_index": 0})
+        other = b.unwrapped.episodes
+        j = next(i for i, e in enumerate(other) if e["scene_id"] != a.unwrapped.episode["scene_id"])
+        b.reset(seed=1, options={"episode_index": j})  # builds another house
+        a.step(LEFT)
+        again, *_ = a.step(RIGHT)  # back to the first pose
+        assert np.array_equal(again["rgb"], first["rgb"])
+    finally:
+        a.close()
+        b.close()
