@@ -210,11 +210,16 @@ def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: 
     mask &= control == row.control
     if profile:
         mask &= episodes["run_profile"] == profile
-        # the trainer of the task the run was trained on (an evaluation row's own task
-        # may have another default)
-        trainer = _profile_trainer(profile, row.trained_on or row.task)
-        if trainer is not None:  # e.g. not a mini PPO run pooled with the mini DAgger run
-            mask &= episodes["run_trainer"].isin([trainer, "none"])
+    # each run under its profile's trainer of the task it was trained on (an evaluation
+    # row's own task may have another default): e.g. not a mini PPO or PPO fine-tuning run
+    # pooled with the mini DAgger run, in a profile's table or in the table of all runs
+    task = row.trained_on or row.task
+    for prof in episodes.loc[mask, "run_profile"].unique():
+        trainer = _profile_trainer(prof, task)
+        if trainer is not None:
+            mask &= (episodes["run_profile"] != prof) | episodes["run_trainer"].isin(
+                [trainer, "none"]
+            )
     return episodes[mask]
 
 

@@ -82,7 +82,11 @@ def test_paper_defaults_match_reference():
     assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ppo", profile="paper")
     have = c.flatten(c.to_dict(cfg))
     reference = _reference_defaults()
-    assert {k for k in have if k.startswith("ppo.")} <= set(reference)
+    # the suite's fine-tuning keys (trainer ppo-ft) are not the paper's: by default PPO
+    # starts from a random init, as the paper's, and the critic warm-up then does nothing
+    fine_tune = {"ppo.init_from", "ppo.critic_warmup_updates"}
+    assert have["ppo.init_from"] == ""
+    assert {k for k in have if k.startswith("ppo.")} - fine_tune <= set(reference)
     for key, printed in reference.items():
         # The printed value read as `--set key=printed` would: it must leave the default as is.
         value = c.flatten(c.to_dict(c.apply_overrides(cfg, {key: printed})))[key]

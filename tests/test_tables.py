@@ -214,3 +214,15 @@ def test_evaluated_splits_follow_the_target_tasks_own_settings():
     assert evaluated_splits("mini", "imagenav", "instance-imagenav") == ("houses/val",)
     assert evaluated_splits("mini", "imagenav", "imagenav-perturbed") == ("rooms/val",
                                                                           "houses/val")  # fmt: skip
+
+
+def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_dir):
+    """A PPO fine-tune of an agent is not a seed of its run under the profile's trainer:
+    neither the profile's table nor the table of all runs pools the two."""
+    shutil.copytree(PAPER, results_dir / "paper")
+    fake_run("ef", [1.0, 1.0, 1.0, 1.0], profile="paper")  # paper: PPO
+    fake_run("ef", [0.0, 0.0, 0.0, 0.0], profile="paper", trainer="ppo-ft")
+    for profile in (None, "paper"):
+        md = build_all((FUSION,), root=results_dir, profile=profile, echo=lambda _: None)[0]
+        frame = pd.read_csv(md.with_suffix(".csv")).set_index("method")
+        assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("100.0 ["), profile
