@@ -230,7 +230,8 @@ def _profile_trainer(profile: str, task: str) -> str | None:
     load_builtins()
     if profile not in PROFILES.names() or task not in TASKS.names():
         return None
-    return default_trainer(profile, task)
+    trainer = default_trainer(profile, task)
+    return None if trainer == "none" else trainer  # a task without a default trainer
 
 
 def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:

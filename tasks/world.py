@@ -244,15 +244,28 @@ def make_world(resolution: int):
 
             mod = sys.modules[miniworld.MiniWorldEnv.__module__]
             if getattr(self, "_display_list", None) is None:
-                self._display_list = int(gl.glGenLists(1))
+                own = int(gl.glGenLists(1))
+                if own == 1:  # leave list 1 to MiniWorld's own envs
+                    own = int(gl.glGenLists(1))
+                self._display_list = own
             own, saved = self._display_list, (mod.glDeleteLists, mod.glNewList, mod.glCallList)
-            mod.glDeleteLists = lambda _list, count: saved[0](own, count)
-            mod.glNewList = lambda _list, mode: saved[1](own, mode)
-            mod.glCallList = lambda _list: saved[2](own)
-            try:
+            try:  # (one thread renders; the swap is not thread-safe)
+                mod.glDeleteLists = lambda _list, count: saved[0](own, count)
+                mod.glNewList = lambda _list, mode: saved[1](own, mode)
+                mod.glCallList = lambda _list: saved[2](own)
                 yield
             finally:
                 mod.glDeleteLists, mod.glNewList, mod.glCallList = saved
+
+        def close(self) -> None:
+            if getattr(self, "_display_list", None) is not None:  # free this world's list
+                import pyglet.gl as gl
+
+                if getattr(self, "shadow_window", None) is not None:
+                    self.shadow_window.switch_to()
+                gl.glDeleteLists(self._display_list, 1)
+                self._display_list = None
+            super().close()
 
         def load(self, spec: HouseSpec, pos: Sequence[float], direction: float) -> None:
             """Build ``spec`` (if not already built) and put the agent at (x, z), dir."""

@@ -142,11 +142,16 @@ def test_a_reference_run_is_rebuilt_and_an_unfinished_run_refused(toy_task, cli,
     assert code == 2 and "is not finished" in err
 
 
-def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir):
+def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir, monkeypatch):
     """A record of a run that was retrained since is skipped by the tables (a warning) and
     redone by --skip-recorded; a direct run of the target task never fills a row that
     reads evaluation records (Row.trained_on), nor the other way round."""
+    from benchmark import tables
     from benchmark.tables import Row, _select, load_runs
+
+    # the toy run is trained by BC, not the toy task's default trainer (PPO), which the
+    # tables read (test_tables.py); here the rows' trained_on rule is under test
+    monkeypatch.setattr(tables, "_profile_trainer", lambda profile, task: None)
 
     code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
                        "--no-progress")  # fmt: skip
