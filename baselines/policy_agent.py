@@ -41,65 +41,25 @@ def masked_logits(logits: torch.Tensor, mask: np.ndarray | None) -> torch.Tensor
     return logits.masked_fill(~allowed, float("-inf"))
 
 
-class PolicyAgent:
-    """Wraps a :class:`baselines.policy.Policy` for the evaluator."""
+class BatchPolicyAgent:
+    """A :class:`baselines.policy.Policy` acting in ``slots`` episodes at once, one batched
+    policy call per step (envs stepped in lockstep: ``baselines/trainers/recorders.py``;
+    :class:`PolicyAgent` is its one-slot form). Each slot keeps its recurrent state, its
+    previous action, its goal cache (encoded at the episode's first step) and a sampling
+    generator seeded per episode; ``act`` takes the slots that are running."""
 
-    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0,
-                 temperature: float = 1.0, logit_offset=None):  # fmt: skip
+    def __init__(self, policy: torch.nn.Module, slots: int, deterministic: bool = True,
+                 seed: int = 0, temperature: float = 1.0, logit_offset=None):  # fmt: skip
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
         self.policy = policy.eval()
-        self.deterministic, self.temperature = deterministic, float(temperature)
+        self.deterministic, self.temperature, self.seed = deterministic, float(temperature), seed
         self.offset = None
         if logit_offset is not None:
             self.offset = torch.as_tensor(logit_offset, dtype=torch.float32, device=policy.device)
             if self.offset.shape != (policy.num_actions,):
                 raise ValueError(f"logit_offset has shape {tuple(self.offset.shape)}, the policy "
                                  f"{policy.num_actions} actions")  # fmt: skip
-        self.seed = seed
-        self._hidden = self._prev = self._goal = None
-        self._mask = torch.zeros(1)
-        self._gen = torch.Generator()
-
-    def reset(self, env: Any, seed: int) -> None:
-        self._hidden = self.policy.initial_hidden(1)
-        self._prev = torch.zeros(1, dtype=torch.long, device=self.policy.device)
-        self._mask = torch.zeros(1, device=self.policy.device)
-        self._goal = None
-        self._gen.manual_seed(stable_seed("policy-agent", self.seed, seed))
-
-    @torch.no_grad()
-    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:
-        batch = {k: v[None] for k, v in obs_to_tensors(obs, self.policy.device).items()}
-        out = self.policy(batch, self._hidden, self._prev, self._mask, self._goal)
-        logits = out.logits if self.offset is None else out.logits + self.offset
-        logits = masked_logits(logits, info.get("action_mask"))
-        if self.deterministic:
-            action = logits.argmax(-1)
-        else:
-            probs = torch.softmax(logits.float().cpu() / self.temperature, -1)
-            action = torch.multinomial(probs, 1, generator=self._gen).squeeze(1)
-        self._hidden, self._goal = out.hidden, out.goal_cache
-        self._prev = action.to(self.policy.device)
-        self._mask = torch.ones(1, device=self.policy.device)
-        return int(action.item())
-
-    def executed(self, action: int) -> None:
-        """Tell the agent which action was really executed (DAgger mixes in the oracle)."""
-        self._prev = torch.full((1,), int(action), dtype=torch.long, device=self.policy.device)
-
-
-class BatchPolicyAgent:
-    """:class:`PolicyAgent` for ``slots`` episodes at once, one batched policy call per step
-    (envs stepped in lockstep: ``baselines/trainers/recorders.py``). Each slot keeps what a
-    ``PolicyAgent`` keeps (recurrent state, previous action, goal cache, and a sampling
-    generator seeded per episode the same way); ``act`` takes the slots that are running."""
-
-    def __init__(self, policy: torch.nn.Module, slots: int, deterministic: bool = True,
-                 seed: int = 0, temperature: float = 1.0, logit_offset=None):  # fmt: skip
-        one = PolicyAgent(policy, deterministic, seed, temperature, logit_offset)  # checks
-        self.policy, self.offset, self.seed = one.policy, one.offset, seed
-        self.deterministic, self.temperature = deterministic, one.temperature
         dev = policy.device
         self._hidden = policy.initial_hidden(slots)
         self._prev = torch.zeros(slots, dtype=torch.long, device=dev)
@@ -141,6 +101,26 @@ class BatchPolicyAgent:
     def executed(self, slot: int, action: int) -> None:
         """The action really executed in ``slot`` (DAgger mixes in the oracle)."""
         self._prev[slot] = int(action)
+
+
+class PolicyAgent(BatchPolicyAgent):
+    """A policy behind the evaluator's ``Agent`` protocol (``reset(env, seed)`` / ``act``):
+    one episode at a time, exactly as it acts in a rollout (the goal encoded once per
+    episode)."""
+
+    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0,
+                 temperature: float = 1.0, logit_offset=None):  # fmt: skip
+        super().__init__(policy, 1, deterministic, seed, temperature, logit_offset)
+
+    def reset(self, env: Any, seed: int) -> None:  # type: ignore[override]
+        super().reset(0, seed)
+
+    def act(self, obs: dict[str, np.ndarray], info: dict[str, Any]) -> int:  # type: ignore[override]
+        return super().act([0], [obs], [info])[0]
+
+    def executed(self, action: int) -> None:  # type: ignore[override]
+        """Tell the agent which action was really executed (DAgger mixes in the oracle)."""
+        super().executed(0, action)
 
 
 def decoding(cfg: Any) -> dict[str, Any]:

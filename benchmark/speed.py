@@ -162,8 +162,12 @@ def record_rate(cfg, root: Path, episodes: int, **record_kwargs: Any):
 
     ticks = Ticks()
     imitation.record(cfg, root, episodes, progress=False, on_episode=ticks, **record_kwargs)
-    lockstep = cfg.il.record_envs if record_kwargs.get("policy") is not None else 1
-    envs = cfg.il.record_workers * min(lockstep, math.ceil(episodes / cfg.il.record_workers))
+    from baselines.trainers.recorders import envs_per_recorder
+
+    per = math.ceil(episodes / cfg.il.record_workers)
+    envs = cfg.il.record_workers * envs_per_recorder(
+        cfg, record_kwargs.get("policy") is not None, per
+    )
     return (*ticks.steady(envs), ticks.counts[1] / ticks.counts[0])
 
 

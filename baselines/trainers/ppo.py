@@ -59,7 +59,9 @@ def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
               dist_ctx: DistContext | None = None) -> Callable[[], Any]:  # fmt: skip
     """Trainer ``ppo-ft``: PPO from the policy of the same agent's finished run under the
     profile's imitation trainer (``ppo.init_from`` names another source)."""
-    return train(with_init_source(cfg), run, progress=progress, dist_ctx=dist_ctx)
+    if not cfg.ppo.init_from:  # `benchmark run` has filled it in (and checked it) already
+        cfg = with_init_source(cfg)
+    return train(cfg, run, progress=progress, dist_ctx=dist_ctx)
 
 
 def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:

@@ -71,6 +71,12 @@ def record_shard_queued(queue, *job) -> None:
         queue.put(("error", isinstance(err, UsageError), str(err), traceback.format_exc()))
 
 
+def envs_per_recorder(cfg, policy_acts: bool, episodes: int) -> int:
+    """How many envs a recorder of ``episodes`` steps in lockstep: ``il.record_envs`` when a
+    policy acts, one for oracle demos (the oracle has nothing to batch)."""
+    return max(1, min(cfg.il.record_envs if policy_acts else 1, episodes))
+
+
 class _Episode:
     """One env's episode in progress: its generators, oracle, latest step and frames."""
 
@@ -98,10 +104,9 @@ def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise
     load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)
     indices = list(indices)
-    lockstep = cfg.il.record_envs if learner is not None else 1  # oracle demos: nothing to batch
     envs: list = []
     try:
-        for _ in range(max(1, min(lockstep, len(indices)))):
+        for _ in range(envs_per_recorder(cfg, learner is not None, len(indices))):
             envs.append(make_env(task, cfg))
         yield from _record(cfg, root, tag, indices, learner, beta, noise, envs)
     finally:
