@@ -17,44 +17,23 @@ It is a measurement of the episodes as they are; no split is filtered.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from benchmark.core.errors import UsageError
 
-RAYS = (-0.4, 0.0, 0.4)
-"""Ray headings about the goal camera's view axis (rad)."""
 TASKS = ("imagenav", "imagenav-pano", "imagenav-nobg")
 """Tasks whose goal camera is the agent's (HFOV 90 deg, no perturbation)."""
-
-
-@functools.lru_cache(maxsize=64)
-def _walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
-    from tasks.geometry import wall_segments
-    from tasks.houses import generate_house
-
-    return wall_segments(generate_house(dataset_name, scene_split, index))
 
 
 def wall_distance(dataset_name: str, split: str, episode: dict) -> float:
     """The goal camera's wall distance (m) of an ImageNav ``episode`` of ``dataset/split``."""
     from tasks import episodes as E
-    from tasks.geometry import ray_wall_distance
-    from tasks.houses import scene_source
 
-    source = scene_source(dataset_name)
-    scene_split, _ = E.resolve_split(source, split)
-    index = int(episode["episode_id"].split("-")[0])
-    goal = episode["goals"][0]
-    x, _, z = goal["position"]
-    yaw = E.quaternion_yaw(goal["rotation"])
-    segs = _walls(source, scene_split, index)
-    return max(ray_wall_distance(segs, (x, z), yaw + r) for r in RAYS)
+    return E.goal_wall_distance(dataset_name, split, episode)
 
 
 def split_distances(dataset_name: str, split: str, per: int, difficulties=()) -> pd.DataFrame:

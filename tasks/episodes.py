@@ -25,6 +25,7 @@ The same files, bins and prefix rule serve other episode *kinds*: ``kind="instan
 
 from __future__ import annotations
 
+import functools
 import gzip
 import json
 import math
@@ -36,7 +37,7 @@ import numpy as np
 
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.seeding import rng
-from tasks.geometry import OccupancyGrid
+from tasks.geometry import OccupancyGrid, view_wall_distance, wall_segments
 from tasks.houses import (
     GENERATOR_VERSION,
     data_dir,
@@ -313,16 +314,39 @@ def _scenes(dataset_name: str, scene_split: str, kind: str, root: str | None) ->
     return list(range(dataset(dataset_name).splits[scene_split]))
 
 
+@functools.lru_cache(maxsize=128)
+def _walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
+    return wall_segments(generate_house(dataset_name, scene_split, index))
+
+
+def goal_wall_distance(dataset_name: str, split: str, episode: dict) -> float:
+    """How far the goal camera of an ImageNav ``episode`` of ``dataset/split`` sees before a
+    wall (m, ``tasks.geometry.view_wall_distance``); below ~1 m its image is mostly wall."""
+    source = scene_source(dataset_name)
+    scene_split, _ = resolve_split(source, split)
+    index = int(episode["episode_id"].split("-")[0])
+    goal = episode["goals"][0]
+    x, _, z = goal["position"]
+    return view_wall_distance(_walls(source, scene_split, index), (x, z),
+                              quaternion_yaw(goal["rotation"]))  # fmt: skip
+
+
 def train_episodes(
     dataset_name: str,
     per_scene: int,
     scenes: int | None = None,
     difficulties: Iterable[str] = (),
+    min_goal_wall: float = 0.0,
     **kw,
 ) -> list[dict]:
     """``per_scene`` episodes (a third per difficulty) of the first ``scenes`` training
-    scenes (default: all of them); only those of ``difficulties`` if given (a curriculum)."""
+    scenes (default: all of them); only those of ``difficulties`` if given (a curriculum),
+    and, with ``min_goal_wall`` > 0, only those whose goal camera sees farther than that
+    before a wall (:func:`goal_wall_distance`: goal images of a blank wall dropped)."""
     dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
+    if min_goal_wall > 0 and kw.get("kind", "imagenav") != "imagenav":
+        raise UsageError("env.train_goal_min_wall filters ImageNav goal images (the agent's "
+                         f"camera); not episodes of kind '{kw['kind']}'")  # fmt: skip
     per = max(1, per_scene // 3)
     n = dataset(dataset_name).splits["train"]
     n = n if scenes is None else min(int(scenes), n)
@@ -331,6 +355,9 @@ def train_episodes(
             if s < n]  # fmt: skip
     ensure_episodes(dataset_name, "train", per, used, **kw)
     same = {k: kw[k] for k in ("root", "kind") if k in kw}
-    return [e for s in used for e in load_scene(dataset_name, "train", s, per, progress=False,
-                                                 **same)
-            if e["info"]["difficulty"] in keep]  # fmt: skip
+    out = [e for s in used for e in load_scene(dataset_name, "train", s, per, progress=False,
+                                                **same)
+           if e["info"]["difficulty"] in keep]  # fmt: skip
+    if min_goal_wall > 0:
+        out = [e for e in out if goal_wall_distance(dataset_name, "train", e) >= min_goal_wall]
+    return out

@@ -84,6 +84,17 @@ def ray_wall_distance(segs: np.ndarray, origin: Sequence[float], heading: float)
     return float(t[hit].min()) if hit.any() else math.inf
 
 
+VIEW_RAYS = (-0.4, 0.0, 0.4)
+"""Ray headings about a camera's view axis (rad): the central ~46 deg of a 90-deg view."""
+
+
+def view_wall_distance(segs: np.ndarray, origin: Sequence[float], heading: float) -> float:
+    """How far a camera at ``origin`` facing ``heading`` sees before a wall: the farthest of
+    the :data:`VIEW_RAYS`' wall distances. Below ~1 m the wall fills the middle of the view
+    (a goal image of nothing but a wall)."""
+    return max(ray_wall_distance(segs, origin, heading + r) for r in VIEW_RAYS)
+
+
 def obstacle_circles(house) -> np.ndarray:
     """``(M, 3)`` circles (x, z, radius) of objects and pictures (pictures: radius 0)."""
     rows = [(o.x, o.z, o.radius) for o in house.objects]

@@ -119,6 +119,7 @@ class ImageNavEnv(gymnasium.Env):
         train_scenes: int | None = None,
         train_difficulties: Sequence[str] = (),
         scene_repeat_episodes: int = 1,
+        goal_min_wall: float = 0.0,
         render_mode: str | None = None,
     ):
         E.resolve_split(dataset, split)  # unknown dataset or split -> UnknownNameError
@@ -131,6 +132,7 @@ class ImageNavEnv(gymnasium.Env):
         self._per_scene = episodes_per_scene or TRAIN_EPISODES_PER_SCENE
         self._train_scenes = train_scenes
         self._train_difficulties = tuple(train_difficulties)
+        self._goal_min_wall = float(goal_min_wall)
         self._scene_repeat = max(1, int(scene_repeat_episodes))
         self._scene_left, self._scene_pool = 0, []
         self._by_scene: dict[str, list[int]] | None = None
@@ -174,7 +176,8 @@ class ImageNavEnv(gymnasium.Env):
                           episodes_per_scene=cfg.env.train_episodes_per_scene,
                           train_scenes=cfg.env.train_scenes,
                           train_difficulties=cfg.env.train_difficulties,
-                          scene_repeat_episodes=cfg.env.train_scene_repeat_episodes)  # fmt: skip
+                          scene_repeat_episodes=cfg.env.train_scene_repeat_episodes,
+                          goal_min_wall=cfg.env.train_goal_min_wall)  # fmt: skip
         else:
             kwargs.update(max_episode_steps=cfg.env.eval_max_episode_steps)
         if plan is not None:
@@ -217,6 +220,7 @@ class ImageNavEnv(gymnasium.Env):
                     self._train_scenes,
                     progress=False,
                     difficulties=self._train_difficulties,
+                    min_goal_wall=self._goal_min_wall,
                     kind=self.EPISODE_KIND,
                 )
             else:

@@ -40,6 +40,27 @@ def test_wall_distance_of_generated_goals_matches_the_house():
     assert wall_distance("rooms", "val", west) < wall_distance("rooms", "val", east)
 
 
+def test_training_filter_drops_exactly_the_goals_facing_a_wall():
+    """``env.train_goal_min_wall`` keeps the training episodes whose goal sees at least
+    that far, and only those; at its default (0) it changes neither the pool nor the
+    demos' name, so recorded demos stay valid."""
+    from baselines.trainers.common import demo_key
+    from benchmark.core import config as C
+    from tasks import episodes as E
+
+    every = E.train_episodes("rooms", 30, scenes=3, difficulties=("easy",))
+    kept = E.train_episodes("rooms", 30, scenes=3, difficulties=("easy",), min_goal_wall=1.0)
+    dist = {e["episode_id"]: E.goal_wall_distance("rooms", "train", e) for e in every}
+    assert [e["episode_id"] for e in kept] == [i for i, d in dist.items() if d >= 1.0]
+    assert 0 < len(kept) < len(every)
+    with pytest.raises(UsageError, match="train_goal_min_wall"):
+        E.train_episodes("houses", 30, scenes=1, min_goal_wall=1.0, kind="instance")
+    cfg = C.RunConfig(task="imagenav", agent="ef")
+    key = demo_key(cfg)
+    assert demo_key(C.apply_overrides(cfg, {"env.train_goal_min_wall": 0.0})) == key
+    assert demo_key(C.apply_overrides(cfg, {"env.train_goal_min_wall": 1.0})) != key
+
+
 def test_report_splits_success_by_wall_distance(tmp_path, monkeypatch):
     from benchmark import goal_views
 

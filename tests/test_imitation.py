@@ -12,6 +12,7 @@ import torch
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run
+from benchmark.core.seeding import stable_seed
 
 
 @pytest.fixture
@@ -224,6 +225,30 @@ def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkey
     assert len(set(got[0].lengths.tolist())) > 1
     for field in ("goal", "rgb", "action", "executed", "lengths"):
         assert torch.equal(getattr(got[0], field), getattr(got[1], field)), field
+
+
+def test_scene_blocks_are_the_runs_of_one_scene_in_draw_order():
+    """A recorder hands each env whole runs of one scene (a scene switch costs ~10 same-scene
+    resets); the draws happen in episode order, as one env would make them."""
+    from baselines.trainers.recorders import scene_blocks
+
+    class Planner:
+        def __init__(self):
+            self.episodes = [{"scene_id": s} for s in ("a", "b", "c")]
+            self.seeds = []
+
+        def draw_episode_index(self, seed):
+            self.seeds.append(seed)
+            return [0, 0, 1, 1, 1, 0, 2][len(self.seeds) - 1]
+
+    cfg = c.RunConfig(task="imagenav", agent="ef")
+    planner = Planner()
+    blocks = scene_blocks(planner, cfg, "dagger1", [10, 12, 14, 16, 18, 20, 22])
+    assert [[ep for _, ep, _ in b] for b in blocks] == [[10, 12], [14, 16, 18], [20], [22]]
+    assert [o for b in blocks for o, _, _ in b] == list(range(7))
+    assert planner.seeds == [stable_seed("demo", 0, "dagger1", ep) for ep in range(10, 24, 2)]
+    no_iterator = scene_blocks(object(), cfg, "demos", [3, 4])  # rearrange: one per block
+    assert no_iterator == [[(0, 3, None)], [(1, 4, None)]]
 
 
 def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):

@@ -39,10 +39,16 @@ def data_root() -> Path:
     return Path(data_dir()) / "imitation"
 
 
+_LATER_ENV_DEFAULTS = {("train_goal_min_wall", 0.0)}
+"""``env`` fields, at their defaults, that :func:`demo_key` leaves out of its hash."""
+
+
 def demo_key(cfg: config_mod.RunConfig) -> str:
     """Name of the oracle demos a run learns from: readable fields plus a hash of the whole
     ``env`` section (difficulty bins, scenes, scene grouping all change the demos)."""
     fields = {k: v for k, v in config_mod.to_dict(cfg)["env"].items() if not k.startswith("eval_")}
+    # Fields added after demos were recorded count only when set (the old names stay).
+    fields = {k: v for k, v in fields.items() if (k, v) not in _LATER_ENV_DEFAULTS}
     env = hashlib.blake2b(json.dumps(fields, sort_keys=True).encode(), digest_size=4).hexdigest()
     noise = f"-dart{cfg.il.demo_noise:g}" if cfg.il.demo_noise else ""
     shards = f"-{cfg.il.record_workers}proc" if cfg.il.record_workers > 1 else ""

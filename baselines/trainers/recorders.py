@@ -13,10 +13,17 @@ DAgger-mixture and DART generator (``dagger-mix``), and the policy's sampling ge
 episodes are written in the order of their indices, whichever env finished first, so the
 dataset has the same episodes in the same order for any number of envs (a policy's
 actions may still differ where a batched forward rounds differently).
+
+Each env runs whole **scene blocks** (the consecutive episodes drawn from one scene): a
+scene switch costs an env ~40 ms of house building against ~4 ms for a same-scene reset
+(64 px, measured 2026-12-18), so handing out episodes round robin made every env switch
+scene at nearly every episode. An env whose block is done takes the next block; at the
+end, an idle env takes half of the largest block left.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -80,18 +87,34 @@ def envs_per_recorder(cfg, policy_acts: bool, episodes: int) -> int:
 class _Episode:
     """One env's episode in progress: its generators, oracle, latest step and frames."""
 
-    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, agent, slot: int,
-                 planner: Any):  # fmt: skip
+    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, index: int | None,
+                 agent, slot: int):  # fmt: skip
         self.order, self.frames = order, []
         seed = stable_seed("demo", cfg.seed, tag, ep)
         self.mix = rng("dagger-mix", cfg.seed, tag, ep)
-        draw = getattr(planner, "draw_episode_index", None)
-        options = {"episode_index": draw(seed)} if draw is not None else None
+        options = {"episode_index": index} if index is not None else None
         self.obs, self.info = env.reset(seed=seed, options=options)
         self.oracle = OracleAgent()
         self.oracle.reset(env.unwrapped, seed)
         if agent is not None:
             agent.reset(slot, seed)
+
+
+def scene_blocks(planner: Any, cfg: Any, tag: str, indices) -> list[list[tuple]]:
+    """The episodes ``indices`` as (order, episode number, episode index) in runs that share
+    a scene, as one env would draw them in order (``draw_episode_index`` on ``planner``);
+    an env without an episode iterator (rearrange) gives one episode per run."""
+    draw = getattr(planner, "draw_episode_index", None)
+    blocks: list[list[tuple]] = []
+    last = None
+    for order, ep in enumerate(indices):
+        index = draw(stable_seed("demo", cfg.seed, tag, ep)) if draw is not None else None
+        scene = planner.episodes[index]["scene_id"] if index is not None else ("ep", order)
+        if not blocks or scene != last:
+            blocks.append([])
+        blocks[-1].append((order, ep, index))
+        last = scene
+    return blocks
 
 
 def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float
@@ -136,14 +159,21 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         own = getattr(env.unwrapped, "dart_action", None)
         return int(own(gen)) if own is not None else int(gen.integers(1, n_actions))
 
-    pending = iter(enumerate(indices))
-    planner = envs[0].unwrapped  # draws every episode, in index order
+    blocks = deque(scene_blocks(envs[0].unwrapped, cfg, tag, indices))
+    own: list[deque] = [deque() for _ in envs]  # each env's block in progress
 
     def start(slot: int) -> _Episode | None:
-        order, ep = next(pending, (None, None))
-        if order is None:
+        if not own[slot]:
+            if blocks:
+                own[slot] = deque(blocks.popleft())
+            else:  # the end: half of the largest block left, from its back
+                donor = max(own, key=len)
+                for _ in range((len(donor) + 1) // 2):
+                    own[slot].appendleft(donor.pop())
+        if not own[slot]:
             return None
-        return _Episode(order, envs[slot], cfg, tag, ep, agent, slot, planner)
+        order, ep, index = own[slot].popleft()
+        return _Episode(order, envs[slot], cfg, tag, ep, index, agent, slot)
 
     running = [start(s) for s in range(len(envs))]
     done: dict[int, tuple[list, float]] = {}
