@@ -133,10 +133,12 @@ class OracleAgent:
         self._visits[key] = self._visits.get(key, 0) + 1
         if not self._arrived:
             best_k, best = 0, math.inf
-            for k in range(12):
-                h = yaw + k * _TURN  # LEFT adds +30 deg in MiniWorld
-                p = (x + _STEP * math.cos(h), z - _STEP * math.sin(h))
-                if not env.is_free(p):
+            heads = [yaw + k * _TURN for k in range(12)]  # LEFT adds +30 deg in MiniWorld
+            ahead = [(x + _STEP * math.cos(h), z - _STEP * math.sin(h)) for h in heads]
+            many = getattr(env, "free_points", None)
+            free = many(np.array(ahead)) if many is not None else [env.is_free(p) for p in ahead]
+            for k, p in enumerate(ahead):
+                if not free[k]:
                     continue
                 score = env.geodesic_distance(p)
                 score += 0.3 * self._visits.get((round(p[0], 2), round(p[1], 2)), 0)

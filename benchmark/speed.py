@@ -62,7 +62,9 @@ class Sizes:
 
     env_steps: int = 1500
     demo_episodes: int = 40  # 2 recorders; 1 recorder records half as many
-    dagger_episodes: int = 64  # 2 recorders x 8 envs in lockstep: 4 waves of episodes
+    # 2 recorders x 8 envs in lockstep, each env running whole scene blocks (10 episodes
+    # of one scene): 16 blocks per recorder, as mini's 1,000-episode round has 50
+    dagger_episodes: int = 320
     bc_steps: int = 5  # timed batches of the BC-step limit
     eval_episodes: int = 48  # evaluation hands out jobs of 4 episodes
     rearrange_episodes: int = 10

@@ -277,6 +277,10 @@ class ImageNavEnv(gymnasium.Env):
         """Whether the agent may stand at (x, z), by MiniWorld's own collision test."""
         return not self._world.collides(point)
 
+    def free_points(self, points: np.ndarray) -> np.ndarray:
+        """:meth:`is_free` of each (x, z) row of ``points`` (one vectorised test)."""
+        return ~self._world.collides_many(np.asarray(points, dtype=np.float64))
+
     def dart_action(self, gen: np.random.Generator) -> int:
         """A random non-STOP action, for DART-noised demonstrations (the oracle still
         labels the state; a random STOP would only end the episode)."""

@@ -393,4 +393,24 @@ def make_world(resolution: int):
             """MiniWorld's own collision test for the agent's circle at (x, z)."""
             return bool(self.intersect(self.agent, np.array([pos[0], 0.0, pos[1]]), AGENT_RADIUS))
 
+        def collides_many(self, points: np.ndarray) -> np.ndarray:
+            """:meth:`collides` of each (x, z) row of ``points``, in one numpy pass:
+            MiniWorld's ``intersect`` (circle against wall segments, then against every
+            other entity's circle), the same arithmetic vectorised over the points. The
+            oracle tests its 12 headings a step with it (per point it was a quarter of a
+            DAgger rollout's time)."""
+            pts = np.zeros((len(points), 1, 3))
+            pts[:, 0, 0], pts[:, 0, 2] = points[:, 0], points[:, 1]
+            a, b = self.wall_segs[:, 0, :], self.wall_segs[:, 1, :]  # (M, 3)
+            ab = b - a
+            proj = np.clip(np.sum((pts - a) * ab, axis=2) / np.sum(ab * ab, axis=1), 0, 1)
+            closest = a + proj[:, :, None] * ab  # (N, M, 3)
+            hit = np.any(np.linalg.norm(closest - pts, axis=2) < AGENT_RADIUS, axis=1)
+            others = [e for e in self.entities if e is not self.agent]
+            if others:
+                pos = np.array([[e.pos[0], 0.0, e.pos[2]] for e in others])  # (E, 3)
+                reach = AGENT_RADIUS + np.array([e.radius for e in others])
+                hit |= np.any(np.linalg.norm(pos - pts, axis=2) < reach, axis=1)
+            return hit
+
     return HouseWorld()

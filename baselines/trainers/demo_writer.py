@@ -75,6 +75,16 @@ def png(image: np.ndarray) -> bytes:
     return buf.tobytes()
 
 
+def _png_runs(frames: np.ndarray) -> list[bytes]:
+    """:func:`png` of each frame, encoding a frame equal to the one before it only once (a
+    navigation episode's goal image is the same at every step)."""
+    out: list[bytes] = []
+    for k, frame in enumerate(frames):
+        same = k > 0 and np.array_equal(frame, frames[k - 1])
+        out.append(out[-1] if same else png(frame))
+    return out
+
+
 def image_stats(frames: np.ndarray) -> dict[str, np.ndarray]:
     """Per-channel statistics of (N, H, W, 3) uint8 frames in lerobot's layout, all from
     one 256-bin histogram per channel (exact, and ~10x cheaper than float reductions)."""
@@ -161,7 +171,7 @@ class DemoWriter:
         stats["observation.image"] = image_stats(rgb)
         stats["observation.goal"] = image_stats(goal)
         encoded = {"observation.image": [png(x) for x in rgb],
-                   "observation.goal": [png(x) for x in goal]}  # fmt: skip
+                   "observation.goal": _png_runs(goal)}  # fmt: skip
         size = sum(len(b) for v in encoded.values() for b in v)
         limit = self.meta.data_files_size_in_mb * 2**20
         if self._file_bytes and self._file_bytes + size >= limit:

@@ -182,11 +182,12 @@ def learning_rate(il, update: int, updates: int) -> float:
     return 0.5 * il.lr * (1.0 + math.cos(math.pi * update / updates))
 
 
-def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None):
+def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None,
+          on_batch=None):  # fmt: skip
     """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames. Training
     passes shuffle the chunks and apply ``il.shift_px`` augmentation; ``weights`` weights
     the training loss per class (the reported loss is unweighted); ``lr(batch)`` sets the
-    learning rate of each update."""
+    learning rate of each update; ``on_batch(batches done)`` follows the pass."""
     order = torch.randperm(len(chunks), generator=gen).numpy() if gen is not None else None
     chunks = chunks[order] if order is not None else chunks
     total_loss, correct, frames = 0.0, 0, 0
@@ -213,6 +214,8 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=No
         total_loss += float(loss.detach()) * n
         correct += int((logits.argmax(-1)[valid] == labels[valid]).sum())
         frames += n
+        if on_batch is not None:
+            on_batch(i // il.batch_episodes + 1)
     return total_loss / max(frames, 1), correct / max(frames, 1), frames
 
 
@@ -261,15 +264,18 @@ def fit(
     labels = data.action[torch.as_tensor(_frames(data, train_chunks, il.bptt))]
     weights = class_weights(labels, policy.num_actions, il.class_weighting)
     best = (-1.0, copy.deepcopy(policy.state_dict()))
-    bar = Progress(epochs, stage, enabled=progress, unit="epoch")
     row: dict[str, float] = {}
     per_epoch = math.ceil(len(train_chunks) / il.batch_episodes)
+    # batches, not epochs: an epoch of mini's BC takes minutes (the bar's rate and ETA)
+    bar = Progress(epochs * per_epoch, f"{stage} ({epochs} epochs)", enabled=progress,
+                   unit="batch")  # fmt: skip
     for epoch in range(epochs):
         t0 = time.perf_counter()
         policy.train()
         lr = functools.partial(_epoch_lr, il, epoch * per_epoch, epochs * per_epoch)
+        tick = functools.partial(lambda base, k: bar.update(base + k), epoch * per_epoch)
         loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen, weights,
-                                  lr)  # fmt: skip
+                                  lr, tick)  # fmt: skip
         policy.eval()
         val_loss, val_acc, _ = (
             _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)
@@ -281,7 +287,8 @@ def fit(
             run.append_curve(row)
         if val_acc > best[0]:
             best = (val_acc, copy.deepcopy(policy.state_dict()))
-        bar.update(epoch + 1, acc=acc, val_acc=val_acc, sps=row["samples_per_s"])
+        bar.update((epoch + 1) * per_epoch, epoch=epoch + 1, acc=acc, val_acc=val_acc,
+                   sps=row["samples_per_s"])  # fmt: skip
     bar.close()
     policy.load_state_dict(best[1])
     cw = None if weights is None else [float(w) for w in weights]

@@ -132,6 +132,18 @@ def test_grid_free_cells_agree_with_miniworld_collision(env):
             assert not env.is_free(p)
 
 
+def test_batched_free_test_is_miniworlds_own(env):
+    """``free_points`` (the oracle's 12 headings at once) gives MiniWorld's per-point
+    collision answer for every point, walls, furniture and the space outside included."""
+    env.reset(seed=0, options={"episode_index": 0})
+    w, gen = env._world, np.random.default_rng(1)
+    pts = np.column_stack([gen.uniform(w.min_x - 0.5, w.max_x + 0.5, 3000),
+                           gen.uniform(w.min_z - 0.5, w.max_z + 0.5, 3000)])  # fmt: skip
+    one = np.array([env.is_free(p) for p in pts])
+    assert np.array_equal(env.free_points(pts), one)
+    assert 0.2 < one.mean() < 0.9  # both answers are common
+
+
 def test_perturbed_goal_cameras_within_ranges(episodes):
     e = ImageNavPerturbedEnv("houses", "val", RES, episodes=episodes)
     cams = [e.goal_camera(ep) for ep in episodes]
