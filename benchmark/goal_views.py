@@ -24,9 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark.core.errors import UsageError
-
-TASKS = ("imagenav", "imagenav-pano", "imagenav-nobg")
-"""Tasks whose goal camera is the agent's (HFOV 90 deg, no perturbation)."""
+from tasks.episodes import GOAL_VIEW_TASKS as TASKS
 
 
 def wall_distance(dataset_name: str, split: str, episode: dict) -> float:

@@ -32,9 +32,10 @@ class NavEnvConfig(EnvConfig):
     """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
     the paper. A curriculum of short goals for CPU-scale imitation (docs/reference.md §8)."""
     train_goal_min_wall: float = 0.0
-    """Training episodes only with goal images that see farther than this (m) before a
-    wall (``tasks.episodes.goal_wall_distance``); 0 keeps all, as the paper. Evaluation
-    splits are never filtered; ``benchmark goal-views`` reports them by wall distance."""
+    """Training episodes only with goal images that see at least this far (m) before a
+    wall (``tasks.episodes.goal_wall_distance``); 0 keeps all, as the paper. Only for goal
+    images taken with the agent's camera (imagenav, -pano, -nobg). Evaluation splits are
+    never filtered; ``benchmark goal-views`` reports them by wall distance."""
     train_scene_repeat_episodes: int = 10
     """Consecutive training episodes drawn from one scene before switching. habitat's
     episode iterator also groups episodes by scene (it switches after

@@ -314,6 +314,11 @@ def _scenes(dataset_name: str, scene_split: str, kind: str, root: str | None) ->
     return list(range(dataset(dataset_name).splits[scene_split]))
 
 
+GOAL_VIEW_TASKS = ("imagenav", "imagenav-pano", "imagenav-nobg")
+"""Tasks whose goal image is taken with the agent's camera (HFOV 90 deg, no perturbation):
+those whose goals :func:`goal_wall_distance` measures."""
+
+
 @functools.lru_cache(maxsize=128)
 def _walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
     return wall_segments(generate_house(dataset_name, scene_split, index))
@@ -341,7 +346,7 @@ def train_episodes(
 ) -> list[dict]:
     """``per_scene`` episodes (a third per difficulty) of the first ``scenes`` training
     scenes (default: all of them); only those of ``difficulties`` if given (a curriculum),
-    and, with ``min_goal_wall`` > 0, only those whose goal camera sees farther than that
+    and, with ``min_goal_wall`` > 0, only those whose goal camera sees at least that far
     before a wall (:func:`goal_wall_distance`: goal images of a blank wall dropped)."""
     dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     if min_goal_wall > 0 and kw.get("kind", "imagenav") != "imagenav":
@@ -360,4 +365,7 @@ def train_episodes(
            if e["info"]["difficulty"] in keep]  # fmt: skip
     if min_goal_wall > 0:
         out = [e for e in out if goal_wall_distance(dataset_name, "train", e) >= min_goal_wall]
+        if not out:
+            raise UsageError(f"env.train_goal_min_wall={min_goal_wall:g} leaves no training "
+                             f"episode of {dataset_name}; use a smaller distance")  # fmt: skip
     return out

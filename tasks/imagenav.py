@@ -133,6 +133,9 @@ class ImageNavEnv(gymnasium.Env):
         self._train_scenes = train_scenes
         self._train_difficulties = tuple(train_difficulties)
         self._goal_min_wall = float(goal_min_wall)
+        if self._goal_min_wall > 0 and type(self).goal_camera is not ImageNavEnv.goal_camera:
+            raise UsageError("env.train_goal_min_wall filters goal images taken with the "
+                             f"agent's camera; {type(self).__name__}'s differs")  # fmt: skip
         self._scene_repeat = max(1, int(scene_repeat_episodes))
         self._scene_left, self._scene_pool = 0, []
         self._by_scene: dict[str, list[int]] | None = None

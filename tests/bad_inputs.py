@@ -134,6 +134,9 @@ CASES: tuple[Case, ...] = (
     Case("goals without background need MiniWorld",
          ("run", "--task", "imagenav-nobg", "--agent", "oracle", "--profile", "smoke",
           "--set", "eval.splits=houses-pybullet/val"), ("drawn by another renderer",)),
+    Case("goal-wall filter on another goal camera",
+         ("run", "--task", "imagenav-perturbed", "--agent", "ef", "--profile", "smoke",
+          "--set", "env.train_goal_min_wall=1"), ("env.train_goal_min_wall", "imagenav-nobg")),
     Case("--resume with --overwrite", (*RUN, "--resume", "--overwrite"), ("exclude each other",)),
     Case("nothing to resume", (*RUN, "--resume"), ("nothing to resume",)),
     # --- numbers and paths of the other commands ---------------------------------------

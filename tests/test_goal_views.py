@@ -55,6 +55,8 @@ def test_training_filter_drops_exactly_the_goals_facing_a_wall():
     assert 0 < len(kept) < len(every)
     with pytest.raises(UsageError, match="train_goal_min_wall"):
         E.train_episodes("houses", 30, scenes=1, min_goal_wall=1.0, kind="instance")
+    with pytest.raises(UsageError, match="leaves no training episode of rooms"):
+        E.train_episodes("rooms", 30, scenes=3, difficulties=("easy",), min_goal_wall=1e3)
     cfg = C.RunConfig(task="imagenav", agent="ef")
     key = demo_key(cfg)
     assert demo_key(C.apply_overrides(cfg, {"env.train_goal_min_wall": 0.0})) == key

@@ -198,7 +198,7 @@ def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkey
     """ImageNav's training env draws episodes in blocks of one scene (a stateful iterator):
     envs in lockstep still run the episodes that one env would have run, in its order."""
     from baselines.agents import build
-    from baselines.trainers import demos, imitation
+    from baselines.trainers import demos, imitation, recorders
     from baselines.trainers.envs import make_env
     from benchmark.core.registry import TASKS, load_builtins
 
@@ -218,13 +218,16 @@ def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkey
     learner = {"policy": build("ef", "default", *spaces, **kwargs, device="cpu"),
                "build": (spaces, kwargs), "beta": 0.3}  # fmt: skip
     got = []
-    for cfg in cfgs:
-        root = tmp_path / f"dagger-{cfg.il.record_envs}"
+    for k, cfg in enumerate([*cfgs, cfgs[1]]):
+        if k == 2:  # no room to hold finished episodes: idle envs wait for the writer
+            monkeypatch.setattr(recorders, "HELD_BYTES", 1)
+        root = tmp_path / f"dagger-{k}"
         imitation.record(cfg, root, 6, tag="dagger1", progress=False, **learner)
         got.append(demos.load(root, "fgbench/imagenav-dagger1"))
     assert len(set(got[0].lengths.tolist())) > 1
     for field in ("goal", "rgb", "action", "executed", "lengths"):
-        assert torch.equal(getattr(got[0], field), getattr(got[1], field)), field
+        for other in got[1:]:
+            assert torch.equal(getattr(got[0], field), getattr(other, field)), field
 
 
 def test_scene_blocks_are_the_runs_of_one_scene_in_draw_order():

@@ -124,3 +124,17 @@ def test_resume_tolerates_the_old_shared_env_section_but_not_training_eval_keys(
     Run.open(nav)
     with pytest.raises(UsageError, match=r"differs in eval\.undo_class_weighting"):
         Run.open(cfg(**{"eval.undo_class_weighting": "true"}), resume=True)
+
+
+def test_resume_reads_a_field_added_since_at_its_default(results_dir):
+    """A record written before a config field existed resumes under the field's default,
+    and differs from a non-default value (``env.train_goal_min_wall`` came later)."""
+    import json
+
+    run = Run.open(cfg())
+    stored = json.loads((run.path / "config.json").read_text())
+    del stored["env"]["train_goal_min_wall"]
+    (run.path / "config.json").write_text(json.dumps(stored))  # as recorded before
+    Run.open(cfg(), resume=True)
+    with pytest.raises(UsageError, match=r"differs in env\.train_goal_min_wall"):
+        Run.open(cfg(**{"env.train_goal_min_wall": "1.0"}), resume=True)

@@ -17,8 +17,9 @@ actions may still differ where a batched forward rounds differently).
 Each env runs whole **scene blocks** (the consecutive episodes drawn from one scene): a
 scene switch costs an env ~40 ms of house building against ~4 ms for a same-scene reset
 (64 px, measured 2026-12-18), so handing out episodes round robin made every env switch
-scene at nearly every episode. An env whose block is done takes the next block; at the
-end, an idle env takes half of the largest block left.
+scene at nearly every episode. An env whose block is done takes the next block (or waits
+while more than ``HELD_BYTES`` of finished episodes wait for a lower index); at the end,
+an idle env takes half of the largest block left.
 """
 
 from __future__ import annotations
@@ -76,6 +77,11 @@ def record_shard_queued(queue, *job) -> None:
         queue.put(None)
     except BaseException as err:  # noqa: BLE001 - reported to the parent, which raises it
         queue.put(("error", isinstance(err, UsageError), str(err), traceback.format_exc()))
+
+
+HELD_BYTES = 2**30
+"""Finished episodes a lockstep recorder may hold for writing in index order (bytes of
+views and goals) before an idle env waits instead of starting a new scene block."""
 
 
 def envs_per_recorder(cfg, policy_acts: bool, episodes: int) -> int:
@@ -156,17 +162,21 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
     n_actions = int(envs[0].action_space.n)
 
     def dart(env, gen) -> int:
-        own = getattr(env.unwrapped, "dart_action", None)
-        return int(own(gen)) if own is not None else int(gen.integers(1, n_actions))
+        task_noise = getattr(env.unwrapped, "dart_action", None)
+        return int(task_noise(gen)) if task_noise is not None else int(gen.integers(1, n_actions))
 
     blocks = deque(scene_blocks(envs[0].unwrapped, cfg, tag, indices))
     own: list[deque] = [deque() for _ in envs]  # each env's block in progress
+    frame_bytes = sum(int(np.prod(space[k].shape)) for k in ("rgb", "imagegoal"))
+    held = [0]  # frames of finished episodes waiting for a lower index to be written
 
-    def start(slot: int) -> _Episode | None:
+    def start(slot: int, force: bool = False) -> _Episode | None:
+        """The slot's next episode; None when there is none, or (unless ``force``) while
+        the finished episodes held for ordered writing exceed ``HELD_BYTES``."""
         if not own[slot]:
-            if blocks:
+            if blocks and (force or held[0] * frame_bytes < HELD_BYTES):
                 own[slot] = deque(blocks.popleft())
-            else:  # the end: half of the largest block left, from its back
+            elif not blocks:  # the end: half of the largest block left, from its back
                 donor = max(own, key=len)
                 for _ in range((len(donor) + 1) // 2):
                     own[slot].appendleft(donor.pop())
@@ -175,10 +185,15 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         order, ep, index = own[slot].popleft()
         return _Episode(order, envs[slot], cfg, tag, ep, index, agent, slot)
 
-    running = [start(s) for s in range(len(envs))]
+    running: list[_Episode | None] = [None] * len(envs)
     done: dict[int, tuple[list, float]] = {}
     written = 0
-    while any(e is not None for e in running):
+    while True:
+        running = [e if e is not None else start(s) for s, e in enumerate(running)]
+        if all(e is None for e in running) and (blocks or any(own)):
+            running[0] = start(0, force=True)  # every env idle: the budget cannot be met
+        if all(e is None for e in running):
+            break
         active = [s for s, e in enumerate(running) if e is not None]
         labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
         proposals = labels
@@ -197,9 +212,11 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
             e.obs, _, term, trunc, e.info = envs[s].step(act)
             if term or trunc:
                 done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
-                running[s] = start(s)
+                held[0] += len(e.frames)
+                running[s] = None  # the next one starts at the top of the loop
         while written in done:  # write in index order
             frames, success = done.pop(written)
+            held[0] -= len(frames)
             for obs, label, act in frames:
                 writer.add(obs, label, act, cfg.task)
             writer.end_episode()

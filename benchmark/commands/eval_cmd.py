@@ -182,7 +182,7 @@ def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | No
     """Why a finished record cannot stand for this evaluation (None: it can)."""
     try:
         old = _read_json(existing.path / "source.json")
-        stored = config_mod.flatten(_read_json(existing.path / "config.json"))
+        stored = config_mod.stored_flat(_read_json(existing.path / "config.json"))
     except UsageError as err:
         return str(err)
     if old.get("started") != source["started"] or old.get(

@@ -237,6 +237,12 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
             cfg.env.check_split(train, "train", cfg.task)
         except UsageError as err:
             raise UsageError(f"--set env.train_dataset: {err}") from None
+    from tasks.episodes import GOAL_VIEW_TASKS
+
+    if getattr(cfg.env, "train_goal_min_wall", 0.0) > 0 and cfg.task not in GOAL_VIEW_TASKS:
+        raise UsageError(f"--set env.train_goal_min_wall: goal images facing a wall are "
+                         f"filtered for the tasks whose goal camera is the agent's "
+                         f"({', '.join(GOAL_VIEW_TASKS)}); not '{cfg.task}'")  # fmt: skip
     if train in DATASETS:
         bins = DATASETS[train].difficulties
         for d in cfg.env.train_difficulties:

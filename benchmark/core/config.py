@@ -302,6 +302,15 @@ def without_legacy_env(data: dict[str, Any], env: EnvConfig) -> dict[str, Any]:
     return {**data, "env": {k: v for k, v in data.get("env", {}).items() if k not in drop}}
 
 
+def stored_flat(data: dict[str, Any]) -> dict[str, Any]:
+    """A recorded config dict, flattened as :func:`flatten` (with :func:`without_legacy_env`),
+    and each field added since it was written at its default (a new field's default keeps
+    the old behaviour): what a resume or a stale-record check compares with now."""
+    base = RunConfig(task=data["task"], agent=data["agent"])
+    defaults = flatten(json.loads(json.dumps(to_dict(base))))
+    return {**defaults, **flatten(without_legacy_env(data, base.env))}
+
+
 def from_dict(data: dict[str, Any]) -> RunConfig:
     """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
     base = RunConfig(**{k: data[k] for k in RUN_FIELDS})

@@ -211,7 +211,7 @@ class Run:
                 f"cannot resume {self.id}: {stored_path} is unreadable ({err})"
             ) from None
         now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
-        old = config_mod.flatten(config_mod.without_legacy_env(stored, self.cfg.env))
+        old = config_mod.stored_flat(stored)
         new = config_mod.flatten(now)
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
         # Evaluation settings act after training: a resumed run may change them (it is then
