@@ -245,10 +245,10 @@ def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
     if a[0] == b[0]:
         return f"- {claim.text}: ours disagrees: a tie {nums}"
     holds = a[0] < b[0] if claim.lower_is_better else a[0] > b[0]
-    overlap = a[1] <= b[2] and b[1] <= a[2]
-    word = "agrees" if holds else "disagrees"
-    caveat = ", but the 95% CIs overlap" if overlap else ""
-    return f"- {claim.text}: ours {word}{caveat} {nums}"
+    if a[1] <= b[2] and b[1] <= a[2]:  # the 95% CIs overlap: neither agree nor disagree
+        way = "the same way" if holds else "the other way"
+        return f"- {claim.text}: inconclusive, the 95% CIs overlap (ours points {way}) {nums}"
+    return f"- {claim.text}: ours {'agrees' if holds else 'disagrees'} {nums}"
 
 
 def write_table(

@@ -58,7 +58,8 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     assert "78.9" in md and "13.0" in md  # the paper's, as printed
     assert "75.0 [" in md and "25.0 [" in md  # ours, with a CI
     assert (
-        "EF beats late fusion on SR: ours agrees, but the 95% CIs overlap (SR 75.0 vs 25.0)" in md
+        "EF beats late fusion on SR: inconclusive, the 95% CIs overlap (ours points the same way) "
+        "(SR 75.0 vs 25.0)" in md
     )
     assert "MF beats late fusion on SR: untested (missing runs)" in md
     assert "rooms/val" in md  # the note names the splits behind our numbers
@@ -68,7 +69,10 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     # the control row holds the same run's shuffled-goal episodes, not its own-goal ones
     assert frame.loc["FGPrompt-EF (shuffled goal)", "SR (ours)"].startswith("25.0 [")
     assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("75.0 [")
-    assert "control: FGPrompt-EF beats its shuffled-goal control on SR: ours agrees" in md
+    assert (
+        "control: FGPrompt-EF beats its shuffled-goal control on SR: inconclusive, the "
+        "95% CIs overlap (ours points the same way)"
+    ) in md
     tex = results_dir / "tables" / "mini" / "fusion.tex"
     assert tex.read_text().startswith("\\begin{table}")
     code, out, _ = cli("tables")  # all runs but smoke ones: MF's smoke run does not count
