@@ -53,6 +53,17 @@ class Features(NamedTuple):
     valid: Tensor
 
 
+def trim(features: Features) -> Features:
+    """Drop the padding columns that no sample uses (at least 2 stay: the ratio test).
+
+    Features are padded to ``MAX_FEATURES`` (512) keypoints; a 64 px view has tens. Padding
+    is masked out of the ratio test, so the matches are the same, and the nearest-neighbour
+    search costs (used keypoints)^2 instead of 512^2 per pair."""
+    used = int(features.valid.sum(dim=1).max()) if features.valid.numel() else 0
+    n = min(features.valid.shape[1], max(used, 2))
+    return Features(*(t[:, :n] for t in features))
+
+
 class _Matcher:
     """Shared batched ratio test and output packing; subclasses implement :meth:`extract`."""
 
@@ -80,6 +91,7 @@ class _Matcher:
         return_descriptors: bool = False,
     ) -> Tensor | tuple[Tensor, Tensor]:
         """The ratio test over padded features, batched; see the module docstring."""
+        f0, f1 = trim(f0), trim(f1)
         ratio, idx1, ok = self._nearest(f0, f1)
         b, n = ratio.shape
         k = min(self.top_k, n)
@@ -102,7 +114,11 @@ class _Matcher:
 
     def _nearest(self, f0: Features, f1: Features) -> tuple[Tensor, Tensor, Tensor]:
         # Two nearest neighbours in f1 of every f0 descriptor, padding excluded.
-        dist = torch.cdist(f0.descriptors.float(), f1.descriptors.float())
+        # Exact distances, not the |a|^2 + |b|^2 - 2ab shortcut: near-identical descriptors
+        # (true matches) would otherwise get ratios of rounding noise, whose order depends
+        # on the batch's padded size.
+        dist = torch.cdist(f0.descriptors.float(), f1.descriptors.float(),
+                           compute_mode="donot_use_mm_for_euclid_dist")  # fmt: skip
         dist = dist.masked_fill(~f1.valid[:, None, :], float("inf"))
         if dist.shape[2] < 2:  # fewer than two candidates: no ratio test possible
             empty = torch.zeros(dist.shape[:2], dtype=torch.bool, device=dist.device)

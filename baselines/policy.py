@@ -218,7 +218,9 @@ class Policy(nn.Module):
         masks = masks.to(dev).float()
         if goal_cache is None:
             goal_cache = self.sequence_goal_cache(flat["imagegoal"], masks)
-        features = self.fusion(self._views(flat["rgb"]), goal_cache).reshape(t, b, -1)
+        # SF trained with a random shift: its unshifted pair's matches (imitation.augment)
+        extra = {"matches": flat["matches"]} if "matches" in flat else {}
+        features = self.fusion(self._views(flat["rgb"]), goal_cache, **extra).reshape(t, b, -1)
         x = self._rnn_input(features, prev_actions.to(dev), masks)
         if self.rnn is None:
             logits, value = self._heads(self.feedforward(x))

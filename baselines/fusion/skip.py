@@ -8,8 +8,18 @@ descriptor, 38.1%) and ``both`` (43.2%).
 
 The paper matched with SuperPoint + SuperGlue; this suite uses SIFT (OpenCV or batched
 kornia) because those pretrained weights cannot be downloaded here (see
-:mod:`baselines.matchers`). The matcher is fixed, not learned: no gradient flows through it.
-The goal's keypoints are part of the goal cache, so each step extracts only the views'.
+:mod:`baselines.matchers`). The matcher is fixed, not learned: no gradient flows through it,
+and its output depends on the pixels alone. So results are memoised by content: a goal's
+keypoints once per goal image (an episode's goal is extracted once, not at every frame of
+a BC batch) and, in training mode, each (view, goal) pair's match vector (BC/DAgger epochs
+and PPO's update epochs revisit the same frames; SIFT dominates SF's cost). The goal cache
+carries the goal's pixels; its keypoints are extracted when first matched.
+
+Random-shift augmentation moves the pixels every epoch, which would defeat the memo: the
+imitation trainer therefore hands SF the match vector of the *unshifted* pair
+(``forward(..., matches=)``, :func:`baselines.trainers.imitation.augment`) while both
+encoders see the shifted images, and evaluation matches the unshifted images it is given.
+The match branch is thus not augmented (README, "The `mini` protocol").
 """
 
 from __future__ import annotations
@@ -29,6 +39,42 @@ REPRESENTATIONS = ("position", "descriptors", "both")
 MATCH_EMBED_SIZE = 64
 #: Memory for memoised match vectors (training mode) before the memo is cleared.
 MEMO_BYTES = 1 << 30
+#: Memory for memoised goal keypoints (every mode) before that memo is cleared.
+GOAL_MEMO_BYTES = 256 << 20
+
+
+class _Memo:
+    """Tensors by content digest, cleared whole when ``limit`` bytes would be exceeded."""
+
+    def __init__(self, limit: int):
+        self.limit, self.items, self.bytes = limit, {}, 0
+
+    def put(self, key: bytes, value: tuple[Tensor, ...]) -> None:
+        size = sum(t.numel() * t.element_size() for t in value)
+        if self.bytes + size > self.limit:
+            self.items.clear()
+            self.bytes = 0
+        self.items[key] = value
+        self.bytes += size
+
+
+def _digests(*images: Tensor) -> list[bytes]:
+    """One 16-byte digest per sample of the concatenated uint8 pixels of ``images``."""
+    arrays = [x.detach().cpu().reshape(x.shape[0], -1).numpy() for x in images]
+    keys = []
+    for i in range(arrays[0].shape[0]):
+        h = hashlib.blake2b(arrays[0][i].tobytes(), digest_size=16)
+        for a in arrays[1:]:
+            h.update(a[i].tobytes())
+        keys.append(h.digest())
+    return keys
+
+
+def _pad(rows: list[Tensor], n: int, fill: float | bool) -> Tensor:
+    out = rows[0].new_full((len(rows), n, *rows[0].shape[1:]), fill)
+    for i, r in enumerate(rows):
+        out[i, : len(r)] = r
+    return out
 
 
 class SkipFusion(LateFusion):
@@ -62,53 +108,46 @@ class SkipFusion(LateFusion):
         per_match["both"] = 4 + DESCRIPTOR_SIZE
         self.match_fc = fc_relu(num_views * TOP_K * per_match[representation], MATCH_EMBED_SIZE)
         self.out_features += MATCH_EMBED_SIZE
-        self._memo: dict[bytes, Tensor] = {}
-        self._memo_bytes = 0
+        self._memo = _Memo(MEMO_BYTES)
+        self._goal_memo = _Memo(GOAL_MEMO_BYTES)
 
     def encode_goal(self, goal: Tensor) -> GoalCache:
         (embedding,) = super().encode_goal(goal)
-        return (embedding, *self.matcher.extract(goal))
+        return (embedding, goal)
 
-    def match_vector(self, views: Tensor, goal_features: Features) -> Tensor:
-        """(B, V * 128 * per-match size): matches of every view with its goal.
+    def goal_features(self, goals: Tensor) -> Features:
+        """Keypoints of uint8 goals (B, H, W, 3), each distinct goal image extracted once."""
+        keys = _digests(goals)
+        missing = [i for i, k in enumerate(keys) if k not in self._goal_memo.items]
+        if missing:
+            fresh = self.matcher.extract(goals[torch.tensor(missing, device=goals.device)])
+            for j, i in enumerate(missing):
+                m = int(fresh.valid[j].sum())
+                self._goal_memo.put(keys[i], tuple(t[j, :m].cpu() for t in fresh))
+        rows = [self._goal_memo.items[k] for k in keys]
+        n = max(2, max(len(r[0]) for r in rows))
+        fills = (0.0, 0.0, False)
+        xy, desc, valid = (_pad([r[c] for r in rows], n, f) for c, f in enumerate(fills))
+        return Features(xy.to(goals.device), desc.to(goals.device), valid.to(goals.device))
 
-        In training mode results are memoised by content (the view's pixels and its goal's
-        keypoints): the matcher has no parameters, and BC/DAgger epochs and PPO's update
-        epochs revisit the same frames, whose SIFT extraction dominates SF's cost.
-        """
+    def match_vector(self, views: Tensor, goals: Tensor) -> Tensor:
+        """(B, V * 128 * per-match size): matches of every view (B, V, H, W, 3) with its
+        sample's goal (B, H, W, 3), both uint8; memoised by content in training mode."""
         if not self.training:
-            return self._match_vector(views, goal_features)
-        keys = self._memo_keys(views, goal_features)
-        missing = [i for i, k in enumerate(keys) if k not in self._memo]
+            return self._match_vector(views, goals)
+        keys = _digests(views, goals)
+        missing = [i for i, k in enumerate(keys) if k not in self._memo.items]
         if missing:
             idx = torch.tensor(missing, device=views.device)
-            sub = Features(*(t[idx] for t in goal_features))  # goal features are (B, ...)
-            fresh = self._match_vector(views[idx], sub).cpu()
-            if self._memo_bytes + fresh.numel() * fresh.element_size() > MEMO_BYTES:
-                self._memo.clear()
-                self._memo_bytes = 0
+            fresh = self._match_vector(views[idx], goals[idx]).cpu()
             for i, row in zip(missing, fresh, strict=True):
-                self._memo[keys[i]] = row
-            self._memo_bytes += fresh.numel() * fresh.element_size()
-        return torch.stack([self._memo[k] for k in keys]).to(views.device)
+                self._memo.put(keys[i], (row,))
+        return torch.stack([self._memo.items[k][0] for k in keys]).to(views.device)
 
-    @staticmethod
-    def _memo_keys(views: Tensor, goal_features: Features) -> list[bytes]:
-        # The goal's valid keypoints only: the output does not depend on the padding.
-        xy, desc, valid = (t.detach().cpu() for t in goal_features)
-        pixels = views.detach().cpu().reshape(views.shape[0], -1).numpy()
-        keys = []
-        for i in range(views.shape[0]):
-            h = hashlib.blake2b(pixels[i].tobytes(), digest_size=16)
-            h.update(xy[i][valid[i]].numpy().tobytes())
-            h.update(desc[i][valid[i]].numpy().tobytes())
-            keys.append(h.digest())
-        return keys
-
-    def _match_vector(self, views: Tensor, goal_features: Features) -> Tensor:
+    def _match_vector(self, views: Tensor, goals: Tensor) -> Tensor:
         b = views.shape[0]
         obs = self.matcher.extract(views.flatten(0, 1))
-        goal = Features(*per_view(tuple(goal_features), self.num_views))
+        goal = Features(*per_view(tuple(self.goal_features(goals)), self.num_views))
         out = self.matcher.match_features(
             obs, goal, self.image_hw, return_descriptors=self.representation != "position"
         )
@@ -120,9 +159,13 @@ class SkipFusion(LateFusion):
             parts = [out[0], out[1]]
         return torch.cat([p.flatten(1) for p in parts], dim=1).reshape(b, -1)
 
-    def forward(self, views: Tensor, goal_cache: GoalCache) -> Tensor:
+    def forward(
+        self, views: Tensor, goal_cache: GoalCache, matches: Tensor | None = None
+    ) -> Tensor:
+        """``matches``: a precomputed :meth:`match_vector` (the trainer's unshifted pair)."""
         check_views(views, self.num_views)
-        embedding, *goal_features = goal_cache
+        embedding, goals = goal_cache
         z = torch.cat((self.observation_embedding(views), embedding), dim=1)
-        matches = self.match_vector(views, Features(*goal_features)).to(z.dtype)
-        return torch.cat((z, self.match_fc(matches)), dim=1)
+        if matches is None:
+            matches = self.match_vector(views, goals)
+        return torch.cat((z, self.match_fc(matches.to(z.dtype))), dim=1)

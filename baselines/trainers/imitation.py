@@ -158,6 +158,22 @@ def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> di
     return out
 
 
+def augment(policy, obs: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict:
+    """:func:`shift` for training. A block with a fixed matcher (SF) also gets the match
+    vector of the *unshifted* pair as ``obs["matches"]`` (T, B, D): its memo then hits from
+    the second epoch on, where matching the shifted pixels would redo SIFT on every frame
+    of every epoch (baselines/fusion/skip.py; README, "The `mini` protocol")."""
+    if pad <= 0:
+        return obs
+    out = shift(obs, pad, gen)
+    if hasattr(policy.fusion, "match_vector"):
+        t, b = obs["rgb"].shape[:2]
+        views = policy._views(obs["rgb"].flatten(0, 1))
+        out["matches"] = policy.fusion.match_vector(views, obs["imagegoal"].flatten(0, 1).to(
+            views.device)).reshape(t, b, -1)  # fmt: skip
+    return out
+
+
 def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
     """Cross-entropy weights: ``inv_sqrt`` = 1/sqrt(frequency), scaled to mean 1 over the
     labels; ``none`` = None. Most oracle actions are FORWARD (README, "The `mini` protocol")."""
@@ -196,7 +212,7 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=No
         obs, prev, masks, labels, valid = _batch(data, chunks[i : i + il.batch_episodes], il.bptt,
                                                  device)  # fmt: skip
         if optimizer is not None and gen is not None:
-            obs = shift(obs, il.shift_px, gen)
+            obs = augment(policy, obs, il.shift_px, gen)
         with torch.set_grad_enabled(optimizer is not None):
             hidden = policy.initial_hidden(labels.shape[1])
             logits, _, _ = policy.sequence_forward(obs, hidden, prev, masks)

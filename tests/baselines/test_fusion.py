@@ -8,7 +8,6 @@ import torch
 
 from baselines.fusion.early import EarlyFusion
 from baselines.fusion.mid import MidFusion, identity_film_cache
-from baselines.matchers import Features
 
 SIZE = 64
 
@@ -81,22 +80,61 @@ def test_panoramic_views_are_fused_with_their_own_sample_goal():
         ef(views[:, :1], ef.encode_goal(goal))
 
 
-def test_skip_fusion_memo_equals_fresh_matching_and_skips_the_matcher(monkeypatch):
+def _sf_batch(n=4):
     from baselines.agents import build, nav_observation_space, sample_observation
 
     policy = build("sf", "default", nav_observation_space(64, 1), gymnasium.spaces.Discrete(4))
+    obs = sample_observation(nav_observation_space(64, 1), n, "memo")
+    goals = obs["imagegoal"]
+    return policy, goals.roll(2, dims=2)[:, None], goals  # shifted goals: real matches
+
+
+def test_skip_fusion_memo_equals_fresh_matching_and_skips_the_matcher(monkeypatch):
+    policy, views, goals = _sf_batch()
     fusion = policy.fusion
-    obs = sample_observation(nav_observation_space(64, 1), 4, "memo")
-    _, *goal = fusion.encode_goal(obs["imagegoal"])
-    views = obs["imagegoal"].roll(2, dims=2)[:, None]  # shifted goals: real matches
-    fresh = fusion.eval().match_vector(views, Features(*goal))
+    fresh = fusion.eval().match_vector(views, goals)
     assert (fresh != -1).any()  # the sampled images do have matches
+    # memoised goal keypoints change nothing (the matcher's own matching), and neither does
+    # the batch: a pair matched alone (less padding) gives the same vector
+    assert torch.equal(fresh, fusion.matcher.match(views[:, 0], goals).flatten(1))
+    alone = torch.cat([fusion.match_vector(views[i : i + 1], goals[i : i + 1]) for i in range(4)])
+    assert torch.equal(fresh, alone)
     fusion.train()
-    first = fusion.match_vector(views, Features(*goal))
+    first = fusion.match_vector(views, goals)
     calls = []
     extract = fusion.matcher.extract
     monkeypatch.setattr(fusion.matcher, "extract", lambda x: calls.append(len(x)) or extract(x))
     # the same frames in another order: all memo hits, no extraction
-    again = fusion.match_vector(views.flip(0), Features(*(t.flip(0) for t in goal)))
+    again = fusion.match_vector(views.flip(0), goals.flip(0))
     assert calls == []
     assert torch.allclose(first, fresh) and torch.allclose(again, fresh.flip(0))
+    # new views of known goals: the views are extracted, the goals are not
+    fusion.match_vector(views.roll(1, dims=3), goals)
+    assert calls == [len(goals)]
+
+
+def test_skip_fusion_trained_with_a_shift_matches_the_unshifted_pair():
+    from baselines.trainers.imitation import augment, shift
+
+    policy, views, goals = _sf_batch()
+    obs = {"rgb": views[:, 0][None], "imagegoal": goals[None]}  # (T=1, B, H, W, 3)
+    policy.train()
+    out = augment(policy, obs, 4, torch.Generator().manual_seed(0))
+    moved = shift(obs, 4, torch.Generator().manual_seed(0))
+    assert torch.equal(out["rgb"], moved["rgb"]) and not torch.equal(out["rgb"], obs["rgb"])
+    unshifted = policy.fusion.eval().match_vector(views, goals)
+    assert torch.allclose(out["matches"][0], unshifted)
+    # the policy's sequence pass uses the given matches, not the shifted pixels'
+    policy.eval()
+    with torch.no_grad():
+        hidden = policy.initial_hidden(len(goals))
+        masks, prev = torch.zeros(1, len(goals)), torch.zeros(1, len(goals), dtype=torch.long)
+        given = policy.sequence_forward(out, hidden, prev, masks)[0]
+        plain = policy.sequence_forward(moved, hidden, prev, masks)[0]
+        cache = policy.fusion.encode_goal(moved["imagegoal"][0])
+        direct = policy.fusion(moved["rgb"][0][:, None], cache, matches=unshifted)
+    assert not torch.allclose(given, plain)
+    assert torch.allclose(policy.fusion(moved["rgb"][0][:, None], cache), policy.fusion(
+        moved["rgb"][0][:, None], cache, matches=policy.fusion.match_vector(
+            moved["rgb"][0][:, None], moved["imagegoal"][0])))  # fmt: skip
+    assert direct.shape[0] == len(goals)
