@@ -30,6 +30,7 @@ COMMANDS = (
     "benchmark.commands.activation_maps",
     "benchmark.commands.probe",
     "benchmark.commands.goal_views",
+    "benchmark.commands.budget",
     "benchmark.commands.speed",
     "benchmark.commands.soak",
 )

@@ -1,0 +1,148 @@
+"""Success against training budget: the slope of an imitation recipe and what it extrapolates to.
+
+A mini run's budget is the number of oracle-labelled frames it was trained on: the DART
+demos plus every DAgger round's frames (the ``record-*`` rows of ``curve.csv``). Given runs
+of one recipe at several budgets (e.g. ``--set il.demos=2500 --set il.dagger_episodes=500``
+beside the profile's 5,000 and 1,000), :func:`report` fits, per evaluation split,
+
+    SR (%) = a + b * log2(frames)
+
+by least squares over the runs (each seed a point), so ``b`` is the gain per doubling of the
+data, and solves it for a target SR. The slope's 95% interval comes from a bootstrap that
+resamples each run's episodes (seeded, :mod:`benchmark.core.seeding`) and refits; where
+that interval reaches 0 the extrapolation is reported as none. A log-linear fit is the
+usual first model of data scaling in imitation (success grows by roughly equal steps per
+doubling of demonstrations over the measured range); it says nothing beyond that range
+that a measurement has not, so the extrapolated budget is a forecast, labelled as one.
+
+``benchmark budget`` writes the table (markdown, csv) and a figure (SR with its 95% CI
+against frames, the fit, and the blind agent's SR where a record of it is given).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from benchmark.core.errors import UsageError
+from benchmark.core.seeding import rng
+from benchmark.stats import bootstrap_ci
+
+BOOTSTRAP_REPS = 2000
+
+
+def record(path: Path) -> dict:
+    """One run record: its id, agent, trainer, labelled frames, wall time and episodes."""
+    need = [path / n for n in ("config.json", "curve.csv", "episodes.parquet", "meta.json")]
+    if missing := [p.name for p in need if not p.exists()]:
+        raise UsageError(f"{path}: not a finished run record (missing {', '.join(missing)})")
+    cfg = json.loads((path / "config.json").read_text())
+    curve = pd.read_csv(path / "curve.csv")
+    recorded = curve[curve["stage"].astype(str).str.startswith("record-")]
+    if recorded.empty:
+        raise UsageError(f"{path.name}: its curve has no recorded demos or DAgger frames "
+                         "(only imitation runs have a budget in labelled frames)")  # fmt: skip
+    episodes = record_episodes(path)
+    meta = json.loads((path / "meta.json").read_text())
+    return {"run": path.name, "agent": cfg["agent"], "seed": cfg["seed"],
+            "frames": int(recorded["frames"].sum()),
+            "wall_s": _wall_s(meta),
+            "episodes": episodes}  # fmt: skip
+
+
+def record_episodes(path: Path) -> pd.DataFrame:
+    """A record's episodes without controls (shuffled goal etc.)."""
+    if not (path / "episodes.parquet").exists():
+        raise UsageError(f"{path}: not a finished run record (no episodes.parquet)")
+    episodes = pd.read_parquet(path / "episodes.parquet")
+    return episodes[episodes["control"].fillna("") == ""]
+
+
+def _wall_s(meta: dict) -> float:
+    """Started to finished (a resumed run's idle time between sessions included)."""
+    from datetime import datetime
+
+    if "started" not in meta or "finished" not in meta:
+        return math.nan
+    t0, t1 = (datetime.fromisoformat(meta[k]) for k in ("started", "finished"))
+    return (t1 - t0).total_seconds()
+
+
+def _fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    b, a = np.polyfit(x, y, 1)
+    return float(a), float(b)
+
+
+def extrapolate(a: float, b: float, target: float) -> float:
+    """Frames at which ``a + b log2(frames)`` reaches ``target``; inf when b <= 0."""
+    return 2.0 ** ((target - a) / b) if b > 0 else math.inf
+
+
+def report(paths: list[Path], targets: dict[str, float]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(points, fits): SR per run and split, and per split the fit, its slope CI and the
+    frames at which the fit reaches ``targets[split]`` (%)."""
+    runs = [record(p) for p in paths]
+    if len({r["frames"] for r in runs}) < 2:
+        raise UsageError("budget: the runs have one budget between them; give runs trained on "
+                         "at least two numbers of labelled frames")  # fmt: skip
+    points = []
+    for r in runs:
+        for (ds, split), g in r["episodes"].groupby(["dataset", "split"], sort=True):
+            sr, lo, hi = bootstrap_ci(g["success"].to_numpy())
+            points.append({"run": r["run"], "seed": r["seed"], "split": f"{ds}/{split}",
+                           "frames": r["frames"], "wall_min": round(r["wall_s"] / 60, 1),
+                           "episodes": len(g), "sr": 100 * sr, "sr_lo": 100 * lo,
+                           "sr_hi": 100 * hi, "_success": g["success"].to_numpy()})  # fmt: skip
+    pts = pd.DataFrame(points)
+    fits = []
+    for split, g in pts.groupby("split", sort=True):
+        x = np.log2(g["frames"].to_numpy(dtype=np.float64))
+        a, b = _fit(x, g["sr"].to_numpy())
+        gen = rng("budget-slope", split)
+        slopes = []
+        for _ in range(BOOTSTRAP_REPS):
+            ys = [100 * s[gen.integers(0, len(s), len(s))].mean() for s in g["_success"]]
+            slopes.append(_fit(x, np.asarray(ys))[1])
+        lo, hi = np.percentile(slopes, [2.5, 97.5])
+        target = targets.get(split)
+        frames = extrapolate(a, b, target) if target is not None and lo > 0 else math.nan
+        fits.append({"split": split, "runs": len(g), "intercept": a, "slope_per_doubling": b,
+                     "slope_lo": float(lo), "slope_hi": float(hi), "target_sr": target,
+                     "frames_at_target": frames,
+                     "x_largest_budget": frames / g["frames"].max()})  # fmt: skip
+    return pts.drop(columns="_success"), pd.DataFrame(fits)
+
+
+def figure(points: pd.DataFrame, fits: pd.DataFrame, out: Path, blind: dict[str, float],
+           title: str) -> Path:  # fmt: skip
+    """SR (95% CI) against labelled frames per split, the fit and the blind agent's SR."""
+    from benchmark.curves import _pyplot
+
+    plt = _pyplot()
+    splits = list(fits["split"])
+    fig, axes = plt.subplots(1, len(splits), figsize=(5 * len(splits), 4), squeeze=False)
+    for ax, split in zip(axes[0], splits, strict=True):
+        p = points[points["split"] == split]
+        f = fits[fits["split"] == split].iloc[0]
+        ax.errorbar(p["frames"], p["sr"], yerr=[p["sr"] - p["sr_lo"], p["sr_hi"] - p["sr"]],
+                    fmt="o", capsize=3, label="runs (95% CI)")  # fmt: skip
+        xs = np.geomspace(p["frames"].min() / 1.5, p["frames"].max() * 4, 50)
+        ax.plot(xs, f["intercept"] + f["slope_per_doubling"] * np.log2(xs), "--",
+                label=f"fit: {f['slope_per_doubling']:+.1f} pts / doubling")  # fmt: skip
+        if split in blind:
+            ax.axhline(blind[split], color="grey", lw=1, label="blind")
+        if f["target_sr"] is not None and not math.isnan(f["target_sr"]):
+            ax.axhline(f["target_sr"], color="red", lw=1, ls=":", label="target")
+        ax.set_xscale("log", base=2)
+        ax.set(title=split, xlabel="oracle-labelled frames", ylabel="SR (%)")
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
