@@ -59,7 +59,8 @@ def trim(features: Features) -> Features:
     Features are padded to ``MAX_FEATURES`` (512) keypoints; a 64 px view has tens. Padding
     is masked out of the ratio test, so the matches are the same, and the nearest-neighbour
     search costs (used keypoints)^2 instead of 512^2 per pair."""
-    used = int(features.valid.sum(dim=1).max()) if features.valid.numel() else 0
+    cols = features.valid.any(dim=0).nonzero()
+    used = int(cols.max()) + 1 if len(cols) else 0  # the last used column, wherever it is
     n = min(features.valid.shape[1], max(used, 2))
     return Features(*(t[:, :n] for t in features))
 

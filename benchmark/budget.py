@@ -9,11 +9,16 @@ beside the profile's 5,000 and 1,000), :func:`report` fits, per evaluation split
 
 by least squares over the runs (each seed a point), so ``b`` is the gain per doubling of the
 data, and solves it for a target SR. The slope's 95% interval comes from a bootstrap that
-resamples each run's episodes (seeded, :mod:`benchmark.core.seeding`) and refits; where
-that interval reaches 0 the extrapolation is reported as none. A log-linear fit is the
-usual first model of data scaling in imitation (success grows by roughly equal steps per
-doubling of demonstrations over the measured range); it says nothing beyond that range
-that a measurement has not, so the extrapolated budget is a forecast, labelled as one.
+resamples the seeds within each budget, then each run's episodes (seeded,
+:mod:`benchmark.core.seeding`), and refits; with one seed per budget it covers evaluation
+noise only, not the seed's (the table says how many seeds each budget has). Where the
+interval reaches 0 the extrapolation is reported as none. The runs must be one recipe:
+only the budget, the seed and the worker counts may differ (:data:`BUDGET_FIELDS`).
+
+A log-linear fit is the usual first model of data scaling in imitation (success grows by
+roughly equal steps per doubling of demonstrations over the measured range); it says
+nothing beyond that range that a measurement has not, so the extrapolated budget is a
+forecast, labelled as one.
 
 ``benchmark budget`` writes the table (markdown, csv) and a figure (SR with its 95% CI
 against frames, the fit, and the blind agent's SR where a record of it is given).
@@ -33,25 +38,56 @@ from benchmark.core.seeding import rng
 from benchmark.stats import bootstrap_ci
 
 BOOTSTRAP_REPS = 2000
+#: Fields that may differ between the runs of one recipe: its budget, the seed, and how
+#: many processes/envs did the work.
+BUDGET_FIELDS = ("il.demos", "il.dagger_episodes", "seed", "il.record_workers",
+                 "il.record_envs", "eval.workers", "device")  # fmt: skip
 
 
 def record(path: Path) -> dict:
-    """One run record: its id, agent, trainer, labelled frames, wall time and episodes."""
+    """One run record: its id, recipe (flat config), labelled frames, wall time, episodes."""
+    from benchmark.core.config import stored_flat
+
     need = [path / n for n in ("config.json", "curve.csv", "episodes.parquet", "meta.json")]
     if missing := [p.name for p in need if not p.exists()]:
         raise UsageError(f"{path}: not a finished run record (missing {', '.join(missing)})")
-    cfg = json.loads((path / "config.json").read_text())
-    curve = pd.read_csv(path / "curve.csv")
-    recorded = curve[curve["stage"].astype(str).str.startswith("record-")]
-    if recorded.empty:
-        raise UsageError(f"{path.name}: its curve has no recorded demos or DAgger frames "
-                         "(only imitation runs have a budget in labelled frames)")  # fmt: skip
-    episodes = record_episodes(path)
-    meta = json.loads((path / "meta.json").read_text())
-    return {"run": path.name, "agent": cfg["agent"], "seed": cfg["seed"],
-            "frames": int(recorded["frames"].sum()),
-            "wall_s": _wall_s(meta),
+    try:
+        cfg = stored_flat(json.loads((path / "config.json").read_text()))
+        curve = pd.read_csv(path / "curve.csv")
+        meta = json.loads((path / "meta.json").read_text())
+        episodes = record_episodes(path)
+        rows = {
+            str(s): f
+            for s, f in zip(curve["stage"], curve["frames"], strict=True)
+            if str(s).startswith("record-")
+        }  # one row per stage: a resume's repeat once
+    except (KeyError, ValueError, json.JSONDecodeError) as err:
+        raise UsageError(f"{path.name}: unreadable run record ({err!r})") from None
+    if "record-demos" not in rows:  # demos recorded by another run: read their own stats
+        rows["record-demos"] = _demo_frames(path)
+    frames = sum(float(f) for f in rows.values())
+    if not frames > 0:
+        raise UsageError(f"{path.name}: no labelled frames in its curve (only imitation runs "
+                         "have a budget in oracle-labelled frames)")  # fmt: skip
+    return {"run": path.name, "recipe": {k: v for k, v in cfg.items() if k not in BUDGET_FIELDS},
+            "seed": cfg["seed"], "frames": int(frames), "wall_s": _wall_s(meta),
             "episodes": episodes}  # fmt: skip
+
+
+def _demo_frames(path: Path) -> float:
+    """Frames of the shared demo set a run loaded (``imitation.json``'s key, under the data
+    root's ``demos/``), for a run that did not record them itself."""
+    from baselines.trainers.common import data_root
+
+    info = path / "imitation.json"
+    key = json.loads(info.read_text()).get("demo_key") if info.exists() else None
+    stats = data_root() / "demos" / str(key) / "complete.json"
+    if not key or not stats.exists():
+        raise UsageError(f"{path.name}: its demos were recorded by another run and their set "
+                         f"({key or 'no demo_key in imitation.json'}) is not under "
+                         f"{data_root() / 'demos'}; set FGBENCH_DATA to the data root that "
+                         "holds it")  # fmt: skip
+    return float(json.loads(stats.read_text())["frames"])
 
 
 def record_episodes(path: Path) -> pd.DataFrame:
@@ -59,7 +95,10 @@ def record_episodes(path: Path) -> pd.DataFrame:
     if not (path / "episodes.parquet").exists():
         raise UsageError(f"{path}: not a finished run record (no episodes.parquet)")
     episodes = pd.read_parquet(path / "episodes.parquet")
-    return episodes[episodes["control"].fillna("") == ""]
+    if missing := {"dataset", "split", "success"} - set(episodes.columns):
+        raise UsageError(f"{path.name}: episodes.parquet lacks {', '.join(sorted(missing))}")
+    control = episodes["control"] if "control" in episodes else pd.Series("", episodes.index)
+    return episodes[control.fillna("") == ""]
 
 
 def _wall_s(meta: dict) -> float:
@@ -78,17 +117,47 @@ def _fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
 
 
 def extrapolate(a: float, b: float, target: float) -> float:
-    """Frames at which ``a + b log2(frames)`` reaches ``target``; inf when b <= 0."""
-    return 2.0 ** ((target - a) / b) if b > 0 else math.inf
+    """Frames at which ``a + b log2(frames)`` reaches ``target``; inf when b <= 0 or beyond
+    a float."""
+    if b <= 0:
+        return math.inf
+    try:
+        return 2.0 ** ((target - a) / b)
+    except OverflowError:
+        return math.inf
+
+
+def _check_one_recipe(runs: list[dict]) -> None:
+    first = runs[0]
+    for r in runs[1:]:
+        diff = sorted(k for k in first["recipe"].keys() | r["recipe"].keys()
+                      if first["recipe"].get(k) != r["recipe"].get(k))  # fmt: skip
+        if diff:
+            k = diff[0]
+            raise UsageError(f"budget: {r['run']} is not the recipe of {first['run']} ({k}: "
+                             f"{r['recipe'].get(k)!r} vs {first['recipe'].get(k)!r}); only "
+                             f"{', '.join(BUDGET_FIELDS)} may differ")  # fmt: skip
+
+
+def _slope_ci(g: pd.DataFrame, x: np.ndarray, split: str) -> tuple[float, float]:
+    """95% interval of the slope: resample the seeds within each budget, then each run's
+    episodes, and refit. With one seed per budget it covers evaluation noise only."""
+    gen = rng("budget-slope", split)
+    groups = [np.flatnonzero(g["frames"].to_numpy() == f) for f in g["frames"].unique()]
+    slopes = []
+    for _ in range(BOOTSTRAP_REPS):
+        picks = np.concatenate([idx[gen.integers(0, len(idx), len(idx))] for idx in groups])
+        ys = [100 * s[gen.integers(0, len(s), len(s))].mean() for s in g["_success"].iloc[picks]]
+        slopes.append(_fit(x[picks], np.asarray(ys))[1])
+    lo, hi = np.percentile(slopes, [2.5, 97.5])
+    return float(lo), float(hi)
 
 
 def report(paths: list[Path], targets: dict[str, float]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(points, fits): SR per run and split, and per split the fit, its slope CI and the
     frames at which the fit reaches ``targets[split]`` (%)."""
     runs = [record(p) for p in paths]
-    if len({r["frames"] for r in runs}) < 2:
-        raise UsageError("budget: the runs have one budget between them; give runs trained on "
-                         "at least two numbers of labelled frames")  # fmt: skip
+    _check_one_recipe(runs)
     points = []
     for r in runs:
         for (ds, split), g in r["episodes"].groupby(["dataset", "split"], sort=True):
@@ -100,19 +169,20 @@ def report(paths: list[Path], targets: dict[str, float]) -> tuple[pd.DataFrame, 
     pts = pd.DataFrame(points)
     fits = []
     for split, g in pts.groupby("split", sort=True):
+        if g["frames"].nunique() < 2:
+            raise UsageError(f"budget: the runs' {split} episodes come from one budget "
+                             f"({g['frames'].iloc[0]} frames); give runs trained on at least "
+                             "two numbers of labelled frames")  # fmt: skip
         x = np.log2(g["frames"].to_numpy(dtype=np.float64))
         a, b = _fit(x, g["sr"].to_numpy())
-        gen = rng("budget-slope", split)
-        slopes = []
-        for _ in range(BOOTSTRAP_REPS):
-            ys = [100 * s[gen.integers(0, len(s), len(s))].mean() for s in g["_success"]]
-            slopes.append(_fit(x, np.asarray(ys))[1])
-        lo, hi = np.percentile(slopes, [2.5, 97.5])
+        lo, hi = _slope_ci(g, x, split)
         target = targets.get(split)
         frames = extrapolate(a, b, target) if target is not None and lo > 0 else math.nan
-        fits.append({"split": split, "runs": len(g), "intercept": a, "slope_per_doubling": b,
-                     "slope_lo": float(lo), "slope_hi": float(hi), "target_sr": target,
-                     "frames_at_target": frames,
+        seeds = g.groupby("frames")["seed"].nunique()
+        fits.append({"split": split, "runs": len(g), "budgets": len(seeds),
+                     "min_seeds_per_budget": int(seeds.min()), "intercept": a,
+                     "slope_per_doubling": b, "slope_lo": lo, "slope_hi": hi,
+                     "target_sr": target, "frames_at_target": frames,
                      "x_largest_budget": frames / g["frames"].max()})  # fmt: skip
     return pts.drop(columns="_success"), pd.DataFrame(fits)
 

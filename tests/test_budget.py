@@ -13,20 +13,22 @@ from benchmark import budget
 from benchmark.core.errors import UsageError
 
 
-def _record(root, name, frames, successes, seed=0):
+def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
     """A minimal finished imitation run record: demos + one DAgger round of ``frames``."""
     path = root / name
     path.mkdir(parents=True)
-    (path / "config.json").write_text(json.dumps({"agent": "ef", "seed": seed}))
+    cfg = {"task": "imagenav", "agent": agent, "trainer": "dagger", "profile": "mini",
+           "seed": seed, "il": {"demos": int(frames)}}  # fmt: skip
+    (path / "config.json").write_text(json.dumps(cfg))
     (path / "meta.json").write_text(
         json.dumps(
             {"started": "2026-12-18T00:00:00+00:00", "finished": "2026-12-18T00:10:00+00:00"}
         )
     )
-    pd.DataFrame([{"stage": "record-demos", "frames": frames * 0.8},
-                  {"stage": "bc", "frames": 999_999},  # a fit's frames are not the budget
-                  {"stage": "record-dagger1", "frames": frames * 0.2}]).to_csv(
-        path / "curve.csv", index=False)  # fmt: skip
+    rows = [{"stage": "record-demos", "frames": frames * 0.8}] if demos_row else []
+    rows += [{"stage": "bc", "frames": 999_999},  # a fit's frames are not the budget
+             {"stage": "record-dagger1", "frames": frames * 0.2}]  # fmt: skip
+    pd.DataFrame(rows).to_csv(path / "curve.csv", index=False)
     rows = []
     for ds, sr in successes.items():
         n = 100
@@ -58,6 +60,27 @@ def test_slope_per_doubling_and_the_budget_it_extrapolates_to(tmp_path):
     assert budget.extrapolate(0.0, 0.0, 40.0) == math.inf
 
 
+def test_seeds_widen_the_slope_interval_and_shared_demos_are_counted(tmp_path, monkeypatch):
+    # two seeds per budget that disagree: the interval must cover the seeds' spread
+    one = [_record(tmp_path, f"a{k}", 10_000 * 4**k, {"rooms": 0.1 + 0.3 * k}) for k in (0, 1)]
+    two = one + [_record(tmp_path, f"b{k}", 10_000 * 4**k, {"rooms": 0.4 - 0.3 * k}, seed=1)
+                 for k in (0, 1)]  # fmt: skip
+    _, fit_one = budget.report(one, {})
+    _, fit_two = budget.report(two, {})
+    assert fit_two["min_seeds_per_budget"].iloc[0] == 2
+    assert fit_two["slope_lo"].iloc[0] < 0 < fit_one["slope_lo"].iloc[0]
+    # a run that loaded demos another run recorded: their frames come from the demo set
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    shared = _record(tmp_path, "shared", 10_000, {"rooms": 0.1}, demos_row=False)
+    (shared / "imitation.json").write_text(json.dumps({"demo_key": "k"}))
+    with pytest.raises(UsageError, match="recorded by another run"):
+        budget.record(shared)
+    (tmp_path / "data" / "imitation" / "demos" / "k").mkdir(parents=True)
+    (tmp_path / "data" / "imitation" / "demos" / "k" / "complete.json").write_text(
+        '{"frames": 8000}')  # fmt: skip
+    assert budget.record(shared)["frames"] == 10_000
+
+
 def test_the_figure_and_the_command(tmp_path, monkeypatch, capsys):
     from benchmark.cli import main
 
@@ -79,12 +102,19 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
     from benchmark.cli import main
 
     same = [_record(tmp_path, f"s{k}", 10_000, {"rooms": 0.1}, seed=k) for k in range(2)]
-    with pytest.raises(UsageError, match="one budget between them"):
+    with pytest.raises(UsageError, match="rooms/val episodes come from one budget"):
         budget.report(same, {})
     not_a_run = tmp_path / "empty"
     not_a_run.mkdir()
     with pytest.raises(UsageError, match="not a finished run record"):
         budget.report([not_a_run, same[0]], {})
+    sf = _record(tmp_path, "sf", 20_000, {"rooms": 0.1}, agent="sf")
+    with pytest.raises(UsageError, match=r"not the recipe of .*agent: 'sf' vs 'ef'"):
+        budget.report([same[0], sf], {})
+    elsewhere = _record(tmp_path, "h", 20_000, {"houses": 0.1})  # another split only
+    with pytest.raises(UsageError, match="houses/val episodes come from one budget"):
+        budget.report([same[0], elsewhere], {})
+    assert budget.extrapolate(0.0, 1e-300, 40.0) == math.inf
     assert main(["budget", "--run", str(tmp_path / "nowhere"), "--run", str(same[0])]) == 2
     with pytest.raises(SystemExit) as exit_:
         main(["budget", "--run", str(same[0]), "--target", "rooms/val=140"])

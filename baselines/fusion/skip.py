@@ -25,6 +25,7 @@ The match branch is thus not augmented (README, "The `mini` protocol").
 from __future__ import annotations
 
 import hashlib
+import warnings
 
 import torch
 from torch import Tensor
@@ -44,16 +45,21 @@ GOAL_MEMO_BYTES = 256 << 20
 
 
 class _Memo:
-    """Tensors by content digest, cleared whole when ``limit`` bytes would be exceeded."""
+    """Tensors by content digest, up to ``limit`` bytes; once full, new results are not kept
+    (so a working set larger than the limit still hits on the part that fits) and a warning
+    says so once."""
 
-    def __init__(self, limit: int):
-        self.limit, self.items, self.bytes = limit, {}, 0
+    def __init__(self, limit: int, what: str):
+        self.limit, self.what, self.items, self.bytes, self.warned = limit, what, {}, 0, False
 
     def put(self, key: bytes, value: tuple[Tensor, ...]) -> None:
         size = sum(t.numel() * t.element_size() for t in value)
         if self.bytes + size > self.limit:
-            self.items.clear()
-            self.bytes = 0
+            if not self.warned:
+                warnings.warn(f"skip fusion: the memo of {self.what} is full ({self.limit >> 20} "
+                              "MiB); later ones are recomputed", stacklevel=3)  # fmt: skip
+                self.warned = True
+            return
         self.items[key] = value
         self.bytes += size
 
@@ -108,8 +114,8 @@ class SkipFusion(LateFusion):
         per_match["both"] = 4 + DESCRIPTOR_SIZE
         self.match_fc = fc_relu(num_views * TOP_K * per_match[representation], MATCH_EMBED_SIZE)
         self.out_features += MATCH_EMBED_SIZE
-        self._memo = _Memo(MEMO_BYTES)
-        self._goal_memo = _Memo(GOAL_MEMO_BYTES)
+        self._memo = _Memo(MEMO_BYTES, "match vectors")
+        self._goal_memo = _Memo(GOAL_MEMO_BYTES, "goal keypoints")
 
     def encode_goal(self, goal: Tensor) -> GoalCache:
         (embedding,) = super().encode_goal(goal)
@@ -117,32 +123,55 @@ class SkipFusion(LateFusion):
 
     def goal_features(self, goals: Tensor) -> Features:
         """Keypoints of uint8 goals (B, H, W, 3), each distinct goal image extracted once."""
+        if not len(goals):
+            return self.matcher.extract(goals)
         keys = _digests(goals)
-        missing = [i for i, k in enumerate(keys) if k not in self._goal_memo.items]
-        if missing:
-            fresh = self.matcher.extract(goals[torch.tensor(missing, device=goals.device)])
-            for j, i in enumerate(missing):
-                m = int(fresh.valid[j].sum())
-                self._goal_memo.put(keys[i], tuple(t[j, :m].cpu() for t in fresh))
-        rows = [self._goal_memo.items[k] for k in keys]
-        n = max(2, max(len(r[0]) for r in rows))
+        fresh_rows = self._fresh(keys, self._goal_memo, goals, self._extract_goals)
+        rows = [self._goal_memo.items.get(k) or fresh_rows[k] for k in keys]
+        n = max(2, max((len(r[0]) for r in rows), default=0))
         fills = (0.0, 0.0, False)
         xy, desc, valid = (_pad([r[c] for r in rows], n, f) for c, f in enumerate(fills))
         return Features(xy.to(goals.device), desc.to(goals.device), valid.to(goals.device))
 
-    def match_vector(self, views: Tensor, goals: Tensor) -> Tensor:
+    def _extract_goals(self, goals: Tensor) -> list[tuple[Tensor, ...]]:
+        f = self.matcher.extract(goals)
+        # clone: a CPU slice would keep the whole padded batch alive in the memo
+        return [tuple(t[j][f.valid[j]].cpu().clone() for t in f) for j in range(len(goals))]
+
+    @staticmethod
+    def _fresh(keys: list[bytes], memo: _Memo, batch: Tensor, compute) -> dict:
+        """Compute the rows of ``batch`` whose key is not in ``memo``, each distinct key once
+        (a BC batch repeats a goal at every frame of its chunk); store them; return them."""
+        first: dict[bytes, int] = {}
+        for i, k in enumerate(keys):
+            if k not in memo.items:
+                first.setdefault(k, i)
+        if not first:
+            return {}
+        idx = torch.tensor(list(first.values()), device=batch.device)
+        rows = dict(zip(first, compute(batch[idx]), strict=True))
+        for k, row in rows.items():
+            memo.put(k, row)
+        return rows
+
+    def match_vector(self, views: Tensor, goals: Tensor, memo: bool | None = None) -> Tensor:
         """(B, V * 128 * per-match size): matches of every view (B, V, H, W, 3) with its
-        sample's goal (B, H, W, 3), both uint8; memoised by content in training mode."""
-        if not self.training:
+        sample's goal (B, H, W, 3), both uint8; memoised by content when ``memo`` (default:
+        in training mode)."""
+        if not (self.training if memo is None else memo):
             return self._match_vector(views, goals)
         keys = _digests(views, goals)
-        missing = [i for i, k in enumerate(keys) if k not in self._memo.items]
-        if missing:
-            idx = torch.tensor(missing, device=views.device)
-            fresh = self._match_vector(views[idx], goals[idx]).cpu()
-            for i, row in zip(missing, fresh, strict=True):
-                self._memo.put(keys[i], (row,))
-        return torch.stack([self._memo.items[k][0] for k in keys]).to(views.device)
+        pairs = torch.cat((views.flatten(1), goals.flatten(1)), dim=1)  # one index for both
+        split = views[0].numel()
+
+        def compute(sub: Tensor) -> list[tuple[Tensor]]:
+            v = sub[:, :split].reshape(-1, *views.shape[1:])
+            out = self._match_vector(v, sub[:, split:].reshape(-1, *goals.shape[1:])).cpu()
+            return [(row,) for row in out]
+
+        fresh = self._fresh(keys, self._memo, pairs, compute)
+        rows = [(self._memo.items.get(k) or fresh[k])[0] for k in keys]
+        return torch.stack(rows).to(views.device)
 
     def _match_vector(self, views: Tensor, goals: Tensor) -> Tensor:
         b = views.shape[0]

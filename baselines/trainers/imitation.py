@@ -158,20 +158,23 @@ def shift(images: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> di
     return out
 
 
-def augment(policy, obs: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict:
-    """:func:`shift` for training. A block with a fixed matcher (SF) also gets the match
-    vector of the *unshifted* pair as ``obs["matches"]`` (T, B, D): its memo then hits from
-    the second epoch on, where matching the shifted pixels would redo SIFT on every frame
-    of every epoch (baselines/fusion/skip.py; README, "The `mini` protocol")."""
-    if pad <= 0:
+def with_matches(policy, obs: dict[str, torch.Tensor]) -> dict:
+    """``obs`` plus, for a block with a fixed matcher (SF), the memoised match vector of its
+    (unshifted) pairs as ``obs["matches"]`` (T, B, D). BC's training and validation passes
+    revisit the same frames every epoch; SIFT on them dominates SF's cost, and the random
+    shift would defeat the memo (baselines/fusion/skip.py; README, "The `mini` protocol")."""
+    if not hasattr(policy.fusion, "match_vector"):
         return obs
-    out = shift(obs, pad, gen)
-    if hasattr(policy.fusion, "match_vector"):
-        t, b = obs["rgb"].shape[:2]
-        views = policy._views(obs["rgb"].flatten(0, 1))
-        out["matches"] = policy.fusion.match_vector(views, obs["imagegoal"].flatten(0, 1).to(
-            views.device)).reshape(t, b, -1)  # fmt: skip
-    return out
+    t, b = obs["rgb"].shape[:2]
+    views = policy._views(obs["rgb"].flatten(0, 1))
+    goals = obs["imagegoal"].flatten(0, 1).to(views.device)
+    return {**obs, "matches": policy.fusion.match_vector(views, goals, memo=True).reshape(t, b, -1)}
+
+
+def augment(policy, obs: dict[str, torch.Tensor], pad: int, gen: torch.Generator) -> dict:
+    """:func:`shift` of the images for training; SF's matches stay the unshifted pair's."""
+    images = shift({k: obs[k] for k in ("rgb", "imagegoal")}, pad, gen)
+    return {**with_matches(policy, obs), **images}
 
 
 def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
@@ -213,6 +216,8 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=No
                                                  device)  # fmt: skip
         if optimizer is not None and gen is not None:
             obs = augment(policy, obs, il.shift_px, gen)
+        else:
+            obs = with_matches(policy, obs)
         with torch.set_grad_enabled(optimizer is not None):
             hidden = policy.initial_hidden(labels.shape[1])
             logits, _, _ = policy.sequence_forward(obs, hidden, prev, masks)

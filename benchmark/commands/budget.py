@@ -85,8 +85,9 @@ def main(args: argparse.Namespace) -> int:
                         "SR against labelled frames (ours)")  # fmt: skip
     md = (f"# Success against training budget (ours)\n\n`{command}`\n\nSR in % with 95% "
           "bootstrap CIs over episodes; fit SR = a + b log2(frames) over the runs, b's 95% "
-          "interval from resampling each run's episodes; `frames_at_target` is the fit's "
-          "forecast, not a measurement (none where b's interval reaches 0). See "
+          "interval from resampling the seeds within each budget, then each run's episodes "
+          "(with one seed per budget: evaluation noise only); `frames_at_target` is the "
+          "fit's forecast, not a measurement (none where b's interval reaches 0). See "
           "benchmark/budget.py.\n\n## Runs\n\n" + points.round(1).to_markdown(index=False)
           + "\n\n## Fits\n\n" + fits.round(2).to_markdown(index=False) + "\n")  # fmt: skip
     atomic_write_bytes(out / "budget.md", md.encode())

@@ -124,17 +124,47 @@ def test_skip_fusion_trained_with_a_shift_matches_the_unshifted_pair():
     assert torch.equal(out["rgb"], moved["rgb"]) and not torch.equal(out["rgb"], obs["rgb"])
     unshifted = policy.fusion.eval().match_vector(views, goals)
     assert torch.allclose(out["matches"][0], unshifted)
-    # the policy's sequence pass uses the given matches, not the shifted pixels'
+    # the policy's sequence pass uses the given matches, not the shifted pixels'; given the
+    # shifted pair's own matches it is the plain pass
     policy.eval()
     with torch.no_grad():
         hidden = policy.initial_hidden(len(goals))
         masks, prev = torch.zeros(1, len(goals)), torch.zeros(1, len(goals), dtype=torch.long)
         given = policy.sequence_forward(out, hidden, prev, masks)[0]
         plain = policy.sequence_forward(moved, hidden, prev, masks)[0]
-        cache = policy.fusion.encode_goal(moved["imagegoal"][0])
-        direct = policy.fusion(moved["rgb"][0][:, None], cache, matches=unshifted)
+        own = policy.fusion.match_vector(moved["rgb"][0][:, None], moved["imagegoal"][0])
+        same = policy.sequence_forward({**moved, "matches": own[None]}, hidden, prev, masks)[0]
     assert not torch.allclose(given, plain)
-    assert torch.allclose(policy.fusion(moved["rgb"][0][:, None], cache), policy.fusion(
-        moved["rgb"][0][:, None], cache, matches=policy.fusion.match_vector(
-            moved["rgb"][0][:, None], moved["imagegoal"][0])))  # fmt: skip
-    assert direct.shape[0] == len(goals)
+    assert torch.equal(same, plain)
+
+
+def test_skip_fusion_extracts_each_goal_once_and_matches_every_panoramic_view(monkeypatch):
+    from baselines.agents import build, nav_observation_space, sample_observation
+
+    space = nav_observation_space(64, 4)
+    policy = build("sf", "default", space, gymnasium.spaces.Discrete(4))
+    fusion = policy.fusion.eval()
+    obs = sample_observation(space, 3, "pano")
+    goals = obs["imagegoal"][[0, 0, 1]]  # a goal repeated, as in a BC chunk
+    views = obs["rgb"]  # (3, 4, H, W, 3)
+    calls = []
+    extract = fusion.matcher.extract
+    monkeypatch.setattr(fusion.matcher, "extract", lambda x: calls.append(len(x)) or extract(x))
+    vector = fusion.match_vector(views, goals)
+    assert calls == [12, 2]  # the 3 x 4 views, then the two distinct goals
+    per_view = [fusion.matcher.match(views[:, v], goals).flatten(1) for v in range(4)]
+    assert torch.equal(vector, torch.stack(per_view, dim=1).flatten(1))
+
+
+def test_skip_fusion_memo_stops_growing_when_full(monkeypatch):
+    import baselines.fusion.skip as skip
+
+    policy, views, goals = _sf_batch()
+    fusion = policy.fusion.train()
+    row = 128 * 4 * 4  # one match vector: 128 matches x 4 floats
+    fusion._memo.limit = 2 * row
+    with pytest.warns(UserWarning, match="memo of match vectors is full"):
+        first = fusion.match_vector(views, goals)
+    assert len(fusion._memo.items) == 2 and fusion._memo.bytes <= fusion._memo.limit
+    assert torch.equal(first, fusion.match_vector(views, goals))  # the rest is recomputed
+    assert skip.GOAL_MEMO_BYTES < skip.MEMO_BYTES
