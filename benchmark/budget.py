@@ -9,7 +9,8 @@ beside the profile's 5,000 and 1,000), :func:`report` fits, per evaluation split
 
 by least squares over the runs (each seed a point), so ``b`` is the gain per doubling of the
 data, and solves it for a target SR. The slope's 95% interval comes from a bootstrap that
-resamples the seeds within each budget, then each run's episodes (seeded,
+resamples the seeds within each budget (runs of the same ``il.demos`` and
+``il.dagger_episodes``), then each run's episodes (seeded,
 :mod:`benchmark.core.seeding`), and refits; with one seed per budget it covers evaluation
 noise only, not the seed's (the table says how many seeds each budget has). Where the
 interval reaches 0 the extrapolation is reported as none. The runs must be one recipe:
@@ -69,8 +70,9 @@ def record(path: Path) -> dict:
     if not frames > 0:
         raise UsageError(f"{path.name}: no labelled frames in its curve (only imitation runs "
                          "have a budget in oracle-labelled frames)")  # fmt: skip
-    return {"run": path.name, "recipe": {k: v for k, v in cfg.items() if k not in BUDGET_FIELDS},
+    return {"run": str(path), "recipe": {k: v for k, v in cfg.items() if k not in BUDGET_FIELDS},
             "seed": cfg["seed"], "frames": int(frames), "wall_s": _wall_s(meta),
+            "budget": f"{cfg.get('il.demos')} demos + {cfg.get('il.dagger_episodes')} DAgger",
             "episodes": episodes}  # fmt: skip
 
 
@@ -143,7 +145,7 @@ def _slope_ci(g: pd.DataFrame, x: np.ndarray, split: str) -> tuple[float, float]
     """95% interval of the slope: resample the seeds within each budget, then each run's
     episodes, and refit. With one seed per budget it covers evaluation noise only."""
     gen = rng("budget-slope", split)
-    groups = [np.flatnonzero(g["frames"].to_numpy() == f) for f in g["frames"].unique()]
+    groups = [np.flatnonzero(g["budget"].to_numpy() == b) for b in g["budget"].unique()]
     slopes = []
     for _ in range(BOOTSTRAP_REPS):
         picks = np.concatenate([idx[gen.integers(0, len(idx), len(idx))] for idx in groups])
@@ -163,22 +165,23 @@ def report(paths: list[Path], targets: dict[str, float]) -> tuple[pd.DataFrame, 
         for (ds, split), g in r["episodes"].groupby(["dataset", "split"], sort=True):
             sr, lo, hi = bootstrap_ci(g["success"].to_numpy())
             points.append({"run": r["run"], "seed": r["seed"], "split": f"{ds}/{split}",
-                           "frames": r["frames"], "wall_min": round(r["wall_s"] / 60, 1),
-                           "episodes": len(g), "sr": 100 * sr, "sr_lo": 100 * lo,
-                           "sr_hi": 100 * hi, "_success": g["success"].to_numpy()})  # fmt: skip
+                           "budget": r["budget"], "frames": r["frames"],
+                           "wall_min": round(r["wall_s"] / 60, 1), "episodes": len(g),
+                           "sr": 100 * sr, "sr_lo": 100 * lo, "sr_hi": 100 * hi,
+                           "_success": g["success"].to_numpy()})  # fmt: skip
     pts = pd.DataFrame(points)
     fits = []
     for split, g in pts.groupby("split", sort=True):
-        if g["frames"].nunique() < 2:
+        if g["budget"].nunique() < 2:
             raise UsageError(f"budget: the runs' {split} episodes come from one budget "
-                             f"({g['frames'].iloc[0]} frames); give runs trained on at least "
-                             "two numbers of labelled frames")  # fmt: skip
+                             f"({g['budget'].iloc[0]}); give runs of at least two budgets "
+                             "(--set il.demos=N --set il.dagger_episodes=M)")  # fmt: skip
         x = np.log2(g["frames"].to_numpy(dtype=np.float64))
         a, b = _fit(x, g["sr"].to_numpy())
         lo, hi = _slope_ci(g, x, split)
         target = targets.get(split)
         frames = extrapolate(a, b, target) if target is not None and lo > 0 else math.nan
-        seeds = g.groupby("frames")["seed"].nunique()
+        seeds = g.groupby("budget")["seed"].nunique()
         fits.append({"split": split, "runs": len(g), "budgets": len(seeds),
                      "min_seeds_per_budget": int(seeds.min()), "intercept": a,
                      "slope_per_doubling": b, "slope_lo": lo, "slope_hi": hi,
