@@ -126,7 +126,8 @@ class SkipFusion(LateFusion):
         if not len(goals):
             return self.matcher.extract(goals)
         keys = _digests(goals)
-        fresh_rows = self._fresh(keys, self._goal_memo, goals, self._extract_goals)
+        fresh_rows = self._fresh(keys, self._goal_memo, lambda idx: self._extract_goals(
+            goals[torch.tensor(idx, device=goals.device)]))  # fmt: skip
         rows = [self._goal_memo.items.get(k) or fresh_rows[k] for k in keys]
         n = max(2, max((len(r[0]) for r in rows), default=0))
         fills = (0.0, 0.0, False)
@@ -139,17 +140,17 @@ class SkipFusion(LateFusion):
         return [tuple(t[j][f.valid[j]].cpu().clone() for t in f) for j in range(len(goals))]
 
     @staticmethod
-    def _fresh(keys: list[bytes], memo: _Memo, batch: Tensor, compute) -> dict:
-        """Compute the rows of ``batch`` whose key is not in ``memo``, each distinct key once
-        (a BC batch repeats a goal at every frame of its chunk); store them; return them."""
+    def _fresh(keys: list[bytes], memo: _Memo, compute) -> dict:
+        """``compute(indices)`` for the samples whose key is not in ``memo``, each distinct key
+        once (a BC batch repeats a goal at every frame of its chunk); store and return them.
+        A batch of memo hits computes and copies nothing."""
         first: dict[bytes, int] = {}
         for i, k in enumerate(keys):
             if k not in memo.items:
                 first.setdefault(k, i)
         if not first:
             return {}
-        idx = torch.tensor(list(first.values()), device=batch.device)
-        rows = dict(zip(first, compute(batch[idx]), strict=True))
+        rows = dict(zip(first, compute(list(first.values())), strict=True))
         for k, row in rows.items():
             memo.put(k, row)
         return rows
@@ -161,15 +162,12 @@ class SkipFusion(LateFusion):
         if not (self.training if memo is None else memo):
             return self._match_vector(views, goals)
         keys = _digests(views, goals)
-        pairs = torch.cat((views.flatten(1), goals.flatten(1)), dim=1)  # one index for both
-        split = views[0].numel()
 
-        def compute(sub: Tensor) -> list[tuple[Tensor]]:
-            v = sub[:, :split].reshape(-1, *views.shape[1:])
-            out = self._match_vector(v, sub[:, split:].reshape(-1, *goals.shape[1:])).cpu()
-            return [(row,) for row in out]
+        def compute(idx: list[int]) -> list[tuple[Tensor]]:
+            i = torch.tensor(idx, device=views.device)
+            return [(row,) for row in self._match_vector(views[i], goals[i]).cpu()]
 
-        fresh = self._fresh(keys, self._memo, pairs, compute)
+        fresh = self._fresh(keys, self._memo, compute)
         rows = [(self._memo.items.get(k) or fresh[k])[0] for k in keys]
         return torch.stack(rows).to(views.device)
 
