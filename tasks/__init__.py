@@ -34,7 +34,7 @@ _TASKS = (
     dict(
         name="imagenav-pano",
         gym_id="fgbench/ImageNavPano-v0",
-        entry_point="tasks.imagenav:ImageNavPanoEnv",
+        entry_point="tasks.imagenav_variants:ImageNavPanoEnv",
         description="panoramic ImageNav: front/left/right/back cameras, goal = front view",
         renderer="egl",
         eval_splits=_NAV_SPLITS,
@@ -43,7 +43,7 @@ _TASKS = (
     dict(
         name="imagenav-perturbed",
         gym_id="fgbench/ImageNavPerturbed-v0",
-        entry_point="tasks.imagenav:ImageNavPerturbedEnv",
+        entry_point="tasks.imagenav_variants:ImageNavPerturbedEnv",
         description="ImageNav, perturbed goal camera: height U(0.8,1.5) m, pitch +-5, HFOV 60-120",
         renderer="egl",
         eval_splits=(("houses", "val"),),

@@ -1,9 +1,8 @@
-"""ImageNav, panoramic ImageNav and camera-perturbed ImageNav on procedural houses.
-
-Registered in ``tasks/__init__.py`` as ``imagenav`` / ``fgbench/ImageNav-v0``,
-``imagenav-pano`` / ``fgbench/ImageNavPano-v0`` and ``imagenav-perturbed`` /
-``fgbench/ImageNavPerturbed-v0``. Reward: ZER's (docs/reference.md §2); measures: habitat's
-(docs/reference.md §3), with distances geodesic on the occupancy grid (``tasks/geometry.py``).
+"""ImageNav on procedural houses (``imagenav`` / ``fgbench/ImageNav-v0``, registered in
+``tasks/__init__.py``; the panoramic and perturbed-camera variants are in
+``tasks/imagenav_variants.py``). Reward: ZER's (docs/reference.md §2); measures: habitat's
+(docs/reference.md §3, ``tasks/nav_metrics.py``), with distances geodesic on the occupancy
+grid (``tasks/geometry.py``).
 
 Example:
     >>> env = ImageNavEnv(dataset="houses", split="val", per_difficulty=1, resolution=32)
@@ -23,17 +22,15 @@ from gymnasium import spaces
 
 from benchmark.core.config import EvalConfig
 from benchmark.core.errors import UnknownNameError, UsageError
-from benchmark.core.seeding import rng
 from tasks import episodes as E
 from tasks.configs import NavEnvConfig
 from tasks.contract import Metric
 from tasks.geometry import GeodesicCache, OccupancyGrid
 from tasks.houses import generate_house, parse_scene_id
 from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
+from tasks.nav_metrics import SUCCESS_DISTANCE, soft_spl, spl, wrap_angle, zer_potential
 from tasks.world import CAMERA_HEIGHT, HFOV, make_renderer
 
-SUCCESS_DISTANCE = 1.0
-"""Success radius in m (ZER / habitat ImageNav, docs/reference.md §1-3)."""
 ANGLE_SUCCESS = math.radians(25.0)
 """ZER's view-match angle threshold."""
 SLACK = -0.01
@@ -46,28 +43,6 @@ TRAIN_EPISODES_PER_SCENE = NavEnvConfig.train_episodes_per_scene
 """Paper supp. "Dataset details": 9k episodes per training scene (the run config's default)."""
 EVAL_PER_DIFFICULTY = EvalConfig.episodes_per_difficulty
 """Paper: 1k episodes per level per evaluation split (the run config's default)."""
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in (-pi, pi]."""
-    return math.atan2(math.sin(a), math.cos(a))
-
-
-def zer_potential(geodesic: float, angle: float) -> float:
-    """ZER's D: geodesic distance plus the view angle near the goal, else plus pi."""
-    return geodesic + (angle if geodesic <= SUCCESS_DISTANCE else math.pi)
-
-
-def spl(success: bool, d_start: float, path_length: float) -> float:
-    """habitat SPL: success * d_start / max(d_start, path length)."""
-    return float(success) * d_start / max(d_start, path_length) if d_start > 0 else float(success)
-
-
-def soft_spl(d_end: float, d_start: float, path_length: float) -> float:
-    """habitat SoftSPL: max(0, 1 - d_end / d_start) * d_start / max(d_start, path)."""
-    if d_start <= 0:
-        return 1.0
-    return max(0.0, 1.0 - d_end / d_start) * d_start / max(d_start, path_length)
 
 
 class ImageNavEnv(gymnasium.Env):
@@ -429,47 +404,3 @@ class ImageNavEnv(gymnasium.Env):
         if self._world is not None:
             self._world.close()
             self._world = None
-
-
-class ImageNavPanoEnv(ImageNavEnv):
-    """Panoramic ImageNav: four RGB cameras, the goal image is the front view.
-
-    **Task Description:** as :class:`ImageNavEnv`, but ``rgb`` is (4, H, W, 3): the
-    front, left, right and back cameras of the agent (paper "4 RGB setting"; Mem-Aug,
-    OVRL); ``imagegoal`` is the goal's front view only (paper supp.).
-
-    **Randomizations:** as :class:`ImageNavEnv`.
-
-    **Success Conditions:** as :class:`ImageNavEnv`.
-    """
-
-    num_views = 4
-    _OFFSETS = (0.0, math.pi / 2, -math.pi / 2, math.pi)  # front, left, right, back
-
-    def _views(self) -> np.ndarray:
-        yaw = float(self._world.agent.dir)
-        return np.stack([self._world.render_view(None, yaw + o) for o in self._OFFSETS])
-
-
-class ImageNavPerturbedEnv(ImageNavEnv):
-    """ImageNav whose goal images come from perturbed cameras (paper, robustness study).
-
-    **Task Description:** as :class:`ImageNavEnv`; only the goal camera differs from the
-    agent's camera (agents are trained on ``imagenav`` and evaluated here).
-
-    **Randomizations:** per episode, seeded by its id (``benchmark.core.seeding``): goal camera
-    height ~ U(0.8, 1.5) m, pitch ~ U(-5, 5) deg, HFOV ~ U(60, 120) deg (FGPrompt
-    ``sensors.yaml``: height 1.25 -0.45/+0.25, pitch +-5, HFOV 60-120; rendered directly at
-    that HFOV instead of FGPrompt's 120-deg render and centre crop, the same pinhole image).
-    ``info["goal_camera"]`` holds the values.
-
-    **Success Conditions:** as :class:`ImageNavEnv`.
-    """
-
-    def goal_camera(self, episode: dict) -> dict[str, float]:
-        g = rng("goal-camera", episode["scene_id"], episode["episode_id"])
-        return {
-            "height": float(g.uniform(0.8, 1.5)),
-            "pitch": float(g.uniform(-5.0, 5.0)),
-            "hfov": float(g.uniform(60.0, 120.0)),
-        }

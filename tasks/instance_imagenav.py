@@ -20,7 +20,8 @@ import numpy as np
 from benchmark.core.errors import UnknownNameError
 from tasks import episodes as E
 from tasks import instance_episodes as IE
-from tasks.imagenav import ImageNavEnv, wrap_angle
+from tasks.imagenav import ImageNavEnv
+from tasks.nav_metrics import wrap_angle
 
 
 class InstanceImageNavEnv(ImageNavEnv):

@@ -1,5 +1,6 @@
-"""``benchmark speed`` (benchmark/speed.py): the table and CSV of its smallest path, its
-one-line error for an unknown figure, and the steady-rate arithmetic of ``Ticks``."""
+"""``benchmark speed`` (benchmark/speed.py, benchmark/speed_rates.py): the table and CSV of
+its smallest path, its one-line error for an unknown figure, and the steady-rate arithmetic
+of ``Ticks``."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import time
 import pandas as pd
 import pytest
 
-from benchmark import speed
+from benchmark import speed, speed_rates
 from tests.test_cli import assert_one_line_error
 
 
@@ -39,7 +40,7 @@ def test_speed_unknown_figure_is_one_line_exit_2(cli, results_dir):
 
 
 def test_ticks_rate_starts_once_every_worker_has_reported():
-    ticks = speed.Ticks()
+    ticks = speed_rates.Ticks()
     ticks.start = time.perf_counter() - 3.0  # made 3 s ago
     for t, frames in ((1.0, 10), (1.1, 20), (2.0, 30), (2.1, 40)):
         ticks.marks.append((t, frames))
@@ -47,7 +48,7 @@ def test_ticks_rate_starts_once_every_worker_has_reported():
     assert rate == pytest.approx(20.0)  # (40 - 20) frames in (2.1 - 1.1) s
     assert overhead == pytest.approx(3.0 - 40 / 20.0, abs=0.1)
     with pytest.raises(ValueError, match="too few"):
-        speed.Ticks().steady(workers=1)
+        speed_rates.Ticks().steady(workers=1)
 
 
 def test_the_matcher_table_reads_the_speed_record(tmp_path):

@@ -37,7 +37,8 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
     from tqdm import tqdm
 
     from tasks import episodes as E
-    from tasks.imagenav import ImageNavEnv, ImageNavPerturbedEnv
+    from tasks.imagenav import ImageNavEnv
+    from tasks.imagenav_variants import ImageNavPerturbedEnv
 
     cols = 1 + 3 * episodes
     rows = len(SPLITS) + 1

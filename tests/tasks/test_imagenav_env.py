@@ -23,11 +23,9 @@ from tasks.imagenav import (
     RIGHT,
     STOP,
     ImageNavEnv,
-    ImageNavPanoEnv,
-    ImageNavPerturbedEnv,
-    soft_spl,
-    spl,
 )  # fmt: skip
+from tasks.imagenav_variants import ImageNavPanoEnv, ImageNavPerturbedEnv
+from tasks.nav_metrics import soft_spl, spl
 
 RES = 32
 
