@@ -18,18 +18,18 @@ is compared with a limit (``ratio`` = rate / limit):
   env's own rate for the same episodes and decisions.
 * ``ppo``: ``ppo.train_policy`` for EF, late fusion and MF (mini PPO settings); limits env
   64 px and the model's own bound: a rollout forward at ``num_envs`` per step plus
-  ``ppo_epoch`` training steps per sample (:func:`ppo_model_bound`); on 2 CPU cores the
-  model, not the env, is what PPO can approach.
+  ``ppo_epoch`` training steps per sample (``speed_rates.ppo_model_bound``); on 2 CPU
+  cores the model, not the env, is what PPO can approach.
 * ``matchers``: the same PPO loop for skip fusion with OpenCV SIFT (``sf``) and with
   kornia's batched SIFT (``sf:torch``, on the GPU when there is one): the training frames/s
   of supp. Table 1 (``benchmark tables`` puts them beside the paper's).
 
 Rates are steady-state. Recording and evaluation start processes and build envs (~20 s
 for 2 recorders on a busy 2-core machine): they are timed by their per-episode callbacks
-(:class:`Ticks`) from when each process has finished its first episode, and the rest of a
-call is ``overhead_s``. Env rates exclude the build and first reset, BC's is ``fit``'s own
-figure, PPO's comes from its curve between its first and last update. All files go to a
-temporary directory (episode files too, unless ``data_dir`` is given).
+(``speed_rates.Ticks``) from when each process has finished its first episode, and the
+rest of a call is ``overhead_s``. Env rates exclude the build and first reset, BC's is
+``fit``'s own figure, PPO's comes from its curve between its first and last update. All
+files go to a temporary directory (episode files too, unless ``data_dir`` is given).
 """
 
 from __future__ import annotations
