@@ -189,7 +189,7 @@ def test_the_target_tasks_own_eval_settings_apply():
     only: its houses need several rooms), unless --set says otherwise; on another ImageNav
     task it keeps its own splits."""
     from benchmark.commands.eval_cmd import eval_config
-    from benchmark.speed import mini_config
+    from benchmark.speed_rates import mini_config
 
     src = mini_config("imagenav", "ef")
     assert src.eval.splits == ("rooms/val", "houses/val")
