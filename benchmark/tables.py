@@ -163,8 +163,11 @@ def build_table(
         sel = _select(episodes, row, row.splits(table, profile), profile)
         seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
         out["seeds"] = len(seeds)
+        per_setting = {}  # which seeds each column group reads, where they differ
         for setting, splits in table.groups(profile):
             part = _select(episodes, row, splits, profile) if setting else sel
+            if len(part):
+                per_setting[setting] = sorted(int(s) for s in part["run_seed"].unique())
             for paper_metric, column in table.metrics:
                 key = f"{paper_metric} {setting}".strip()  # what claims name: "SR MP3D"
                 columns[key] = column
@@ -183,9 +186,21 @@ def build_table(
                     out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
                 else:
                     out[f"{key} (ours)"] = "not run"
+        out["seeds"] = _seeds_cell(len(seeds), per_setting)
         out_rows.append(out)
     verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
     return pd.DataFrame(out_rows), verdicts
+
+
+def _seeds_cell(n: int, per_setting: dict[str, list[int]]) -> int | str:
+    """The row's seed count; where its column groups read different seeds (e.g. one
+    split evaluated from another seed's run), which seeds each group reads, so that a
+    count of 2 is never read as 2 seeds behind every cell."""
+    if len({tuple(v) for v in per_setting.values()}) <= 1:
+        return n
+    groups = "; ".join(f"{k}: seed{'s' if len(v) > 1 else ''} {', '.join(map(str, v))}"
+                       for k, v in per_setting.items())  # fmt: skip
+    return f"{n} ({groups})"
 
 
 def _cell(part: pd.DataFrame, column: str) -> tuple[float, float, float]:
