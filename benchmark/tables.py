@@ -161,9 +161,8 @@ def build_table(
     for row in table.rows:
         out = {"method": row.label}
         sel = _select(episodes, row, row.splits(table, profile), profile)
-        seeds = sorted(sel["run_seed"].unique()) if len(sel) else []
-        out["seeds"] = len(seeds)
-        per_setting = {}  # which seeds each column group reads, where they differ
+        out["seeds"] = 0  # the second column; filled in once the groups are read
+        per_setting = {}  # the seeds each column group reads
         for setting, splits in table.groups(profile):
             part = _select(episodes, row, splits, profile) if setting else sel
             if len(part):
@@ -186,21 +185,34 @@ def build_table(
                     out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
                 else:
                     out[f"{key} (ours)"] = "not run"
-        out["seeds"] = _seeds_cell(len(seeds), per_setting)
+        out["seeds"] = _seeds_cell(per_setting)
         out_rows.append(out)
     verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
     return pd.DataFrame(out_rows), verdicts
 
 
-def _seeds_cell(n: int, per_setting: dict[str, list[int]]) -> int | str:
-    """The row's seed count; where its column groups read different seeds (e.g. one
-    split evaluated from another seed's run), which seeds each group reads, so that a
-    count of 2 is never read as 2 seeds behind every cell."""
-    if len({tuple(v) for v in per_setting.values()}) <= 1:
-        return n
-    groups = "; ".join(f"{k}: seed{'s' if len(v) > 1 else ''} {', '.join(map(str, v))}"
-                       for k, v in per_setting.items())  # fmt: skip
-    return f"{n} ({groups})"
+def _seeds_cell(per_setting: dict[str, list[int]]) -> int | str:
+    """How many seeds are behind each cell of a row: a count where every column group
+    reads seeds 0..n-1; otherwise which seeds, per group where groups differ (e.g. one
+    split evaluated from another seed's run), so a count is never read as more seeds
+    than a cell has."""
+    sets = {tuple(v) for v in per_setting.values()}
+    if not sets:
+        return 0
+    if len(sets) == 1:
+        (seeds,) = sets
+        return len(seeds) if seeds == tuple(range(len(seeds))) else _seed_list(seeds)
+    by_set: dict[tuple, list[str]] = {}
+    for setting, seeds in per_setting.items():
+        by_set.setdefault(tuple(seeds), []).append(setting.split(" (")[0])
+    groups = "; ".join(
+        f"{', '.join(names)}: {_seed_list(seeds)}" for seeds, names in by_set.items()
+    )
+    return f"per column group: {groups}"
+
+
+def _seed_list(seeds: tuple) -> str:
+    return f"seed{'s' if len(seeds) > 1 else ''} {', '.join(map(str, seeds))}"
 
 
 def _cell(part: pd.DataFrame, column: str) -> tuple[float, float, float]:
@@ -278,7 +290,7 @@ def write_table(
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
         f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
         f"evaluation episodes ({', '.join(table.splits_for(profile))}) of a row's run, or, "
-        "where the seeds column says 2 or more, the interquartile mean of its runs' means "
+        "where the seeds column gives a cell 2 or more, the interquartile mean of its runs' means "
         "[95% stratified bootstrap CI over runs] (Agarwal et al. 2021), of the recorded runs "
         "in results/runs/ and of their evaluation records in results/evals/ (`benchmark "
         "eval`: a trained run evaluated on another task or split; its source.json names the "

@@ -119,27 +119,33 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
 
 
 def test_column_groups_read_from_different_seeds_say_which(results_dir):
-    """A row whose MP3D column comes from seed 0 and HM3D column from seed 1 has 2 seeds
-    but one behind each cell: the seeds column names them per group."""
+    """A row whose MP3D column comes from seed 0 and HM3D column from seed 1 has one seed
+    behind each cell: the seeds column names them per group (and a lone seed other than
+    0 by its number)."""
     from benchmark.table_defs import CROSS_DOMAIN
 
     shutil.copytree(PAPER, results_dir / "paper")
-    for seed, dataset in ((0, "houses-large"), (1, "houses-novel")):
-        cfg = c.RunConfig(task="imagenav", agent="mf", profile="mini", trainer="dagger",
+    records = [("mf", 0, "houses-large"), ("mf", 1, "houses-novel"),  # groups differ
+               ("ef", 0, "houses-large"), ("ef", 0, "houses-novel"),  # seed 0 in both
+               ("baseline", 1, "houses-large"), ("baseline", 1, "houses-novel")]  # fmt: skip
+    for agent, seed, dataset in records:
+        cfg = c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer="dagger",
                           seed=seed)  # fmt: skip
         episodes = pd.DataFrame({
             "task": "imagenav", "dataset": dataset, "split": "val", "difficulty": "easy",
             "episode_id": [str(i) for i in range(4)], "control": "",
             "success": [1.0, 0.0, 0.0, 0.0], "spl": 0.0, "soft_spl": 0.0,
         })  # fmt: skip
-        name = f"imagenav__mf__dagger__mini__seed{seed}__on__imagenav__{dataset}"
+        name = f"imagenav__{agent}__dagger__mini__seed{seed}__on__imagenav__{dataset}"
         run = Run.open(cfg, root=results_dir / "evals", name=name)
         reporting.record_evaluation(run, episodes, wall_seconds=0.1,
-                                    extra={"source": {"run": "imagenav__mf"}})  # fmt: skip
+                                    extra={"source": {"run": f"imagenav__{agent}"}})  # fmt: skip
     build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
     frame = pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
     mf = frame.loc["FGPrompt-MF (mid fusion)"]
-    assert mf["seeds"] == "2 (MP3D: seed 0; HM3D: seed 1)"
+    assert mf["seeds"] == "per column group: MP3D: seed 0; HM3D: seed 1"
+    assert str(frame.loc["FGPrompt-EF (early fusion)", "seeds"]) == "1"
+    assert frame.loc["ZER-style late fusion (baseline)", "seeds"] == "seed 1"  # not seed 0
     # one seed per cell: the episodes' interval, not an IQM over seeds
     assert mf["SR MP3D (ours)"].startswith("25.0 [") and mf["SR HM3D (ours)"].startswith("25.0 [")
 
