@@ -45,6 +45,21 @@ def fake_run(
     reporting.record_evaluation(Run.open(cfg), episodes, wall_seconds=0.1)
 
 
+def record_eval(results_dir: Path, cfg: c.RunConfig, episodes: pd.DataFrame, name: str):
+    """An evaluation record (results/evals/) of the run ``cfg`` names."""
+    run = Run.open(cfg, root=results_dir / "evals", name=name)
+    source = {"source": {"run": f"imagenav__{cfg.agent}"}}
+    reporting.record_evaluation(run, episodes, wall_seconds=0.1, extra=source)
+
+
+def cross_domain_frame(results_dir: Path) -> pd.DataFrame:
+    """Table 2 under mini, built from results_dir's records and read back from its CSV."""
+    from benchmark.table_defs import CROSS_DOMAIN
+
+    build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
+    return pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
+
+
 def test_fusion_table_with_and_without_runs(results_dir, cli):
     shutil.copytree(PAPER, results_dir / "paper")
     fake_run("ef", [1.0, 1.0, 0.0, 1.0], shuffled=[0.0, 0.0, 0.0, 1.0])
@@ -88,7 +103,6 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
     """Table 2's layout: a column group per paper setting (MP3D, HM3D), each from its own
     split, evaluation records (results/evals/) read beside runs, other methods' rows the
     paper's only."""
-    from benchmark.table_defs import CROSS_DOMAIN
 
     shutil.copytree(PAPER, results_dir / "paper")
     runs = (("mf", [1.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
@@ -101,12 +115,8 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
             "split": "val", "difficulty": "easy", "episode_id": [str(i) for i in range(n)],
             "control": "", "success": large + novel, "spl": [0.0] * n, "soft_spl": [0.0] * n,
         })  # fmt: skip
-        name = f"imagenav__{agent}__dagger__mini__seed0__on__imagenav__x"
-        run = Run.open(cfg, root=results_dir / "evals", name=name)
-        reporting.record_evaluation(run, episodes, wall_seconds=0.1,
-                                    extra={"source": {"run": f"imagenav__{agent}"}})  # fmt: skip
-    build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
-    frame = pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
+        record_eval(results_dir, cfg, episodes, f"imagenav__{agent}__dagger__mini__seed0__on__x")
+    frame = cross_domain_frame(results_dir)
     mf = frame.loc["FGPrompt-MF (mid fusion)"]
     assert mf["SR MP3D (ours)"].startswith("75.0 [") and mf["SR HM3D (ours)"].startswith("25.0 [")
     paper = (mf["SR MP3D (paper (Gibson ->))"], mf["SR HM3D (paper (Gibson ->))"])
@@ -122,8 +132,6 @@ def test_column_groups_read_from_different_seeds_say_which(results_dir):
     """A row whose MP3D column comes from seed 0 and HM3D column from seed 1 has one seed
     behind each cell: the seeds column names them per group (and a lone seed other than
     0 by its number)."""
-    from benchmark.table_defs import CROSS_DOMAIN
-
     shutil.copytree(PAPER, results_dir / "paper")
     records = [("mf", 0, "houses-large"), ("mf", 1, "houses-novel"),  # groups differ
                ("ef", 0, "houses-large"), ("ef", 0, "houses-novel"),  # seed 0 in both
@@ -137,11 +145,8 @@ def test_column_groups_read_from_different_seeds_say_which(results_dir):
             "success": [1.0, 0.0, 0.0, 0.0], "spl": 0.0, "soft_spl": 0.0,
         })  # fmt: skip
         name = f"imagenav__{agent}__dagger__mini__seed{seed}__on__imagenav__{dataset}"
-        run = Run.open(cfg, root=results_dir / "evals", name=name)
-        reporting.record_evaluation(run, episodes, wall_seconds=0.1,
-                                    extra={"source": {"run": f"imagenav__{agent}"}})  # fmt: skip
-    build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
-    frame = pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
+        record_eval(results_dir, cfg, episodes, name)
+    frame = cross_domain_frame(results_dir)
     mf = frame.loc["FGPrompt-MF (mid fusion)"]
     assert mf["seeds"] == "per column group: MP3D: seed 0; HM3D: seed 1"
     assert str(frame.loc["FGPrompt-EF (early fusion)", "seeds"]) == "1"
