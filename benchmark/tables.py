@@ -160,11 +160,12 @@ def build_table(
     columns = {}
     for row in table.rows:
         out = {"method": row.label}
-        sel = _select(episodes, row, row.splits(table, profile), profile)
         out["seeds"] = 0  # the second column; filled in once the groups are read
         per_setting = {}  # the seeds each column group reads
         for setting, splits in table.groups(profile):
-            part = _select(episodes, row, splits, profile) if setting else sel
+            # one unnamed group reads the row's own splits (a split-B row's included)
+            splits = splits if setting else row.splits(table, profile)
+            part = _select(episodes, row, splits, profile)
             if len(part):
                 per_setting[setting] = sorted(int(s) for s in part["run_seed"].unique())
             for paper_metric, column in table.metrics:
