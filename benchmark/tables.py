@@ -46,7 +46,11 @@ class Row:
 
     def splits(self, table: TableDef, profile: str | None) -> tuple[str, ...]:
         """The 'dataset/split's this row reads under ``profile``."""
-        splits = table.splits_for(profile)
+        return self.reads(table.splits_for(profile))
+
+    def reads(self, splits: tuple[str, ...]) -> tuple[str, ...]:
+        """What this row reads for a column group of ``splits``: their split-B samplers
+        (``val`` -> ``val-b``) for a split-B row, else the splits themselves."""
         return tuple(f"{s}-b" if s.endswith("/val") else s for s in splits) if self.split_b \
             else splits  # fmt: skip
 
@@ -163,8 +167,7 @@ def build_table(
         out["seeds"] = 0  # the second column; filled in once the groups are read
         per_setting = {}  # the seeds each column group reads
         for setting, splits in table.groups(profile):
-            # one unnamed group reads the row's own splits (a split-B row's included)
-            splits = splits if setting else row.splits(table, profile)
+            splits = row.reads(splits)  # a split-B row reads each group's split B
             part = _select(episodes, row, splits, profile)
             if len(part):
                 per_setting[setting] = sorted(int(s) for s in part["run_seed"].unique())

@@ -155,6 +155,37 @@ def test_column_groups_read_from_different_seeds_say_which(results_dir):
     assert mf["SR MP3D (ours)"].startswith("25.0 [") and mf["SR HM3D (ours)"].startswith("25.0 [")
 
 
+def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
+    """In a table of column groups, a split-B row reads every group's second sampler
+    (``houses-large/val-b``), never the split-A episodes beside it, and the command that
+    fills it evaluates the split-B splits."""
+    import dataclasses
+
+    from benchmark.tables import Row, build_table, load_runs, row_commands
+    from benchmark.transfer_tables import CROSS_DOMAIN
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    label = "FGPrompt-EF (split B)"
+    table = dataclasses.replace(
+        CROSS_DOMAIN, rows=(*CROSS_DOMAIN.rows, Row(label, None, "imagenav", "ef", split_b=True))
+    )
+    cfg = c.RunConfig(task="imagenav", agent="ef", profile="mini", trainer="dagger")
+    for split, success in (("val", 1.0), ("val-b", 0.0)):
+        episodes = pd.DataFrame({
+            "task": "imagenav", "dataset": "houses-large", "split": split, "difficulty": "easy",
+            "episode_id": [str(i) for i in range(4)], "control": "", "success": success,
+            "spl": 0.0, "soft_spl": 0.0,
+        })  # fmt: skip
+        record_eval(results_dir, cfg, episodes, f"imagenav__ef__dagger__mini__seed0__on__{split}")
+    frame, _ = build_table(table, load_runs(results_dir), results_dir / "paper", "mini")
+    frame = frame.set_index("method")
+    assert frame.loc["FGPrompt-EF (early fusion)", "SR MP3D (ours)"].startswith("100.0")
+    assert frame.loc[label, "SR MP3D (ours)"].startswith("0.0 [")  # split B's episodes only
+    assert frame.loc[label, "SR HM3D (ours)"] == "not run"  # no houses-novel/val-b record
+    commands = row_commands(table, table.rows[-1], "mini")
+    assert ("eval.splits=houses-novel/val-b") in commands[2]
+
+
 def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
     from benchmark.table_defs import CAMERA_PERTURBED
 
