@@ -272,7 +272,10 @@ def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
     if a is None or b is None:
         return f"- {claim.text}: untested (missing runs)"
     digits = 1 if scale == 100.0 else 2
-    nums = f"({claim.metric} {a[0] * scale:.{digits}f} vs {b[0] * scale:.{digits}f})"
+    # judged on the numbers as printed, so that float noise (an IQM bound of
+    # 0.10000000000000002 against 0.1) never separates intervals that a reader sees touch
+    a, b = ([round(v * scale, digits) for v in m] for m in (a, b))
+    nums = f"({claim.metric} {a[0]:.{digits}f} vs {b[0]:.{digits}f})"
     if a[0] == b[0]:
         return f"- {claim.text}: ours disagrees: a tie {nums}"
     holds = a[0] < b[0] if claim.lower_is_better else a[0] > b[0]

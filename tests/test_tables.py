@@ -298,3 +298,17 @@ def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_d
         md = build_all((FUSION,), root=results_dir, profile=profile, echo=lambda _: None)[0]
         frame = pd.read_csv(md.with_suffix(".csv")).set_index("method")
         assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("100.0 ["), profile
+
+
+def test_verdicts_judge_the_intervals_as_printed():
+    """Intervals that touch as printed overlap, whatever float noise the bootstrap left
+    (an IQM bound of 0.10000000000000002 against 0.1), and so do means that print alike."""
+    from benchmark.tables import Claim, _verdict
+
+    claim = Claim("A beats B", "A", "B", "SR")
+    touching = {("A", "SR"): (0.14333, 0.10000000000000002, 0.19), ("B", "SR"): (0.05, 0.01, 0.1)}
+    assert "inconclusive" in _verdict(claim, touching)
+    apart = {("A", "SR"): (0.14333, 0.1011, 0.19), ("B", "SR"): (0.05, 0.01, 0.1)}
+    assert _verdict(claim, apart) == "- A beats B: ours agrees (SR 14.3 vs 5.0)"
+    alike = {("A", "SR"): (0.05000001, 0.04, 0.06), ("B", "SR"): (0.049999999, 0.04, 0.06)}
+    assert "a tie (SR 5.0 vs 5.0)" in _verdict(claim, alike)
