@@ -12,6 +12,7 @@ which. A row without a recorded run says so and names the command that fills it.
 from __future__ import annotations
 
 import json
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -51,8 +52,12 @@ class Row:
     def reads(self, splits: tuple[str, ...]) -> tuple[str, ...]:
         """What this row reads for a column group of ``splits``: their split-B samplers
         (``val`` -> ``val-b``) for a split-B row, else the splits themselves."""
-        return tuple(f"{s}-b" if s.endswith("/val") else s for s in splits) if self.split_b \
-            else splits  # fmt: skip
+        if not self.split_b:
+            return splits
+        if not all(s.endswith("/val") for s in splits):
+            raise ValueError(f"split-B row {self.label!r}: split B exists for val splits only, "
+                             f"got {', '.join(splits)}")  # fmt: skip
+        return tuple(f"{s}-b" for s in splits)
 
 
 @dataclass(frozen=True)
@@ -269,7 +274,7 @@ def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
     """One line: whether our means order the two rows as the paper claims, and whether
     the 95% CIs separate them (overlapping CIs make the ordering inconclusive)."""
     a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
-    if a is None or b is None:
+    if a is None or b is None or any(math.isnan(v) for v in (*a, *b)):
         return f"- {claim.text}: untested (missing runs)"
     digits = 1 if scale == 100.0 else 2
     # judged on the numbers as printed, so that float noise (an IQM bound of
@@ -369,7 +374,7 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
         if row.control or not cmds or not (cells == "not run").any():
             continue
         if len(cmds) > 1 and (runs / cmds[-1][2] / "summary.json").exists():
-            cmds = cmds[-1:]  # the run is recorded: only its evaluation is missing
+            cmds = _missing_evaluations(table, row, cells, cmds[1:], profile)
             if (
                 (runs / cmds[-1][2] / "config.json").exists()
                 and not (runs / cmds[-1][2] / "checkpoint.pt").exists()
@@ -379,6 +384,20 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
                 cmds = [(*row_commands(table, row, profile)[0], "--overwrite"), *cmds]
         out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
     return out
+
+
+def _missing_evaluations(table: TableDef, row: Row, cells: pd.Series, evaluations: list,
+                         profile: str | None) -> list:  # fmt: skip
+    """The run is recorded: the evaluations still missing. One for a table of one group;
+    in a table of column groups, one per group whose cells read ``not run``."""
+    if not table.settings:
+        return evaluations[-1:]
+    wanted = {
+        f"eval.splits={row.reads(splits)[0]}"
+        for setting, splits in table.groups(profile)
+        if any(cells.get(f"{m} {setting} (ours)") == "not run" for m, _ in table.metrics)
+    }
+    return [c for c in evaluations if c[-1] in wanted] or evaluations[-1:]
 
 
 def evaluated_splits(profile: str, task: str, target: str | None = None) -> tuple[str, ...]:

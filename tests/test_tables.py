@@ -6,6 +6,7 @@ import shutil
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from benchmark import reporting
 from benchmark.core import config as c
@@ -161,7 +162,7 @@ def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
     fills it evaluates the split-B splits."""
     import dataclasses
 
-    from benchmark.tables import Row, build_table, load_runs, row_commands
+    from benchmark.tables import Row, build_table, fill_commands, load_runs, row_commands
     from benchmark.transfer_tables import CROSS_DOMAIN
 
     shutil.copytree(PAPER, results_dir / "paper")
@@ -184,6 +185,15 @@ def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
     assert frame.loc[label, "SR HM3D (ours)"] == "not run"  # no houses-novel/val-b record
     commands = row_commands(table, table.rows[-1], "mini")
     assert ("eval.splits=houses-novel/val-b") in commands[2]
+    # the run recorded (its checkpoint not here): the cells still missing name a retrain,
+    # then one evaluation per group that reads "not run", each of its split B
+    fake_run("ef", [1.0, 0.0])
+    fill = dict(fill_commands(table, frame.reset_index(), "mini", results_dir))[label]
+    assert fill.startswith("python -m benchmark run --task imagenav --agent ef")
+    assert "eval.splits=houses-novel/val-b" in fill and "houses-pybullet/val-b" in fill
+    assert "houses-large" not in fill  # that group's cells are filled
+    with pytest.raises(ValueError, match="split B exists for val splits only"):
+        table.rows[-1].reads(("houses/train",))
 
 
 def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
@@ -312,3 +322,11 @@ def test_verdicts_judge_the_intervals_as_printed():
     assert _verdict(claim, apart) == "- A beats B: ours agrees (SR 14.3 vs 5.0)"
     alike = {("A", "SR"): (0.05000001, 0.04, 0.06), ("B", "SR"): (0.049999999, 0.04, 0.06)}
     assert "a tie (SR 5.0 vs 5.0)" in _verdict(claim, alike)
+    # a metric in its own unit, lower is better (rearrangement's E, 2 digits)
+    fewer = Claim("A needs fewer", "A", "B", "E", lower_is_better=True)
+    touch = {("A", "E"): (0.1, 0.05, 0.20000000001), ("B", "E"): (0.5, 0.2, 0.9)}
+    assert "inconclusive" in _verdict(fewer, touch, scale=1.0)
+    apart_e = {("A", "E"): (0.1, 0.05, 0.19), ("B", "E"): (0.5, 0.2, 0.9)}
+    assert _verdict(fewer, apart_e, scale=1.0) == "- A needs fewer: ours agrees (E 0.10 vs 0.50)"
+    nan = {("A", "E"): (float("nan"),) * 3, ("B", "E"): (0.5, 0.2, 0.9)}
+    assert "untested" in _verdict(fewer, nan, scale=1.0)
