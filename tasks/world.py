@@ -222,10 +222,15 @@ def make_world(resolution: int):
             self._params.set("turn_step", TURN_STEP)
             self._params.set("sky_color", [0.0, 0.0, 0.0])
             self._params.set("light_ambient", [0.45, 0.45, 0.45])
-            super().__init__(
-                max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
-                window_width=64, window_height=64, params=self._params,
-            )  # fmt: skip
+            # MiniWorld prints "Falling back to num_samples=4" for each of its frame buffers
+            # where the driver (lavapipe, llvmpipe) offers fewer MSAA samples than it asks;
+            # an env is built per split and worker, so the line would cut into every
+            # progress bar. The fallback itself is MiniWorld's and unchanged.
+            with contextlib.redirect_stdout(None):
+                super().__init__(
+                    max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
+                    window_width=64, window_height=64, params=self._params,
+                )  # fmt: skip
 
         # MiniWorld compiles the static scene into display list 1 of the process's one GL
         # context: with several worlds in one process (a lockstep recorder's envs) each
