@@ -308,7 +308,9 @@ def write_table(
         "eval`: a trained run evaluated on another task or split; its source.json names the "
         "run; each record's meta.json holds its command line and git commit). "
         "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
-        "another episode from another scene: an agent uses the goal only if it beats them."
+        "another episode from another scene: an agent uses the goal only if it beats them. "
+        "A claim agrees or disagrees only where the two intervals, as printed, are apart: "
+        "touching or overlapping ones make it inconclusive, means that print alike a tie."
     )
     missing = fill_commands(table, frame, profile, root)
     todo = ["", "Not run yet (the command that fills each row):",
