@@ -83,29 +83,59 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
-    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    fig, ax = plt.subplots(figsize=(7.0, 4.5))
     err = np.stack([pts["sr"] - pts["lo"], pts["hi"] - pts["sr"]]) * 100
     ax.errorbar(pts["params"] / 1e6, pts["sr"] * 100, yerr=err, fmt="o", capsize=3)
-    for _, p in pts.iterrows():
-        ax.annotate(f"{p['agent']}" + (f" ({p['seeds']} seeds)" if p["seeds"] > 1 else ""),
-                    (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
-                    xytext=(5, 4), fontsize=7)  # fmt: skip
     blind = _imagenav(episodes, split, profile)
     blind = blind[blind["run_agent"] == "blind"]
     if len(blind):
         ax.axhline(blind["success"].mean() * 100, color="grey", ls="--", lw=1, label="blind")
         ax.legend(fontsize=7)
     ax.set_xscale("log")
+    lo, hi = pts["params"].min() / 1e6 / 1.15, pts["params"].max() / 1e6 * 1.6
+    ax.set_xlim(lo, hi)  # room for the labels right of the points
+    ticks = (0.5, 1, 1.5, 2, 3, 4, 6, 8, 12, 16, 25, 50, 100)
+    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator([t for t in ticks if lo <= t <= hi]))
+    ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("parameters (millions, log scale)")
     ax.set_ylabel(f"SR on {split} (%)")
     ax.set_title(title, fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig.tight_layout()  # the axes' final size first: label offsets are placed in it
+    labels = [f"{p['agent']}" + (f", {p['seeds']} seeds" if p["seeds"] > 1 else "")
+              for _, p in pts.iterrows()]  # fmt: skip
+    offsets = _label_offsets(ax, pts, labels)
+    for (_, p), label, dy in zip(pts.iterrows(), labels, offsets, strict=True):
+        moved = dict(arrowstyle="-", lw=0.4, color="grey") if dy != 4 else None
+        ax.annotate(label, (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
+                    xytext=(5, dy), fontsize=7, arrowprops=moved)  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def _label_offsets(ax, pts: pd.DataFrame, labels: list[str]) -> list[float]:
+    """Vertical offsets (points) for the points' labels so that no two overlap: each label
+    starts just above-right of its point and moves up or down in steps of one line until
+    its box (estimated from the text's length at fontsize 7) meets no label placed before."""
+    xy = ax.transData.transform(np.stack([pts["params"] / 1e6, pts["sr"] * 100], axis=1))
+    xy = xy * 72.0 / ax.figure.dpi  # pixels -> points, the unit of the offsets
+    placed: list[tuple[float, float, float, float]] = []
+    offsets = []
+    for (x, y), text in zip(xy, labels, strict=True):
+        width, height = 3.9 * len(text), 8.0
+        for dy in (4, -12, 13, -21, 22, -30, 31, -39, 40, -48, 49):
+            box = (x + 5, y + dy, x + 5 + width, y + dy + height)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
+                       for b in placed):  # fmt: skip
+                break
+        placed.append(box)
+        offsets.append(float(dy))
+    return offsets
 
 
 def curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
