@@ -96,8 +96,10 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
     ax.set_xscale("log")
     lo, hi = pts["params"].min() / 1e6 / 1.15, pts["params"].max() / 1e6 * 1.6
     ax.set_xlim(lo, hi)  # room for the labels right of the points
-    ticks = (0.5, 1, 1.5, 2, 3, 4, 6, 8, 12, 16, 25, 50, 100)
-    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator([t for t in ticks if lo <= t <= hi]))
+    ticks = [t for t in _TICKS if lo <= t <= hi]
+    if len(ticks) < 2:  # a narrow range between the fixed ticks: 4 ticks of 2 digits
+        ticks = sorted({float(f"{t:.2g}") for t in np.geomspace(lo * 1.05, hi / 1.05, 4)})
+    ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator(ticks))
     ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel("parameters (millions, log scale)")
@@ -113,28 +115,39 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
         ax.annotate(label, (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
                     xytext=(5, dy), fontsize=7, arrowprops=moved)  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=120, bbox_inches="tight")  # a long label right of the axes stays in
     plt.close(fig)
     return out
 
 
+#: x ticks (millions of parameters) of the SR-against-parameters figure, 1-2-3-5 per decade.
+_TICKS = tuple(m * 10.0**e for e in range(-2, 4) for m in (1, 1.5, 2, 3, 5))
+
+
 def _label_offsets(ax, pts: pd.DataFrame, labels: list[str]) -> list[float]:
-    """Vertical offsets (points) for the points' labels so that no two overlap: each label
-    starts just above-right of its point and moves up or down in steps of one line until
-    its box (estimated from the text's length at fontsize 7) meets no label placed before."""
+    """Vertical offsets (points) for the points' labels so that no label covers another
+    label or a marker: each starts just above-right of its point and moves down or up one
+    line at a time until its box (estimated from the text's length at fontsize 7) is free;
+    where no position is free, the one that overlaps least."""
     xy = ax.transData.transform(np.stack([pts["params"] / 1e6, pts["sr"] * 100], axis=1))
     xy = xy * 72.0 / ax.figure.dpi  # pixels -> points, the unit of the offsets
-    placed: list[tuple[float, float, float, float]] = []
+    placed = [(x - 3.5, y - 3.5, x + 3.5, y + 3.5) for x, y in xy]  # the markers
+    candidates = [4.0] + [s * (9.0 * k + 3.0) + (1.0 if s > 0 else 0.0)
+                          for k in range(1, 12) for s in (-1, 1)]  # fmt: skip
+
+    def overlap(box, other) -> float:
+        w = min(box[2], other[2]) - max(box[0], other[0])
+        h = min(box[3], other[3]) - max(box[1], other[1])
+        return w * h if w > 0 and h > 0 else 0.0
+
     offsets = []
     for (x, y), text in zip(xy, labels, strict=True):
         width, height = 3.9 * len(text), 8.0
-        for dy in (4, -12, 13, -21, 22, -30, 31, -39, 40, -48, 49):
-            box = (x + 5, y + dy, x + 5 + width, y + dy + height)
-            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
-                       for b in placed):  # fmt: skip
-                break
-        placed.append(box)
-        offsets.append(float(dy))
+        boxes = [(x + 5, y + dy, x + 5 + width, y + dy + height) for dy in candidates]
+        cost = [sum(overlap(b, o) for o in placed) for b in boxes]
+        best = next((i for i, c in enumerate(cost) if c == 0.0), int(np.argmin(cost)))
+        placed.append(boxes[best])
+        offsets.append(candidates[best])
     return offsets
 
 

@@ -309,8 +309,9 @@ def write_table(
         "run; each record's meta.json holds its command line and git commit). "
         "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
         "another episode from another scene: an agent uses the goal only if it beats them. "
-        "A claim agrees or disagrees only where the two intervals, as printed, are apart: "
-        "touching or overlapping ones make it inconclusive, means that print alike a tie."
+        "A claim agrees or disagrees only where the two intervals, as printed, are apart "
+        "(touching or overlapping ones make it inconclusive), except that means which print "
+        "alike are a tie, which disagrees with a claim that one is better."
     )
     missing = fill_commands(table, frame, profile, root)
     todo = ["", "Not run yet (the command that fills each row):",
@@ -376,14 +377,17 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
         if row.control or not cmds or not (cells == "not run").any():
             continue
         if len(cmds) > 1 and (runs / cmds[-1][2] / "summary.json").exists():
+            run_dir, retrain = runs / cmds[-1][2], (*cmds[0], "--overwrite")
             cmds = _missing_evaluations(table, row, cells, cmds[1:], profile)
-            if (
-                (runs / cmds[-1][2] / "config.json").exists()
-                and not (runs / cmds[-1][2] / "checkpoint.pt").exists()
-                and "__none__" not in cmds[-1][2]
+            if not cmds:  # only a rerun of the run fills the groups left
+                cmds = [retrain]
+            elif (
+                (run_dir / "config.json").exists()
+                and not (run_dir / "checkpoint.pt").exists()
+                and "__none__" not in run_dir.name
             ):
                 # its checkpoint is not here (checkpoints are not committed): retrain first
-                cmds = [(*row_commands(table, row, profile)[0], "--overwrite"), *cmds]
+                cmds = [retrain, *cmds]
         out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
     return out
 
@@ -399,7 +403,9 @@ def _missing_evaluations(table: TableDef, row: Row, cells: pd.Series, evaluation
         for setting, splits in table.groups(profile)
         if any(cells.get(f"{m} {setting} (ours)") == "not run" for m, _ in table.metrics)
     }
-    return [c for c in evaluations if c[-1] in wanted] or evaluations[-1:]
+    # none: the groups left are ones the run's own evaluation should cover (it was recorded
+    # with other eval.splits), which only a rerun of it fills
+    return [c for c in evaluations if c[-1] in wanted]
 
 
 def evaluated_splits(profile: str, task: str, target: str | None = None) -> tuple[str, ...]:

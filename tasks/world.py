@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import io
 import math
 import os
 import sys
@@ -223,14 +224,19 @@ def make_world(resolution: int):
             self._params.set("sky_color", [0.0, 0.0, 0.0])
             self._params.set("light_ambient", [0.45, 0.45, 0.45])
             # MiniWorld prints "Falling back to num_samples=4" for each of its frame buffers
-            # where the driver (lavapipe, llvmpipe) offers fewer MSAA samples than it asks;
-            # an env is built per split and worker, so the line would cut into every
-            # progress bar. The fallback itself is MiniWorld's and unchanged.
-            with contextlib.redirect_stdout(None):
+            # where the driver (llvmpipe) offers fewer MSAA samples than it asks; an env is
+            # built per split and worker, so the line would cut into every progress bar. It
+            # is dropped; anything else MiniWorld prints here (e.g. a fallback to no
+            # multisampling, which changes the pixels) goes to stderr.
+            printed = io.StringIO()
+            with contextlib.redirect_stdout(printed):
                 super().__init__(
                     max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
                     window_width=64, window_height=64, params=self._params,
                 )  # fmt: skip
+            for line in printed.getvalue().splitlines():
+                if not line.startswith("Falling back to num_samples="):
+                    print(line, file=sys.stderr)
 
         # MiniWorld compiles the static scene into display list 1 of the process's one GL
         # context: with several worlds in one process (a lockstep recorder's envs) each
