@@ -111,7 +111,7 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
               for _, p in pts.iterrows()]  # fmt: skip
     offsets = _label_offsets(ax, pts, labels)
     for (_, p), label, dy in zip(pts.iterrows(), labels, offsets, strict=True):
-        moved = dict(arrowstyle="-", lw=0.4, color="grey") if dy != 4 else None
+        moved = dict(arrowstyle="-", lw=0.4, color="grey") if dy != _LABEL_DY else None
         ax.annotate(label, (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
                     xytext=(5, dy), fontsize=7, arrowprops=moved)  # fmt: skip
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -120,6 +120,8 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
     return out
 
 
+#: A label's usual place: this many points above its point (and 5 to its right).
+_LABEL_DY = 4.0
 #: x ticks (millions of parameters) of the SR-against-parameters figure, 1-2-3-5 per decade.
 _TICKS = tuple(m * 10.0**e for e in range(-2, 4) for m in (1, 1.5, 2, 3, 5))
 
@@ -132,7 +134,7 @@ def _label_offsets(ax, pts: pd.DataFrame, labels: list[str]) -> list[float]:
     xy = ax.transData.transform(np.stack([pts["params"] / 1e6, pts["sr"] * 100], axis=1))
     xy = xy * 72.0 / ax.figure.dpi  # pixels -> points, the unit of the offsets
     placed = [(x - 3.5, y - 3.5, x + 3.5, y + 3.5) for x, y in xy]  # the markers
-    candidates = [4.0] + [s * (9.0 * k + 3.0) + (1.0 if s > 0 else 0.0)
+    candidates = [_LABEL_DY] + [s * (9.0 * k + 3.0) + (1.0 if s > 0 else 0.0)
                           for k in range(1, 12) for s in (-1, 1)]  # fmt: skip
 
     def overlap(box, other) -> float:

@@ -190,8 +190,7 @@ def build_table(
                 elif len(part) and column in part:
                     mean, lo, hi = _cell(part, column)
                     means[(row.label, key)] = (mean, lo, hi)
-                    digits = 1 if scale == 100.0 else 2
-                    out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, digits)
+                    out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, _digits(scale))
                 else:
                     out[f"{key} (ours)"] = "not run"
         out["seeds"] = _seeds_cell(per_setting)
@@ -270,13 +269,18 @@ def _profile_trainer(profile: str, task: str) -> str | None:
     return None if trainer == "none" else trainer  # a task without a default trainer
 
 
+def _digits(scale: float) -> int:
+    """Decimals a cell prints: 1 for percentages, 2 for a metric in its own unit (E)."""
+    return 1 if scale == 100.0 else 2
+
+
 def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
     """One line: whether our means order the two rows as the paper claims, and whether
     the 95% CIs separate them (overlapping CIs make the ordering inconclusive)."""
     a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
     if a is None or b is None or any(math.isnan(v) for v in (*a, *b)):
         return f"- {claim.text}: untested (missing runs)"
-    digits = 1 if scale == 100.0 else 2
+    digits = _digits(scale)
     # judged on the numbers as printed, so that float noise (an IQM bound of
     # 0.10000000000000002 against 0.1) never separates intervals that a reader sees touch
     a, b = ([round(v * scale, digits) for v in m] for m in (a, b))
