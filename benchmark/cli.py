@@ -82,8 +82,12 @@ def os_error(err: OSError) -> str | None:
 
 def _terminated(signum: int, frame: object) -> None:
     # SIGTERM as an exception, so that `with Pool(...)` and `finally: env.close()` stop the
-    # evaluation and environment worker processes instead of leaving them running.
+    # evaluation and environment worker processes instead of leaving them running. Only the
+    # first: a second one (`timeout` signals the child and then its group) raised inside
+    # that cleanup can leave a lock held and the run hung (seen once while loading demos,
+    # in ThreadPoolExecutor's shutdown). main() restores the previous handler on the way out.
     del frame
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     print("error: terminated", file=sys.stderr)
     raise SystemExit(128 + signum)
 

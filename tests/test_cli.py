@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
+from benchmark import cli as cli_mod
 from benchmark.core import graphics
 from benchmark.core.registry import AGENTS, PROFILES, TASKS, TRAINERS, load_builtins
 
@@ -89,3 +93,16 @@ def test_missing_egl_names_setup_script(cli, results_dir, monkeypatch):
         graphics.require_egl.cache_clear()
     assert_one_line_error(code, out, err, "EGL", "scripts/setup-system.sh")
     assert list((results_dir / "runs").iterdir()) == []
+
+
+def test_a_second_sigterm_does_not_interrupt_the_first_ones_cleanup():
+    previous = signal.signal(signal.SIGTERM, cli_mod._terminated)
+    try:
+        with pytest.raises(SystemExit) as first:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises before this ends
+        assert first.value.code == 128 + signal.SIGTERM
+        os.kill(os.getpid(), signal.SIGTERM)  # during the cleanup: absorbed, no second raise
+        time.sleep(0.1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
