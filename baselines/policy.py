@@ -140,13 +140,8 @@ class Policy(nn.Module):
 
     # --- one step ---------------------------------------------------------------------
     def _views(self, rgb: Tensor) -> Tensor:
-        # (N, H, W, 3) or (N, V, H, W, 3) -> (N, V, H, W, 3). Recorded demos hold a panorama
-        # as (N, H, V*W, 3), its views side by side (baselines/trainers/demo_writer.py).
-        views, rgb = self.fusion.num_views, rgb.to(self.device)
-        if views > 1 and rgb.dim() == 4:
-            n, h, width, c = rgb.shape
-            rgb = rgb.reshape(n, h, views, width // views, c).transpose(1, 2)
-        return rgb.reshape(-1, views, *rgb.shape[-3:])
+        # (N, H, W, 3) or (N, V, H, W, 3) -> (N, V, H, W, 3)
+        return rgb.to(self.device).reshape(-1, self.fusion.num_views, *rgb.shape[-3:])
 
     def _rnn_input(self, features: Tensor, prev_actions: Tensor, masks: Tensor) -> Tensor:
         if self.prev_action_embedding is None:

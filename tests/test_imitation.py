@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
@@ -367,3 +368,38 @@ def test_shared_demos_wait_for_the_process_recording_them(toy, tmp_path, capsys)
     assert not (root.parent / ".key.lock").exists()  # a finished recording needs no lock
     recorded(cfg, root, 3, "demos", progress=False, redo=True)  # demos --overwrite
     assert (root / "complete.json").stat().st_mtime_ns != mtime
+
+
+@pytest.mark.parametrize("name", ["ef", "mf", "baseline"])
+def test_panoramic_demos_load_as_the_environments_views(tmp_path, name):
+    # the writer stores a panorama side by side, (H, V*W, 3); demos.load(views=V) gives the
+    # environment's (N, V, H, W, 3) back, and a policy fed either gives the same logits.
+    from baselines.agents import build, nav_observation_space
+    from baselines.trainers import demos
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (3, 4, 32, 32, 3), dtype=np.uint8)
+    goal = rng.integers(0, 256, (3, 32, 32, 3), dtype=np.uint8)
+    writer = demos.DemoWriter(
+        tmp_path / "pano", "fgbench/pano-demos", rgb.shape[1:], goal.shape[1:]
+    )
+    for t in range(3):
+        writer.add({"rgb": rgb[t], "imagegoal": goal[t]}, 1, 1, "pano")
+    writer.end_episode()
+    writer.finalize()
+    data = demos.load(tmp_path / "pano", "fgbench/pano-demos", views=4)
+    assert torch.equal(data.rgb, torch.from_numpy(rgb)) and torch.equal(
+        data.goal, torch.from_numpy(goal)
+    )
+
+    space = nav_observation_space(32, views=4)
+    policy = build(name, "default", space, gymnasium.spaces.Discrete(4), device="cpu").eval()
+    hidden, masks = policy.initial_hidden(3), torch.zeros(1, 3)
+    with torch.no_grad():
+        seq, _, _ = policy.sequence_forward(
+            {"rgb": data.rgb[None], "imagegoal": data.goal[None]},
+            hidden, torch.zeros(1, 3, dtype=torch.long), masks,
+        )  # fmt: skip
+        step = policy({"rgb": torch.from_numpy(rgb), "imagegoal": torch.from_numpy(goal)},
+                      hidden, torch.zeros(3, dtype=torch.long), masks[0])  # fmt: skip
+    torch.testing.assert_close(seq[0], step.logits)

@@ -67,6 +67,7 @@ def recorded(
     run: Any = None,
     progress: bool = True,
     redo: bool = False,
+    views: int = 1,
     **kwargs: Any,
 ) -> demo_io.DemoTensors:
     """The dataset at ``root``, recorded first (``imitation.record``) unless a finished
@@ -74,9 +75,9 @@ def recorded(
     The recording's stats go into ``run``'s curve, if given. Runs that share the demos
     (every agent of a sweep's jobs) take turns on an OS lock beside ``root``: one records,
     the others wait and load what it recorded, none deletes a recording in progress;
-    ``redo`` replaces a finished one (under the lock)."""
+    ``redo`` replaces a finished one (under the lock); ``views``: as :func:`demos.load`."""
     if (root / "complete.json").exists() and not redo:  # finished: no lock (read-only data)
-        return demo_io.load(root, f"fgbench/{cfg.task}-{tag}")
+        return demo_io.load(root, f"fgbench/{cfg.task}-{tag}", views)
     root.parent.mkdir(parents=True, exist_ok=True)
     with open(root.parent / f".{root.name}.lock", "a+") as lock:
         try:
@@ -93,7 +94,7 @@ def recorded(
             atomic_write_json(root / "complete.json", stats)
             if run is not None:
                 run.append_curve({"stage": f"record-{tag}", **stats})
-    return demo_io.load(root, f"fgbench/{cfg.task}-{tag}")
+    return demo_io.load(root, f"fgbench/{cfg.task}-{tag}", views)
 
 
 class ImitationSession:
@@ -108,6 +109,8 @@ class ImitationSession:
         env = make_env(task, cfg)
         self.spaces = (env.observation_space, env.action_space)
         env.close()
+        rgb_shape = self.spaces[0]["rgb"].shape  # (H, W, 3) or panoramic (V, H, W, 3)
+        self.views = rgb_shape[0] if len(rgb_shape) == 4 else 1
         spec, variant = resolve_agent(cfg.agent)
         self.build_kwargs = {"prev_action": cfg.il.prev_action_input, "memory": cfg.il.memory}
         self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
@@ -132,7 +135,7 @@ class ImitationSession:
     # --- data -------------------------------------------------------------------------
     def _recorded(self, root: Path, episodes: int, tag: str, **kwargs: Any) -> demo_io.DemoTensors:
         return recorded(self.cfg, root, episodes, tag, run=self.run, progress=self.progress,
-                        **kwargs)  # fmt: skip
+                        views=self.views, **kwargs)  # fmt: skip
 
     def demos(self) -> demo_io.DemoTensors:
         """The oracle demos plus every DAgger round already finished (on resume)."""
@@ -141,7 +144,9 @@ class ImitationSession:
         for it in range(max(self.round - 1, 0)):  # DAgger rounds already aggregated
             root = self.own_dir / f"dagger{it + 1}"
             if (root / "complete.json").exists():
-                parts.append(demo_io.load(root, f"fgbench/{self.cfg.task}-dagger{it + 1}"))
+                parts.append(
+                    demo_io.load(root, f"fgbench/{self.cfg.task}-dagger{it + 1}", self.views)
+                )
         return demo_io.DemoTensors.cat(parts) if len(parts) > 1 else parts[0]
 
     def rollouts(self, it: int, beta: float) -> demo_io.DemoTensors:

@@ -34,7 +34,7 @@ __all__ = ["FPS", "DemoTensors", "DemoWriter", "features", "load"]
 class DemoTensors:
     """A whole dataset in memory: frames in episode order and episode boundaries."""
 
-    rgb: torch.Tensor  # (N, H, W', 3) uint8
+    rgb: torch.Tensor  # (N, H, W, 3) or, panoramic, (N, V, H, W, 3) uint8
     goal: torch.Tensor  # (N, H, W, 3) uint8
     action: torch.Tensor  # (N,) long, expert labels
     executed: torch.Tensor  # (N,) long
@@ -52,15 +52,22 @@ class DemoTensors:
         )  # fmt: skip
 
 
-def load(root: Path, repo_id: str) -> DemoTensors:
+def load(root: Path, repo_id: str, views: int = 1) -> DemoTensors:
     """Read a LeRobotDataset into :class:`DemoTensors`; a directory of shards
     (``shard-0``, ``shard-1``, ..., one LeRobotDataset each, written by parallel recorders)
-    is read shard by shard, in order."""
+    is read shard by shard, in order. ``views`` > 1: the frames hold that many camera views
+    side by side (``demo_writer._flatten_views``); they come back as the environment's
+    (N, V, H, W, 3), a view of the same memory."""
     root = Path(root)
     shards = sorted(root.glob("shard-*"), key=lambda p: int(p.name.split("-")[1]))
     if shards:
-        return DemoTensors.cat([_load_one(p, repo_id) for p in shards])
-    return _load_one(root, repo_id)
+        data = DemoTensors.cat([_load_one(p, repo_id) for p in shards])
+    else:
+        data = _load_one(root, repo_id)
+    if views > 1:
+        n, h, width, c = data.rgb.shape
+        data.rgb = data.rgb.reshape(n, h, views, width // views, c).transpose(1, 2)
+    return data
 
 
 def _load_one(root: Path, repo_id: str) -> DemoTensors:

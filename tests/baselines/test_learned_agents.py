@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import gymnasium
 import pytest
-import torch
 
 from baselines.agents import VARIANTS, build, nav_observation_space, parameter_count
 from benchmark.core.errors import UnknownNameError
@@ -123,29 +122,3 @@ def test_undoing_class_weights_rescales_the_sampled_probabilities():
     with pytest.raises(ValueError, match="logit_offset"):
         PolicyAgent(policy, logit_offset=[0.0, 0.0])
 
-
-@pytest.mark.parametrize("name", ["ef", "mf", "baseline"])
-def test_panoramic_demo_frames_side_by_side_are_the_environments_views(name):
-    # demos store a panorama as (H, V*W, 3) (demo_writer._flatten_views); imitation feeds
-    # them to sequence_forward, the environment's (V, H, W, 3) to forward: the same logits.
-    policy = build(name, "default", nav_observation_space(32, views=4), ACTIONS, device="cpu")
-    policy.eval()
-    gen = torch.Generator().manual_seed(0)
-    rgb = torch.randint(0, 256, (3, 4, 32, 32, 3), generator=gen, dtype=torch.uint8)
-    goal = torch.randint(0, 256, (3, 32, 32, 3), generator=gen, dtype=torch.uint8)
-    side_by_side = torch.cat(list(rgb.unbind(1)), dim=2)  # (3, 32, 128, 3)
-    assert torch.equal(side_by_side[:, :, 32:64], rgb[:, 1])
-    hidden = policy.initial_hidden(3)
-    masks = torch.zeros(1, 3)
-    with torch.no_grad():
-        seq, _, _ = policy.sequence_forward(
-            {"rgb": side_by_side[None], "imagegoal": goal[None]},
-            hidden,
-            torch.zeros(1, 3, dtype=torch.long),
-            masks,
-        )
-        step = policy(
-            {"rgb": rgb, "imagegoal": goal}, hidden, torch.zeros(3, dtype=torch.long), masks[0]
-        )
-    assert seq.shape == (1, 3, ACTIONS.n)
-    torch.testing.assert_close(seq[0], step.logits)
