@@ -121,4 +121,3 @@ def test_undoing_class_weights_rescales_the_sampled_probabilities():
     assert abs(np.mean(picks == 0) - 1 / 13) < 0.02
     with pytest.raises(ValueError, match="logit_offset"):
         PolicyAgent(policy, logit_offset=[0.0, 0.0])
-
