@@ -91,14 +91,29 @@ def smoke(session: nox.Session) -> None:
                "--overwrite", "--no-progress")  # fmt: skip
 
 
+#: Shipped models (results/models/) the demo evaluates, and on how many episodes per
+#: difficulty of each of their splits (no controls): a few minutes on 2 cores.
+DEMO_MODELS = (("rearrange__ef__dagger__mini__seed0", 5), ("imagenav__ef__dagger__mini__seed0", 10))
+
+
 @nox.session
 def demo(session: nox.Session) -> None:
     """The README's main job: the headline command on the smoke profile (FGPrompt-EF on
     rearrange: demos, BC, DAgger, evaluation), then the oracle on ImageNav; each prints its
-    results table."""
+    results table. Then the trained models shipped in results/models/ (FGPrompt-EF of the
+    mini protocol), each evaluated on the first episodes of its run's splits, its table
+    printed beside how many of those episodes are identical to the run's record."""
     _env(session)
     for task, agent in (("rearrange", "ef"), ("imagenav", "oracle")):
         _bench(session, "run", "--task", task, "--agent", agent, "--profile", "smoke",
+               "--overwrite", *session.posargs)  # fmt: skip
+    for name, per_level in DEMO_MODELS:
+        model = ROOT / "results" / "models" / name
+        if not (model / "config.json").exists():
+            session.log(f"no shipped model {name}: skipped")
+            continue
+        _bench(session, "eval", "--model", str(model), "--set",
+               f"eval.episodes_per_difficulty={per_level}", "--set", "eval.controls=",
                "--overwrite", *session.posargs)  # fmt: skip
 
 

@@ -21,6 +21,8 @@ COMMANDS = (
     "benchmark.commands.list_cmd",
     "benchmark.commands.run",
     "benchmark.commands.eval_cmd",
+    "benchmark.commands.export",
+    "benchmark.commands.runs_cmd",
     "benchmark.commands.tables",
     "benchmark.commands.sweep",
     "benchmark.commands.demos",

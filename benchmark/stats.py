@@ -1,24 +1,35 @@
-"""Statistics for results: bootstrap confidence intervals and per-difficulty aggregates.
+"""Statistics for results: bootstrap intervals, paired comparisons, per-difficulty aggregates.
 
-Pure functions over plain arrays and DataFrames. A run's summary (``benchmark/reporting.py``)
-and a table cell with one seed give the mean of the episodes with a seeded percentile
-bootstrap CI over them; a table cell with several seeds gives the interquartile mean
-(IQM) of the runs' scores with a stratified bootstrap CI over runs, as Agarwal et al.
-(NeurIPS 2021) and their rliable library recommend for few-run deep RL
-(:func:`iqm_ci`; docs/reference.md §6). ``rliable.metrics.aggregate_iqm`` is scipy's 25%
-trimmed mean, computed here the same way; rliable's own bootstrap (``rliable.library``)
-cannot run beside pandas 3 (its ``arch`` dependency fails to import), so the stratified
-bootstrap is the few lines below.
+Pure functions over plain arrays and DataFrames (the method: docs/statistics.md). A run's
+summary (``benchmark/reporting.py``) gives the mean of its episodes with a seeded
+percentile bootstrap CI over them (:func:`bootstrap_ci`). A table cell gives the
+interquartile mean (IQM) of its seeds' means, as Agarwal et al. (NeurIPS 2021) recommend
+for few-run deep RL, with a *hierarchical* bootstrap CI (:func:`hierarchical_ci`: seeds
+resampled, then each resampled seed's episodes; Saravanan et al. 2020), so that a cell's
+interval holds both the seed and the episode variance and is never the seed range. A
+claim compares two rows by the paired hierarchical bootstrap of their per-episode
+difference on the episodes they share (:func:`paired_difference`), or, where they share
+none, by independent resamples (:func:`unpaired_difference`); :func:`holm` corrects a
+table's claims for multiple comparisons. ``rliable.metrics.aggregate_iqm`` is scipy's 25%
+trimmed mean, computed here the same way; :func:`iqm_ci` is rliable's stratified bootstrap
+over runs (``rliable.library`` cannot run beside pandas 3: its ``arch`` dependency fails
+to import).
 
 Example:
     >>> mean, lo, hi = bootstrap_ci([1, 1, 1, 1])
     >>> (mean, lo, hi)
     (1.0, 1.0, 1.0)
+    >>> d = paired_difference([[1, 1, 0, 1]], [[0, 1, 0, 1]], reps=500)
+    >>> (d.diff, d.lo <= d.diff <= d.hi, d.paired)
+    (0.25, True, True)
+    >>> holm([0.01, 0.04, 0.03])
+    [0.03, 0.06, 0.06]
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -26,6 +37,9 @@ import pandas as pd
 from benchmark.core.seeding import rng
 
 DEFAULT_METRICS = ("success", "spl", "soft_spl")
+#: Two rows whose difference's 95% interval lies within +-this (the metric's own unit:
+#: 2 points of SR) are called equal: a claim that one beats the other then disagrees.
+EQUIVALENCE_MARGIN = 0.02
 
 
 def bootstrap_ci(
@@ -116,3 +130,133 @@ def format_ci(mean: float, lo: float, hi: float, scale: float = 100.0, digits: i
     if np.isnan(mean):
         return "-"
     return f"{mean * scale:.{digits}f} [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
+
+
+def _tail(confidence: float) -> float:
+    return (1.0 - confidence) / 2.0 * 100.0
+
+
+def _seed_resample(runs: Sequence[np.ndarray], reps: int, gen: np.random.Generator) -> np.ndarray:
+    """(reps, seeds) means: each replicate draws len(runs) seeds with replacement and, for
+    each drawn seed, its episodes with replacement (one seed: the episodes only)."""
+    n = len(runs)
+    picks = gen.integers(0, n, size=(reps, n)) if n > 1 else np.zeros((reps, 1), dtype=int)
+    # every (replicate, slot) gets its own episode resample of the seed it drew
+    means = np.stack(
+        [run[gen.integers(0, run.size, size=(reps, n, run.size))].mean(axis=-1) for run in runs]
+    )  # (seeds, reps, slots)
+    return np.take_along_axis(means, picks[None], axis=0)[0]
+
+
+def hierarchical_ci(
+    runs: Sequence[Sequence[float] | np.ndarray],
+    reps: int = 2000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:
+    """IQM of the runs' (seeds') episode means and its two-level bootstrap CI: seeds
+    resampled with replacement, then each resampled seed's episodes (Saravanan et al.
+    2020). One run: the episode bootstrap. NaNs when there are no episodes.
+
+    >>> hierarchical_ci([[1, 1], [1, 1, 1]])
+    (1.0, 1.0, 1.0)
+    """
+    arrays = [np.asarray(r, dtype=np.float64).ravel() for r in runs]
+    arrays = [a for a in arrays if a.size]
+    if not arrays:
+        return float("nan"), float("nan"), float("nan")
+    gen = rng("hierarchical-bootstrap", seed, len(arrays), *(a.size for a in arrays))
+    resampled = _seed_resample(arrays, reps, gen)  # (reps, seeds)
+    k = int(0.25 * resampled.shape[1])
+    trimmed = np.sort(resampled, axis=1)[:, k : resampled.shape[1] - k].mean(axis=1)
+    lo, hi = np.percentile(trimmed, [_tail(confidence), 100.0 - _tail(confidence)])
+    return iqm([a.mean() for a in arrays]), float(lo), float(hi)
+
+
+@dataclass(frozen=True)
+class Difference:
+    """``a - b`` of two rows' metric: the point estimate, its bootstrap CI and two-sided
+    bootstrap p-value (for H0: no difference), over ``episodes`` shared episodes (paired)
+    or not (``paired=False``)."""
+
+    diff: float
+    lo: float
+    hi: float
+    p: float
+    paired: bool
+    episodes: int
+    seeds: tuple[int, int]
+
+
+def _p_value(reps: np.ndarray) -> float:
+    """Two-sided bootstrap p-value of H0 ``difference = 0``: twice the smaller tail."""
+    tail = min(np.mean(reps <= 0.0), np.mean(reps >= 0.0))
+    return float(min(1.0, 2.0 * tail))
+
+
+def _difference(reps: np.ndarray, diff: float, confidence: float, paired: bool,
+                episodes: int, seeds: tuple[int, int]) -> Difference:  # fmt: skip
+    lo, hi = np.percentile(reps, [_tail(confidence), 100.0 - _tail(confidence)])
+    # rounded: the mean of 0/1 differences that is 0 must not read as 1e-17 > 0
+    lo, hi, diff = (round(float(v), 12) for v in (lo, hi, diff))
+    return Difference(diff, lo, hi, _p_value(np.round(reps, 12)), paired, episodes, seeds)
+
+
+def paired_difference(
+    a: np.ndarray | Sequence[Sequence[float]],
+    b: np.ndarray | Sequence[Sequence[float]],
+    reps: int = 4000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Difference:
+    """Paired hierarchical bootstrap of ``mean(a) - mean(b)``: ``a`` (seeds_a x episodes)
+    and ``b`` (seeds_b x episodes) hold each seed's metric on the same episodes, column by
+    column. Each replicate resamples a's seeds and b's seeds (independent runs), then one
+    set of episodes for both (the pairing kept): the difference of the resampled seeds'
+    means on the resampled episodes."""
+    x, y = (np.atleast_2d(np.asarray(m, dtype=np.float64)) for m in (a, b))
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"paired rows need the same episodes: {x.shape[1]} vs {y.shape[1]}")
+    if x.size == 0 or y.size == 0:
+        nan = float("nan")
+        return Difference(nan, nan, nan, nan, True, 0, (len(x), len(y)))
+    gen = rng("paired-bootstrap", seed, *x.shape, *y.shape)
+    n = x.shape[1]
+    ax = x[gen.integers(0, len(x), size=(reps, len(x)))].mean(axis=1)  # (reps, episodes)
+    by = y[gen.integers(0, len(y), size=(reps, len(y)))].mean(axis=1)
+    episodes = gen.integers(0, n, size=(reps, n))
+    d = np.take_along_axis(ax - by, episodes, axis=1).mean(axis=1)
+    return _difference(d, x.mean() - y.mean(), confidence, True, n, (len(x), len(y)))
+
+
+def unpaired_difference(
+    a: Sequence[Sequence[float] | np.ndarray],
+    b: Sequence[Sequence[float] | np.ndarray],
+    reps: int = 4000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Difference:
+    """Rows that share no episodes: each row's per-seed episodes (lists of arrays) are
+    resampled hierarchically on their own and the replicates' seed means subtracted."""
+    xs, ys = ([np.asarray(r, dtype=np.float64).ravel() for r in rows if len(r)] for rows in (a, b))
+    if not xs or not ys:
+        nan = float("nan")
+        return Difference(nan, nan, nan, nan, False, 0, (len(xs), len(ys)))
+    gen = rng("unpaired-bootstrap", seed, *(v.size for v in (*xs, *ys)))
+    d = _seed_resample(xs, reps, gen).mean(axis=1) - _seed_resample(ys, reps, gen).mean(axis=1)
+    point = np.mean([v.mean() for v in xs]) - np.mean([v.mean() for v in ys])
+    return _difference(d, point, confidence, False, 0, (len(xs), len(ys)))
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values (Holm 1979), in the input's order; NaNs (claims
+    not tested) stay NaN and do not count as comparisons."""
+    p = np.asarray(p_values, dtype=np.float64)
+    out = np.full(p.shape, np.nan)
+    idx = np.flatnonzero(~np.isnan(p))
+    order = idx[np.argsort(p[idx], kind="stable")]
+    m, running = len(order), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        out[i] = running
+    return [float(round(v, 12)) for v in out]

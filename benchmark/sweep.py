@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmark.core.runs import results_root
+from benchmark.core.runs import provenance, results_root
 
 
 @dataclass(frozen=True)
@@ -46,6 +46,8 @@ class Step:
         repeat them)."""
         if not (self.record / "summary.json").exists():
             return self.argv[0] == "eval" and self._covered()
+        if provenance(self.record).overrides:  # made with --set under this plain id
+            return False
         if self.argv[0] != "eval":
             return True
         from benchmark.tables import _stale
@@ -83,7 +85,7 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     from benchmark.commands.eval_cmd import record_name
     from benchmark.core import config as config_mod
     from benchmark.core.registry import default_trainer, resolve_agent
-    from benchmark.core.runs import run_id
+    from benchmark.core.runs import profile_config, run_id
     from benchmark.tables import evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
@@ -93,7 +95,8 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
         cfg = config_mod.RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer,
                                    profile=profile, seed=int(args.get("--seed", 0)))  # fmt: skip
         pool = "learned" if spec.trainable else "reference"  # blind takes seconds, EF minutes
-        return Step(cmd, root / "runs" / run_id(cfg), f"run {args['--task']} {args['--agent']}",
+        return Step(cmd, root / "runs" / run_id(profile_config(cfg)),
+                    f"run {args['--task']} {args['--agent']}",
                     f"run {args['--task']} {pool}")  # fmt: skip
     source = args["--run"]
     src_task = source.split("__")[0]
@@ -155,8 +158,20 @@ def describe(steps: list[Step]) -> str:
              f"{len(steps) - done} to do; estimated {seconds / 60:.0f} min for "
              f"{len(steps) - done - unknown} of them"
              + (f" ({unknown} never measured here)" if unknown else "")]  # fmt: skip
-    lines += [f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}" for s in steps]
+    lines += [f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}{_why(s)}"
+              for s in steps]  # fmt: skip
     return "\n".join(lines)
+
+
+def _why(step: Step) -> str:
+    """Why a finished record at the step's name does not count (else "")."""
+    if step.recorded or not (step.record / "summary.json").exists():
+        return ""
+    changed = provenance(step.record).overrides
+    if changed:
+        sets = ", ".join(f"{k}={v}" for k, v in changed.items())
+        return f"  (its record was made with --set {sets}: not the profile's run)"
+    return ""
 
 
 def run(steps: list[Step], flag: str, echo=print) -> int:

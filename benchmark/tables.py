@@ -21,7 +21,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import stats
-from benchmark.core.runs import atomic_write_bytes, results_root, source_started
+from benchmark.core.runs import atomic_write_bytes, provenance, results_root, source_started
 
 
 @dataclass(frozen=True)
@@ -138,6 +138,10 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
             continue
         for key in ("agent", "trainer", "profile", "seed"):
             df[f"run_{key}"] = summary[key]
+        prov = provenance(summary_path.parent)
+        src_dir = root / "runs" / str(source.get("run", "")) if source else None
+        df["run_dirty"] = prov.dirty or bool(src_dir and provenance(src_dir).dirty)
+        df["run_overrides"] = ", ".join(f"{k}={v}" for k, v in prov.overrides.items())
         df["run_task"] = summary["task"]
         df["run_dir"] = str(summary_path.parent)
         df["run_source"] = source.get("run", "")
@@ -164,18 +168,20 @@ def build_table(
     # Values as printed in the paper (13.0 stays "13.0").
     # all text, no NaN: rows the paper labels "N/A" (Table 4) or "1" (Table 5) are names
     paper = pd.read_csv(paper_dir / table.paper_file, dtype=str, keep_default_na=False)
-    out_rows, means = [], {}
+    out_rows, parts = [], {}
     settings = paper["setting"].fillna("") if "setting" in paper else pd.Series("", paper.index)
     columns = {}
     for row in table.rows:
         out = {"method": row.label}
-        out["seeds"] = 0  # the second column; filled in once the groups are read
-        per_setting = {}  # the seeds each column group reads
+        out["seeds"] = 0  # the second and third columns; filled in once the groups are read
+        out["episodes"] = "-"
+        per_setting, sizes = {}, {}  # the seeds each column group reads; episodes per seed
         for setting, splits in table.groups(profile):
             splits = row.reads(splits)  # a split-B row reads each group's split B
             part = _select(episodes, row, splits, profile)
             if len(part):
                 per_setting[setting] = sorted(int(s) for s in part["run_seed"].unique())
+                sizes[setting] = _episodes_per_seed(part)
             for paper_metric, column in table.metrics:
                 key = f"{paper_metric} {setting}".strip()  # what claims name: "SR MP3D"
                 columns[key] = column
@@ -189,14 +195,42 @@ def build_table(
                     out[f"{key} (ours)"] = "-"
                 elif len(part) and column in part:
                     mean, lo, hi = _cell(part, column)
-                    means[(row.label, key)] = (mean, lo, hi)
-                    out[f"{key} (ours)"] = stats.format_ci(mean, lo, hi, scale, _digits(scale))
+                    parts[(row.label, key)] = (part, column, (mean, lo, hi))
+                    out[f"{key} (ours)"] = (stats.format_ci(mean, lo, hi, scale, _digits(scale))
+                                            + _marks(part))  # fmt: skip
                 else:
                     out[f"{key} (ours)"] = "not run"
         out["seeds"] = _seeds_cell(per_setting)
+        out["episodes"] = _episodes_cell(sizes)
         out_rows.append(out)
-    verdicts = [_verdict(c, means, table.scale.get(columns[c.metric], 100.0)) for c in table.claims]
-    return pd.DataFrame(out_rows), verdicts
+    scales = {c.metric: table.scale.get(columns[c.metric], 100.0) for c in table.claims}
+    return pd.DataFrame(out_rows), verdicts(table.claims, parts, scales)
+
+
+def _marks(part: pd.DataFrame) -> str:
+    """What a cell rests on that the default tables leave out (``build_all``'s
+    ``include``): a record made from an uncommitted tree, or with ``--set`` overrides."""
+    marks = []
+    if "run_dirty" in part and part["run_dirty"].astype(bool).any():
+        marks.append("dirty tree")
+    if "run_overrides" in part and (part["run_overrides"].fillna("") != "").any():
+        marks.append("--set " + "; ".join(sorted(set(part["run_overrides"]) - {""})))
+    return f" ({', '.join(marks)})" if marks else ""
+
+
+def _episodes_per_seed(part: pd.DataFrame) -> str:
+    """A cell's evaluation episodes per seed (``100``, or ``100-102`` where seeds differ)."""
+    counts = part.groupby("run_seed").size()
+    lo, hi = int(counts.min()), int(counts.max())
+    return str(lo) if lo == hi else f"{lo}-{hi}"
+
+
+def _episodes_cell(sizes: dict[str, str]) -> str:
+    if not sizes:
+        return "-"
+    if len(set(sizes.values())) == 1:
+        return next(iter(sizes.values()))
+    return "; ".join(f"{s.split(' (')[0]}: {n}" for s, n in sizes.items())
 
 
 def _seeds_cell(per_setting: dict[str, list[int]]) -> int | str:
@@ -224,12 +258,10 @@ def _seed_list(seeds: tuple) -> str:
 
 
 def _cell(part: pd.DataFrame, column: str) -> tuple[float, float, float]:
-    """One seed: the episodes' mean and bootstrap CI. Several: the IQM of the seeds' run
-    means and its stratified bootstrap CI over runs (``stats.iqm_ci``)."""
-    seeds = part.groupby("run_seed")[column].mean()
-    if len(seeds) < 2:
-        return stats.bootstrap_ci(part[column].to_numpy(float))
-    return stats.iqm_ci(seeds.to_numpy(float))
+    """The IQM of the seeds' run means (one seed: its episodes' mean) and its hierarchical
+    bootstrap CI: seeds, then each seed's episodes, resampled (``stats.hierarchical_ci``)."""
+    runs = [g[column].to_numpy(float) for _, g in part.groupby("run_seed", sort=True)]
+    return stats.hierarchical_ci(runs)
 
 
 def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: str | None):
@@ -274,24 +306,80 @@ def _digits(scale: float) -> int:
     return 1 if scale == 100.0 else 2
 
 
-def _verdict(claim: Claim, means: dict, scale: float = 100.0) -> str:
-    """One line: whether our means order the two rows as the paper claims, and whether
-    the 95% CIs separate them (overlapping CIs make the ordering inconclusive)."""
-    a, b = means.get((claim.better, claim.metric)), means.get((claim.worse, claim.metric))
-    if a is None or b is None or any(math.isnan(v) for v in (*a, *b)):
+#: What pairs two rows' episodes: the same evaluation episode of the same split.
+EPISODE_KEY = ("dataset", "split", "difficulty", "episode_id")
+
+
+def compare(a: pd.DataFrame, b: pd.DataFrame, column: str, seed: int = 0) -> stats.Difference:
+    """``a - b`` on ``column`` for two rows' episodes: the paired hierarchical bootstrap over
+    the episodes every seed of both rows has (``EPISODE_KEY``), else the unpaired one."""
+    keys = [k for k in EPISODE_KEY if k in a and k in b]
+    if "episode_id" in keys:
+        mats = [part.pivot_table(index="run_seed", columns=keys, values=column, aggfunc="mean")
+                for part in (a, b)]  # fmt: skip
+        shared = mats[0].columns.intersection(mats[1].columns)
+        x, y = (m[shared].dropna(axis=1) for m in mats)
+        shared = x.columns.intersection(y.columns)
+        if len(shared):
+            return stats.paired_difference(x[shared].to_numpy(), y[shared].to_numpy(), seed=seed)
+    runs = [[g[column].to_numpy(float) for _, g in part.groupby("run_seed")] for part in (a, b)]
+    return stats.unpaired_difference(*runs, seed=seed)
+
+
+def verdicts(claims: tuple[Claim, ...], parts: dict, scales: dict[str, float]) -> list[str]:
+    """One line per claim: the paired difference with its 95% CI and p-value, the verdict it
+    gives, and the verdict after Holm's correction over the table's tested claims."""
+    diffs = []
+    for claim in claims:
+        a, b = parts.get((claim.better, claim.metric)), parts.get((claim.worse, claim.metric))
+        if a is None or b is None or any(math.isnan(v) for v in (*a[2], *b[2])):
+            diffs.append(None)
+            continue
+        d = compare(a[0], b[0], a[1])
+        if claim.lower_is_better:  # the claim's direction: positive = holds
+            d = stats.Difference(-d.diff, -d.hi, -d.lo, d.p, d.paired, d.episodes, d.seeds)
+        diffs.append((d, a[2][0], b[2][0]))
+    adjusted = stats.holm([x[0].p if x else float("nan") for x in diffs])
+    return [_verdict(c, x, p, scales[c.metric]) for c, x, p in zip(claims, diffs, adjusted,
+                                                                    strict=True)]  # fmt: skip
+
+
+def _decide(d: stats.Difference, p: float | None = None) -> str:
+    """``agrees`` / ``disagrees`` / ``equal`` (within the margin) / ``inconclusive`` from the
+    difference's CI (``p`` given: from the corrected p-value at 0.05 instead)."""
+    apart = (p < 0.05) if p is not None else (d.lo > 0 or d.hi < 0)
+    if apart:
+        return "agrees" if d.diff > 0 else "disagrees"
+    margin = stats.EQUIVALENCE_MARGIN
+    return "equal" if -margin <= d.lo and d.hi <= margin else "inconclusive"
+
+
+_WORDS = {"agrees": "ours agrees", "disagrees": "ours disagrees", "inconclusive": "inconclusive",
+          "equal": f"ours disagrees: equal within +-{stats.EQUIVALENCE_MARGIN}"}  # fmt: skip
+
+
+def _verdict(claim: Claim, result, p_holm: float, scale: float = 100.0) -> str:
+    """One claim's line (``result``: (difference, better's cell, worse's cell) or None)."""
+    if result is None:
         return f"- {claim.text}: untested (missing runs)"
+    d, a, b = result
     digits = _digits(scale)
-    # judged on the numbers as printed, so that float noise (an IQM bound of
-    # 0.10000000000000002 against 0.1) never separates intervals that a reader sees touch
-    a, b = ([round(v * scale, digits) for v in m] for m in (a, b))
-    nums = f"({claim.metric} {a[0]:.{digits}f} vs {b[0]:.{digits}f})"
-    if a[0] == b[0]:
-        return f"- {claim.text}: ours disagrees: a tie {nums}"
-    holds = a[0] < b[0] if claim.lower_is_better else a[0] > b[0]
-    if a[1] <= b[2] and b[1] <= a[2]:  # the 95% CIs overlap: neither agree nor disagree
-        way = "the same way" if holds else "the other way"
-        return f"- {claim.text}: inconclusive, the 95% CIs overlap (ours points {way}) {nums}"
-    return f"- {claim.text}: ours {'agrees' if holds else 'disagrees'} {nums}"
+    raw, corrected = _decide(d), _decide(d, p_holm)
+    seeds = f"{d.seeds[0]} vs {d.seeds[1]} seeds"
+    how = (f"paired over {d.episodes} episodes x {seeds}" if d.paired
+           else f"unpaired: the rows share no episodes; {seeds}")  # fmt: skip
+    sign = -1.0 if claim.lower_is_better else 1.0  # printed as better - worse, as measured
+    lo, hi = sorted((sign * d.lo * scale, sign * d.hi * scale))
+    nums = (f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f}; difference "
+            f"{sign * d.diff * scale:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}], "
+            f"p = {d.p:.3f}, {how})")  # fmt: skip
+    line = f"- {claim.text}: {_WORDS[raw]}"
+    if raw == "inconclusive":
+        way = ("equal means" if d.diff == 0 else
+               f"ours points {'the same way' if d.diff > 0 else 'the other way'}")  # fmt: skip
+        line += f" ({way})"
+    holm = f"Holm-corrected over the table's claims: {_WORDS[corrected]} (p = {p_holm:.3f})"
+    return f"{line} {nums}; {holm}"
 
 
 def write_table(
@@ -304,18 +392,25 @@ def write_table(
 ) -> None:
     note = (
         "Columns marked *paper* are the paper's reported numbers (results/paper/"
-        f"{table.paper_file}); columns marked *ours* are means [95% bootstrap CI] over the "
-        f"evaluation episodes ({', '.join(table.splits_for(profile))}) of a row's run, or, "
-        "where the seeds column gives a cell 2 or more, the interquartile mean of its runs' means "
-        "[95% stratified bootstrap CI over runs] (Agarwal et al. 2021), of the recorded runs "
-        "in results/runs/ and of their evaluation records in results/evals/ (`benchmark "
-        "eval`: a trained run evaluated on another task or split; its source.json names the "
-        "run; each record's meta.json holds its command line and git commit). "
-        "Rows marked *shuffled goal* are the same agent and episodes with the goal image of "
-        "another episode from another scene: an agent uses the goal only if it beats them. "
-        "A claim agrees or disagrees only where the two intervals, as printed, are apart "
-        "(touching or overlapping ones make it inconclusive), except that means which print "
-        "alike are a tie, which disagrees with a claim that one is better."
+        f"{table.paper_file}); columns marked *ours* are, over the evaluation episodes "
+        f"({', '.join(table.splits_for(profile))}) of a row's runs, the interquartile mean of "
+        "the seeds' means (one seed: its episodes' mean; Agarwal et al. 2021) [95% "
+        "hierarchical bootstrap CI: seeds resampled, then each seed's episodes, so the "
+        "interval holds both the seed and the episode variance]; the seeds and episodes "
+        "columns say how many are behind each cell (episodes per seed). They come from the "
+        "recorded runs in results/runs/ and their evaluation records in results/evals/ "
+        "(`benchmark eval`: a trained run evaluated on another task or split; its "
+        "source.json names the run; each record's meta.json holds its command line and git "
+        "commit); records made from an uncommitted tree or with `--set` overrides are left "
+        "out. Rows marked *shuffled goal* are the same agent and episodes with the goal "
+        "image of another episode from another scene: an agent uses the goal only if it "
+        "beats them. A claim compares its two rows by the paired hierarchical bootstrap of "
+        "their per-episode difference on the episodes both rows' seeds share (unpaired, and "
+        "said so, where they share none): it agrees or disagrees where the difference's 95% "
+        "CI excludes 0, calls the rows equal (a disagreement with 'better') where the CI "
+        f"lies within +-{stats.EQUIVALENCE_MARGIN:g} (2 points of SR), and is inconclusive "
+        "otherwise; the Holm-corrected verdict holds the table's tested claims to a "
+        "family-wise 5% (docs/statistics.md)."
     )
     missing = fill_commands(table, frame, profile, root)
     todo = ["", "Not run yet (the command that fills each row):",
@@ -350,11 +445,11 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     if not missing:  # the run's own evaluation covers the row's splits
         return [run]
     from benchmark.core.config import RunConfig
-    from benchmark.core.runs import run_id
+    from benchmark.core.runs import profile_config, run_id
 
     trainer = _profile_trainer(prof, source) if spec.trainable else "none"
     cfg = RunConfig(task=source, agent=agent, trainer=trainer or "none", profile=prof)
-    evaluate = ("eval", "--run", run_id(cfg))
+    evaluate = ("eval", "--run", run_id(profile_config(cfg)))
     if row.trained_on:
         evaluate += ("--task", row.task)
     if table.settings:  # one evaluation record per column group (a group can come later)
@@ -429,19 +524,47 @@ def evaluated_splits(profile: str, task: str, target: str | None = None) -> tupl
     return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(target).eval_splits)
 
 
+def admitted(episodes: pd.DataFrame, include: frozenset[str] = frozenset(),
+             echo: Callable[[str], None] = print) -> pd.DataFrame:  # fmt: skip
+    """The episodes of records a table may print: not those made from an uncommitted tree
+    (``"dirty"`` in ``include`` admits them) or with ``--set`` overrides beyond their
+    profile's (``"overrides"``); each record left out is named once."""
+    if episodes.empty:
+        return episodes
+    keep = pd.Series(True, index=episodes.index)
+    for what, mask, flag in (
+        ("made from an uncommitted tree", episodes["run_dirty"].astype(bool), "--include-dirty"),
+        ("recorded with --set overrides", episodes["run_overrides"].fillna("") != "",
+         "--include-overrides"),
+    ):  # fmt: skip
+        if flag.removeprefix("--include-") in include or not mask.any():
+            continue
+        names = sorted({Path(d).name for d in episodes.loc[mask, "run_dir"]})
+        echo(f"note: {len(names)} record(s) {what} left out of the tables ({', '.join(names)});"
+             f" {flag} prints them, marked")  # fmt: skip
+        keep &= ~mask
+    return episodes[keep]
+
+
 def build_all(
     tables: tuple[TableDef, ...],
     root: Path | None = None,
     profile: str | None = None,
     echo: Callable[[str], None] = print,
+    include: frozenset[str] = frozenset(),
 ) -> list[Path]:
     """Write every table. Without ``profile``: all runs except smoke runs (pipeline checks,
     not results) into ``results/tables/``; with one: only that profile's runs into
-    ``results/tables/<profile>/`` (so ``nox -s ablations`` on smoke never replaces them)."""
+    ``results/tables/<profile>/`` (so ``nox -s ablations`` on smoke never replaces them).
+    Records made from an uncommitted tree or with ``--set`` overrides are left out unless
+    ``include`` names them (``"dirty"``, ``"overrides"``; :func:`admitted`)."""
     root = root or results_root()
     episodes = load_runs(root)
     if profile is None and not episodes.empty:
         episodes = episodes[episodes["run_profile"] != "smoke"]
+    if profile is not None and not episodes.empty:
+        episodes = episodes[episodes["run_profile"] == profile]
+    episodes = admitted(episodes, include, echo)
     out_dir = root / "tables" if profile is None else root / "tables" / profile
     from benchmark.figures import curve_figure, sr_vs_params
 

@@ -13,7 +13,7 @@ import shutil
 import signal
 from pathlib import Path
 
-from tests.workspace import TOY, Case, argv_of, build_workspace, run_case
+from tests.workspace import TOY, Case, argv_of, build_workspace, run_case, toy_id
 
 RUN = ("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke")
 REC = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1")
@@ -40,12 +40,12 @@ def _corrupt_episode_file(ws: Path) -> None:
 def _garble(ws: Path, agent: str, name: str) -> None:
     """Garble a file of the toy bc run of ``agent``: two bytes that are not UTF-8, then its
     first 8 bytes (a truncated write gone wrong)."""
-    path = ws / "results" / "runs" / f"toy__{agent}__bc__smoke__seed0" / name
+    path = ws / "results" / "runs" / toy_id(agent) / name
     path.write_bytes(b"\xff\xfe" + path.read_bytes()[:8])
 
 
 def _corrupt_summary(ws: Path) -> None:
-    (ws / "results" / "runs" / "toy__oracle__none__smoke__seed0" / "summary.json").write_text("{")
+    (ws / "results" / "runs" / toy_id("oracle", "none") / "summary.json").write_text("{")
 
 
 def _stopped(

@@ -11,6 +11,11 @@ def results_dir(tmp_path, monkeypatch):
     root = tmp_path / "results"
     (root / "runs").mkdir(parents=True)
     monkeypatch.setenv("FGBENCH_RESULTS", str(root))
+    # records made in-process stand for a committed tree, as in CI's clean clone, so that
+    # the tables admit them while this checkout has uncommitted edits (tests of dirty
+    # records write their meta.json themselves)
+    monkeypatch.setattr("benchmark.core.runs.git_commit",
+                        lambda: {"commit": "0" * 40, "dirty": False})  # fmt: skip
     return root
 
 

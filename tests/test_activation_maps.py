@@ -67,8 +67,12 @@ def test_the_command_draws_a_png_for_a_trained_run_and_refuses_others(
         code, _, err = cli("run", "--task", "toy", "--agent", agent, *trainer, *toy)
         assert code == 0, err
     out = tmp_path / "maps.png"
-    code, stdout, err = cli("activation-maps", "--run", "toy__ef__bc__smoke__seed0",
+    from tests.workspace import run_id_of
+
+    ef, oracle = (run_id_of("--task", "toy", "--agent", a, *t, *toy)
+                  for a, t in (("ef", ("--trainer", "bc")), ("oracle", ())))  # fmt: skip
+    code, stdout, err = cli("activation-maps", "--run", ef,
                             "--episodes", "2", "--out", str(out))  # fmt: skip
     assert code == 0 and out.stat().st_size > 1000 and f"wrote {out}" in stdout, err
-    code, _, err = cli("activation-maps", "--run", "toy__oracle__none__smoke__seed0")
+    code, _, err = cli("activation-maps", "--run", oracle)
     assert code == 2 and "has no checkpoint.pt to draw" in err

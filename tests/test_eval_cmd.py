@@ -25,7 +25,13 @@ class WideToyEnv(ToyGoalEnv):
         self.action_space = spaces.Discrete(5)
 
 
-RUN = "toy__ef__bc__smoke__seed0"
+def _toy_run(agent: str, *trainer: str) -> str:
+    """The id of the toy run ``run --task toy --agent AGENT [--trainer T] TOY`` records."""
+    from tests.toy_tasks import register_toy
+    from tests.workspace import run_id_of
+
+    register_toy()
+    return run_id_of("--task", "toy", "--agent", agent, *trainer, *TOY)
 
 
 @pytest.fixture(scope="module")
@@ -42,15 +48,16 @@ def _trained_once(tmp_path_factory):
         mp.setenv("FGBENCH_DATA", str(root / "data"))
         mp.setenv("FGBENCH_RESULTS", str(root / "results"))
         assert main(["run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY]) == 0
+    run = root / "results" / "runs" / _toy_run("ef", "--trainer", "bc")
     TASKS._specs.pop("toy", None)
-    return root / "results" / "runs" / RUN
+    return run
 
 
 @pytest.fixture
 def trained(_trained_once, toy_task, results_dir, tmp_path, monkeypatch):
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    shutil.copytree(_trained_once, results_dir / "runs" / RUN)
-    return results_dir / "runs" / RUN
+    shutil.copytree(_trained_once, results_dir / "runs" / _trained_once.name)
+    return results_dir / "runs" / _trained_once.name
 
 
 def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir):
@@ -58,8 +65,10 @@ def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir)
     code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test",
                          "--set", "eval.episodes_per_difficulty=5", "--no-progress")  # fmt: skip
     assert code == 0, err
-    record = results_dir / "evals" / f"{trained.name}__on__toy__toy-test"
+    # its eval.episodes_per_difficulty is not the run's: an evaluation of its own name
+    (record,) = (results_dir / "evals").glob(f"{trained.name}__on__toy__toy-test__set-*")
     summary = json.loads((record / "summary.json").read_text())
+    assert summary["overrides"]["eval.episodes_per_difficulty"] == 5  # beside the run's own
     assert summary["source"]["run"] == trained.name and summary["agent"] == "ef"
     assert len(summary["source"]["checkpoint_sha256"]) == 64
     episodes = pd.read_parquet(record / "episodes.parquet")
@@ -76,6 +85,11 @@ def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir)
     code, _, err = cli("eval", "--run", str(trained), "--set", "eval.splits=toy/test",
                        "--set", "eval.episodes_per_difficulty=5")  # fmt: skip
     assert code == 2 and "already recorded" in err and (record / "summary.json").exists()
+    # the run's own evaluation settings on toy/test: another record, the tables' one
+    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test",
+                       "--no-progress")  # fmt: skip
+    plain = results_dir / "evals" / f"{trained.name}__on__toy__toy-test"
+    assert code == 0 and (plain / "summary.json").exists(), err
     # another record over the same split would be counted twice by the tables: refused
     code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test,toy/x")
     assert code == 2 and "already has toy episodes on toy/test" in err
@@ -129,10 +143,10 @@ def test_bad_inputs_are_one_line_and_write_nothing(trained, cli, results_dir, ar
 def test_a_reference_run_is_rebuilt_and_an_unfinished_run_refused(toy_task, cli, results_dir):
     code, _, err = cli("run", "--task", "toy", "--agent", "oracle", *TOY)
     assert code == 0, err
-    code, _, err = cli("eval", "--run", "toy__oracle__none__smoke__seed0", "--set",
-                       "eval.splits=toy/test", "--no-progress")  # fmt: skip
+    oracle = _toy_run("oracle")
+    code, _, err = cli("eval", "--run", oracle, "--set", "eval.splits=toy/test", "--no-progress")
     assert code == 0, err
-    record = results_dir / "evals" / "toy__oracle__none__smoke__seed0__on__toy__toy-test"
+    record = results_dir / "evals" / f"{oracle}__on__toy__toy-test"
     summary = json.loads((record / "summary.json").read_text())
     assert summary["source"]["checkpoint_sha256"] is None
     assert pd.read_parquet(record / "episodes.parquet")["success"].eq(1.0).all()  # the oracle

@@ -7,7 +7,7 @@ import torch
 
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
-from benchmark.core.runs import Run
+from benchmark.core.runs import Run, run_id
 
 
 @pytest.fixture
@@ -45,13 +45,16 @@ def test_train_checkpoint_resume(toy, results_dir):
     agent = make_agent()
     assert agent.policy.num_actions == 4  # the checkpoint rebuilds the same agent
 
-    # resume: a longer budget continues from step 32, not from scratch
+    # resume: a longer budget continues from step 32, not from scratch (the same record,
+    # as when a profile's budget grows; from the command line a --set budget is another run)
     longer = toy_cfg(total=64)
+    assert run_id(longer) != run.id
     before = {k: v.clone() for k, v in payload["policy"].items()}
     with pytest.raises(UsageError, match=r"a larger train\.total_steps is allowed"):
-        Run.open(toy_cfg(total=16), resume=True)  # a budget is never lowered
-    ppo.train(longer, Run.open(longer, resume=True), progress=False)
-    assert Run.open(longer, resume=True).read_json("config.json")["train"]["total_steps"] == 64
+        Run.open(toy_cfg(total=16), resume=True, name=run.id)  # a budget is never lowered
+    ppo.train(longer, Run.open(longer, resume=True, name=run.id), progress=False)
+    again = Run.open(longer, resume=True, name=run.id)
+    assert again.read_json("config.json")["train"]["total_steps"] == 64
     after = ckpt.load(run.path / "checkpoint.pt")
     assert after["step"] == 64 and after["update"] == 4
     assert any(not torch.equal(before[k], after["policy"][k]) for k in before)

@@ -10,11 +10,21 @@ import pytest
 from benchmark import reporting
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
-from benchmark.core.runs import Run, atomic_write_bytes, run_id
+from benchmark.core.runs import Run, atomic_write_bytes, overrides, profile_config, run_id
 
 
 def cfg(**over):
-    return c.apply_overrides(c.RunConfig(task="imagenav", agent="ef:edge", profile="smoke"), over)
+    """The smoke profile's ef:edge run on imagenav, as `benchmark run` resolves it, with
+    ``over`` as its --set overrides."""
+    base = profile_config(c.RunConfig(task="imagenav", agent="ef:edge", profile="smoke"))
+    return c.apply_overrides(base, over)
+
+
+def _edit_stored(run: Run, section: str, **values) -> None:
+    """Change a record's config.json, as a record made before a profile's defaults moved."""
+    stored = json.loads((run.path / "config.json").read_text())
+    stored[section].update(values)
+    (run.path / "config.json").write_text(json.dumps(stored))
 
 
 def episodes(n=6):
@@ -34,6 +44,60 @@ def episodes(n=6):
 
 def test_run_id_is_filesystem_safe():
     assert run_id(cfg()) == "imagenav__ef-edge__ppo__smoke__seed0"
+
+
+def test_run_id_holds_the_overrides_that_change_the_config():
+    """A --set that changes the resolved config names another run (a stable hash of the
+    overrides); one equal to the profile's value, or of where it runs, does not."""
+    plain = run_id(cfg())
+    steps = run_id(cfg(**{"train.total_steps": "256"}))
+    assert steps.startswith(plain + "__set-") and len(steps) == len(plain) + len("__set-") + 8
+    assert run_id(cfg(**{"train.total_steps": "256"})) == steps  # stable
+    assert run_id(cfg(**{"train.total_steps": "512"})) != steps
+    both = cfg(**{"train.total_steps": "256", "ppo.lr": "1e-4"})
+    assert run_id(both) not in (plain, steps)
+    assert overrides(both) == {"ppo.lr": 0.0001, "train.total_steps": 256}
+    same = cfg(**{"train.total_steps": str(cfg().train.total_steps)})
+    assert run_id(same) == plain and overrides(same) == {}
+    for key, value in (("eval.workers", "2"), ("device", "cpu"), ("il.record_envs", "4"),
+                       ("train.checkpoint_interval", "7")):  # fmt: skip
+        assert run_id(cfg(**{key: value})) == plain, key
+
+
+def test_a_run_id_hash_is_the_same_in_every_process():
+    import subprocess
+    import sys
+
+    code = ("from benchmark.core.runs import run_id, profile_config; from benchmark.core import "
+            "config as c; print(run_id(c.apply_overrides(profile_config(c.RunConfig("
+            "task='imagenav', agent='ef', profile='mini', trainer='dagger')), "
+            "{'il.demos': '10'})))")  # fmt: skip
+    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True, env={"PYTHONHASHSEED": s, "PATH": ""}).stdout.strip()
+            for s in ("1", "2")}  # fmt: skip
+    assert len(outs) == 1 and "__set-" in outs.pop()
+
+
+def test_the_summary_names_the_overrides_and_provenance_reads_old_records(results_dir):
+    from benchmark.core.runs import provenance
+
+    run = Run.open(cfg(**{"train.total_steps": "256"}))
+    reporting.record_evaluation(run, episodes(), wall_seconds=0.1)
+    assert run.read_json("summary.json")["overrides"] == {"train.total_steps": 256}
+    assert provenance(run.path).overrides == {"train.total_steps": 256}
+    # a record made before ids held overrides: its --set arguments say what it was run with
+    old = Run.open(cfg())
+    reporting.record_evaluation(old, episodes(), wall_seconds=0.1)
+    summary = old.read_json("summary.json")
+    del summary["overrides"]
+    old.write_json("summary.json", summary)
+    meta = old.read_json("meta.json")
+    meta["sessions"][0]["argv"] = ["x", "run", "--set", "train.total_steps=256", "--set",
+                                   "eval.workers=2"]  # fmt: skip
+    meta["sessions"][0]["dirty"] = True
+    old.write_json("meta.json", meta)
+    assert provenance(old.path).overrides == {"train.total_steps": "256"}  # not eval.workers
+    assert provenance(old.path).dirty and not provenance(run.path).dirty
 
 
 def test_record_then_refuse_overwrite(results_dir):
@@ -68,13 +132,22 @@ def test_unfinished_run_needs_resume_and_same_config(results_dir):
         Run.open(cfg())
     resumed = Run.open(cfg(), resume=True)
     assert len(resumed.read_json("meta.json")["sessions"]) == 2
-    with pytest.raises(UsageError, match=r"differs in ppo.lr"):
+    # a --set that changes the config is another run: nothing of it to resume, and the
+    # error names the run that exists
+    with pytest.raises(UsageError, match=r"nothing to resume.*recorded as "
+                       r"imagenav__ef-edge__ppo__smoke__seed0: --set values"):  # fmt: skip
         Run.open(cfg(**{"ppo.lr": "0.1"}), resume=True)
+    # the record's config moved away from the profile's since (its defaults changed)
+    _edit_stored(resumed, "ppo", lr=0.1)
     with pytest.raises(UsageError, match=r"differs in ppo.lr$|differs in ppo.lr;"):
-        Run.open(cfg(**{"ppo.lr": "0.1", "eval.workers": "2"}), resume=True)  # eval not named
-    # evaluation settings may change on resume: the record then holds the new ones
-    again = Run.open(cfg(**{"eval.episodes_per_difficulty": "7"}), resume=True)
-    assert again.read_json("config.json")["eval"]["episodes_per_difficulty"] == 7
+        Run.open(cfg(**{"eval.workers": "2"}), resume=True)  # eval.workers not named
+    # evaluation settings may differ on resume: the record then holds the profile's
+    _edit_stored(resumed, "ppo", lr=cfg().ppo.lr)
+    _edit_stored(resumed, "eval", episodes_per_difficulty=7)
+    again = Run.open(cfg(), resume=True)
+    assert again.read_json("config.json")["eval"]["episodes_per_difficulty"] == (
+        cfg().eval.episodes_per_difficulty
+    )
     with pytest.raises(UsageError, match="nothing to resume"):
         Run.open(c.RunConfig(task="imagenav", agent="random", seed=7), resume=True)
     with pytest.raises(UsageError, match="exclude"):
@@ -114,16 +187,17 @@ def test_repo_root_is_the_repository():
 def test_resume_tolerates_the_old_shared_env_section_but_not_training_eval_keys(results_dir):
     import json
 
-    rearrange = c.RunConfig(task="rearrange", agent="ef", trainer="dagger", profile="smoke")
+    rearrange = profile_config(c.RunConfig(task="rearrange", agent="ef", trainer="dagger",
+                                           profile="smoke"))  # fmt: skip
     run = Run.open(rearrange)
     stored = json.loads((run.path / "config.json").read_text())
     stored["env"].update(max_episode_steps=40, train_dataset="houses", train_difficulties=[])
     (run.path / "config.json").write_text(json.dumps(stored))  # as recorded before
     Run.open(rearrange, resume=True)  # the navigation keys it never used are no difference
-    nav = cfg()
-    Run.open(nav)
+    nav = Run.open(cfg())
+    _edit_stored(nav, "eval", undo_class_weighting=True)  # it acts during training too
     with pytest.raises(UsageError, match=r"differs in eval\.undo_class_weighting"):
-        Run.open(cfg(**{"eval.undo_class_weighting": "true"}), resume=True)
+        Run.open(cfg(), resume=True)
 
 
 def test_resume_reads_a_field_added_since_at_its_default(results_dir):
@@ -135,6 +209,7 @@ def test_resume_reads_a_field_added_since_at_its_default(results_dir):
     stored = json.loads((run.path / "config.json").read_text())
     del stored["env"]["train_goal_min_wall"]
     (run.path / "config.json").write_text(json.dumps(stored))  # as recorded before
-    Run.open(cfg(), resume=True)
+    resumed = Run.open(cfg(), resume=True)
+    _edit_stored(resumed, "env", train_goal_min_wall=1.0)
     with pytest.raises(UsageError, match=r"differs in env\.train_goal_min_wall"):
-        Run.open(cfg(**{"env.train_goal_min_wall": "1.0"}), resume=True)
+        Run.open(cfg(), resume=True)

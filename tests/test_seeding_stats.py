@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 
@@ -86,3 +87,84 @@ def test_iqm_ci_resamples_runs_within_each_task():
     same = stats.iqm_ci(np.full((3, 1), 0.4), reps=200)
     assert same == pytest.approx((0.4, 0.4, 0.4))  # no spread across runs, no interval
     assert all(np.isnan(stats.iqm_ci(np.zeros((0, 1)))))
+
+
+# --- cells over seeds and paired claims (docs/statistics.md) ---------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.extra.numpy import arrays  # noqa: E402
+
+_binary_runs = st.lists(
+    arrays(np.float64, st.integers(1, 40), elements=st.sampled_from([0.0, 1.0])),
+    min_size=1, max_size=4,
+)  # fmt: skip
+
+
+@settings(max_examples=40, deadline=None)
+@given(_binary_runs)
+def test_hierarchical_ci_is_seeded_and_stays_within_the_data(runs):
+    mean, lo, hi = stats.hierarchical_ci(runs, reps=300)
+    assert stats.hierarchical_ci(runs, reps=300) == (mean, lo, hi)
+    values = np.concatenate(runs)
+    assert values.min() - 1e-12 <= lo <= hi <= values.max() + 1e-12
+    assert mean == pytest.approx(stats.iqm([r.mean() for r in runs]))
+
+
+def test_hierarchical_ci_holds_seed_and_episode_variance():
+    """One seed: the episode bootstrap's width. Seeds that disagree widen it past what
+    pooling their episodes gives; it is never just the seeds' range."""
+    runs = [np.r_[np.ones(10), np.zeros(90)], np.r_[np.ones(40), np.zeros(60)],
+            np.r_[np.ones(25), np.zeros(75)]]  # fmt: skip
+    _, lo, hi = stats.hierarchical_ci(runs)
+    _, plo, phi = stats.bootstrap_ci(np.concatenate(runs))
+    assert hi - lo > phi - plo
+    assert (lo, hi) != (0.10, 0.40) and lo < 0.25 < hi
+    _, olo, ohi = stats.hierarchical_ci(runs[:1])
+    _, blo, bhi = stats.bootstrap_ci(runs[0])
+    assert abs((ohi - olo) - (bhi - blo)) < 0.03
+    assert all(np.isnan(stats.hierarchical_ci([[]])))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 3), st.integers(2, 30), st.integers(0, 2**16))
+def test_paired_difference_is_antisymmetric_and_zero_for_equal_rows(seeds, n, seed):
+    gen = np.random.default_rng(seed)
+    a = (gen.random((seeds, n)) < 0.4).astype(float)
+    b = (gen.random((seeds, n)) < 0.4).astype(float)
+    d, e = stats.paired_difference(a, b, reps=300), stats.paired_difference(b, a, reps=300)
+    assert d.diff == pytest.approx(-e.diff)
+    if seeds == 1:  # the same episode draws for both orders: the interval mirrors exactly
+        assert d.lo == pytest.approx(-e.hi) and d.hi == pytest.approx(-e.lo)
+    assert d.lo <= d.hi
+    assert 0.0 <= d.p <= 1.0 and d.paired and d.episodes == n and d.seeds == (seeds, seeds)
+    same = stats.paired_difference(a[:1], a[:1], reps=300)  # one run against itself
+    assert (same.diff, same.lo, same.hi, same.p) == (0.0, 0.0, 0.0, 1.0)
+
+
+def test_pairing_finds_a_difference_that_unpaired_resampling_cannot():
+    gen = np.random.default_rng(1)
+    a = (gen.random(300) < 0.5).astype(float)
+    b = a.copy()
+    b[np.flatnonzero(a)[:15]] = 0.0  # B fails on 15 of A's successes, otherwise the same
+    paired = stats.paired_difference([a], [b])
+    unpaired = stats.unpaired_difference([a], [b])
+    assert paired.diff == pytest.approx(0.05) == unpaired.diff
+    assert paired.lo > 0 and paired.p < 0.01
+    assert unpaired.lo < 0 < unpaired.hi and not unpaired.paired
+    with pytest.raises(ValueError, match="same episodes"):
+        stats.paired_difference([[1.0, 0.0]], [[1.0]])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.one_of(st.floats(0, 1), st.just(float("nan"))), max_size=12))
+def test_holm_adjusts_upwards_keeps_order_and_skips_untested(p):
+    adjusted = stats.holm(p)
+    assert len(adjusted) == len(p)
+    tested = [(x, y) for x, y in zip(p, adjusted, strict=True) if not np.isnan(x)]
+    assert all(np.isnan(y) for x, y in zip(p, adjusted, strict=True) if np.isnan(x))
+    assert all(x - 1e-12 <= y <= 1.0 for x, y in tested)
+    ranked = sorted(tested)
+    assert all(y1 <= y2 + 1e-12 for (_, y1), (_, y2) in itertools.pairwise(ranked))
+    if len(tested) == 1:
+        assert tested[0][1] == pytest.approx(tested[0][0])

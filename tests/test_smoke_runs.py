@@ -18,6 +18,8 @@ import time
 import pandas as pd
 import pytest
 
+from tests.workspace import run_id_of
+
 SMOKE = ["--profile", "smoke", "--no-progress"]
 
 
@@ -54,7 +56,7 @@ def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
             "eval.episodes_per_difficulty=1"]  # fmt: skip
     args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "ef",
             *SMOKE, *[a for s in sets for a in ("--set", s)]]  # fmt: skip
-    run = isolated / "runs" / "imagenav__ef__ppo__smoke__seed0"
+    run = isolated / "runs" / run_id_of(*args[args.index("run") + 1 :])
     proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
     deadline = time.monotonic() + 240
@@ -143,4 +145,5 @@ def test_sigterm_stops_the_evaluation_workers_too(isolated, tmp_path):
     else:
         os.killpg(proc.pid, signal.SIGKILL)
         pytest.fail("worker processes outlived the terminated run")
-    assert not (isolated / "runs" / "imagenav__blind__none__smoke__seed0" / "summary.json").exists()
+    record = isolated / "runs" / run_id_of(*args[args.index("run") + 1 :])
+    assert "__set-" in record.name and not (record / "summary.json").exists()

@@ -156,3 +156,23 @@ def test_an_evaluation_covered_by_a_record_of_several_splits_is_recorded(results
     done = {s.splits[0]: s.recorded for s in steps}
     assert done == {"houses-large/val": True, "houses-novel/val": True,
                     "houses-pybullet/val": False}  # fmt: skip
+
+
+def test_a_record_made_with_overrides_under_the_plain_id_is_not_counted(results_dir):
+    """A record made before run ids held overrides (``--set train.total_steps=256`` under
+    the profile's own id) is no result of the profile: the plan does not count it, says
+    why, and estimates nothing from it."""
+    fake_run("ef", [1.0, 0.0])
+    meta_path = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "meta.json"
+    summary_path = meta_path.with_name("summary.json")
+    meta = json.loads(meta_path.read_text())
+    meta["sessions"][0]["argv"] = ["benchmark", "run", "--set", "train.total_steps=256"]
+    meta_path.write_text(json.dumps(meta))
+    summary = json.loads(summary_path.read_text())
+    del summary["overrides"]  # as such a record was written
+    summary_path.write_text(json.dumps(summary))
+    steps = sweep.plan((FUSION,), "mini")
+    ef = next(s for s in steps if s.argv[:5] == ("run", "--task", "imagenav", "--agent", "ef"))
+    assert not ef.recorded
+    text = sweep.describe(steps)
+    assert "0 recorded" in text and "its record was made with --set train.total_steps=256" in text

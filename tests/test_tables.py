@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from benchmark import reporting
 from benchmark.core import config as c
-from benchmark.core.runs import Run
+from benchmark.core.runs import Run, profile_config
 from benchmark.table_defs import FUSION
 from benchmark.tables import build_all
 
@@ -26,7 +28,9 @@ def fake_run(
 ) -> None:
     # the profile's own trainer for imagenav unless told: mini = dagger, smoke = ppo
     trainer = trainer or ("dagger" if profile == "mini" else "ppo")
-    cfg = c.RunConfig(task="imagenav", agent=agent, profile=profile, trainer=trainer)
+    cfg = profile_config(
+        c.RunConfig(task="imagenav", agent=agent, profile=profile, trainer=trainer)
+    )  # as `benchmark run` makes it
     rows = [(s, "") for s in successes] + [(s, "shuffled-goal") for s in shuffled or []]
     n = len(rows)
     episodes = pd.DataFrame(
@@ -48,7 +52,7 @@ def fake_run(
 
 def record_eval(results_dir: Path, cfg: c.RunConfig, episodes: pd.DataFrame, name: str):
     """An evaluation record (results/evals/) of the run ``cfg`` names."""
-    run = Run.open(cfg, root=results_dir / "evals", name=name)
+    run = Run.open(profile_config(cfg), root=results_dir / "evals", name=name)
     source = {"source": {"run": f"imagenav__{cfg.agent}"}}
     reporting.record_evaluation(run, episodes, wall_seconds=0.1, extra=source)
 
@@ -74,9 +78,10 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     assert "78.9" in md and "13.0" in md  # the paper's, as printed
     assert "75.0 [" in md and "25.0 [" in md  # ours, with a CI
     assert (
-        "EF beats late fusion on SR: inconclusive, the 95% CIs overlap (ours points the same way) "
-        "(SR 75.0 vs 25.0)" in md
+        "EF beats late fusion on SR: inconclusive (ours points the same way) (SR 75.0 vs 25.0; "
+        "difference +50.0 [" in md
     )
+    assert "paired over 4 episodes x 1 vs 1 seeds); Holm-corrected over the table's claims" in md
     assert "MF beats late fusion on SR: untested (missing runs)" in md
     assert "rooms/val" in md  # the note names the splits behind our numbers
     frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
@@ -86,8 +91,8 @@ def test_fusion_table_with_and_without_runs(results_dir, cli):
     assert frame.loc["FGPrompt-EF (shuffled goal)", "SR (ours)"].startswith("25.0 [")
     assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("75.0 [")
     assert (
-        "control: FGPrompt-EF beats its shuffled-goal control on SR: inconclusive, the "
-        "95% CIs overlap (ours points the same way)"
+        "control: FGPrompt-EF beats its shuffled-goal control on SR: inconclusive (ours points "
+        "the same way)"
     ) in md
     tex = results_dir / "tables" / "mini" / "fusion.tex"
     assert tex.read_text().startswith("\\begin{table}")
@@ -126,7 +131,8 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
     assert float(frame.loc["NRNS (the paper's row)", "SR MP3D (paper (Gibson ->))"]) == 9.3
     md = (results_dir / "tables" / "mini" / "cross_domain.md").read_text()
     assert "MF beats ZER-style late fusion on MP3D (SR): ours agrees" in md
-    assert "MF beats ZER-style late fusion on HM3D (SR): ours disagrees: a tie" in md
+    # equal means (25.0 vs 25.0) over 4 episodes: far too wide an interval to call them equal
+    assert "MF beats ZER-style late fusion on HM3D (SR): inconclusive (equal means)" in md
 
 
 def test_column_groups_read_from_different_seeds_say_which(results_dir):
@@ -255,13 +261,16 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
             "episode_id": [str(i) for i in range(4)], "control": "", "success": successes,
             "spl": successes, "soft_spl": successes,
         })  # fmt: skip
-        reporting.record_evaluation(Run.open(cfg), episodes, wall_seconds=0.1)
+        reporting.record_evaluation(Run.open(profile_config(cfg)), episodes, wall_seconds=0.1)
     build_all((FUSION,), root=results_dir, profile="mini", echo=lambda _: None)
     frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
     row = frame.loc["FGPrompt-EF (early fusion)"]
-    mean, lo, hi = stats.iqm_ci([0.25, 0.5, 1.0])
+    mean, lo, hi = stats.hierarchical_ci(list(per_seed.values()))
     assert row["seeds"] == 3 and row["SR (ours)"] == stats.format_ci(mean, lo, hi, 100.0, 1)
-    assert lo < mean < hi  # the spread across seeds, not the pooled episodes' interval
+    assert str(row["episodes"]) == "4"  # per seed
+    # seeds and their episodes resampled: wider than the seeds' range (0.25 to 1.0), which a
+    # bootstrap over 3 run means alone returns
+    assert lo < 0.25 and mean == pytest.approx(0.5833, abs=1e-3)
 
 
 def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
@@ -310,23 +319,94 @@ def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_d
         assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("100.0 ["), profile
 
 
-def test_verdicts_judge_the_intervals_as_printed():
-    """Intervals that touch as printed overlap, whatever float noise the bootstrap left
-    (an IQM bound of 0.10000000000000002 against 0.1), and so do means that print alike."""
+def test_verdicts_come_from_the_paired_difference_and_holm():
+    """A claim reads the paired difference's interval (excludes 0: decided), calls rows whose
+    interval lies within the margin equal, and prints Holm's corrected verdict beside."""
+    from benchmark import stats
     from benchmark.tables import Claim, _verdict
 
     claim = Claim("A beats B", "A", "B", "SR")
-    touching = {("A", "SR"): (0.14333, 0.10000000000000002, 0.19), ("B", "SR"): (0.05, 0.01, 0.1)}
-    assert "inconclusive" in _verdict(claim, touching)
-    apart = {("A", "SR"): (0.14333, 0.1011, 0.19), ("B", "SR"): (0.05, 0.01, 0.1)}
-    assert _verdict(claim, apart) == "- A beats B: ours agrees (SR 14.3 vs 5.0)"
-    alike = {("A", "SR"): (0.05000001, 0.04, 0.06), ("B", "SR"): (0.049999999, 0.04, 0.06)}
-    assert "a tie (SR 5.0 vs 5.0)" in _verdict(claim, alike)
-    # a metric in its own unit, lower is better (rearrangement's E, 2 digits)
+    apart = stats.Difference(0.093, 0.011, 0.18, 0.01, True, 100, (3, 3))
+    line = _verdict(claim, (apart, 0.143, 0.05), 0.04)
+    assert line.startswith(
+        "- A beats B: ours agrees (SR 14.3 vs 5.0; difference +9.3 [+1.1, "
+        "+18.0], p = 0.010, paired over 100 episodes x 3 vs 3 seeds)"
+    )
+    assert line.endswith("Holm-corrected over the table's claims: ours agrees (p = 0.040)")
+    assert "inconclusive (p = 0.060)" in _verdict(claim, (apart, 0.143, 0.05), 0.06)
+    against = stats.Difference(-0.09, -0.18, -0.01, 0.01, True, 100, (1, 1))
+    assert ": ours disagrees (" in _verdict(claim, (against, 0.05, 0.14), 0.01)
+    equal = stats.Difference(0.0, -0.015, 0.015, 1.0, True, 1000, (1, 1))
+    assert "ours disagrees: equal within +-0.02" in _verdict(claim, (equal, 0.2, 0.2), 1.0)
+    wide = stats.Difference(0.0, -0.3, 0.3, 1.0, True, 10, (1, 1))
+    assert "inconclusive (equal means)" in _verdict(claim, (wide, 0.2, 0.2), 1.0)
+    unpaired = stats.Difference(0.2, 0.1, 0.3, 0.001, False, 0, (1, 2))
+    assert "unpaired: the rows share no episodes" in _verdict(claim, (unpaired, 0.4, 0.2), 0.01)
+    # lower is better (rearrangement's E, 2 digits): printed as measured, A - B
     fewer = Claim("A needs fewer", "A", "B", "E", lower_is_better=True)
-    touch = {("A", "E"): (0.1, 0.05, 0.20000000001), ("B", "E"): (0.5, 0.2, 0.9)}
-    assert "inconclusive" in _verdict(fewer, touch, scale=1.0)
-    apart_e = {("A", "E"): (0.1, 0.05, 0.19), ("B", "E"): (0.5, 0.2, 0.9)}
-    assert _verdict(fewer, apart_e, scale=1.0) == "- A needs fewer: ours agrees (E 0.10 vs 0.50)"
-    nan = {("A", "E"): (float("nan"),) * 3, ("B", "E"): (0.5, 0.2, 0.9)}
-    assert "untested" in _verdict(fewer, nan, scale=1.0)
+    holds = stats.Difference(0.4, 0.2, 0.6, 0.001, True, 50, (1, 1))  # B - A, as the claim reads
+    line = _verdict(fewer, (holds, 0.1, 0.5), 0.001, scale=1.0)
+    assert "ours agrees (E 0.10 vs 0.50; difference -0.40 [-0.60, -0.20]" in line
+    assert "untested" in _verdict(fewer, None, float("nan"), scale=1.0)
+
+
+def test_a_claim_pairs_the_rows_episodes_and_falls_back_when_they_share_none():
+    """Pairing removes the episodes' shared difficulty: B fails exactly where A fails plus a
+    few more, which the rows' own intervals cannot separate and the paired test does."""
+    from benchmark.tables import compare
+
+    rng = np.random.default_rng(0)
+    hard = rng.random(200) < 0.5
+    a = np.where(hard, 0.0, 1.0)
+    b = a.copy()
+    b[np.flatnonzero(a)[:12]] = 0.0  # 12 of A's successes fail for B
+
+    def frame(v, seed=0, ids=None):
+        ids = ids if ids is not None else [str(i) for i in range(len(v))]
+        return pd.DataFrame({"run_seed": seed, "dataset": "rooms", "split": "val",
+                             "difficulty": "easy", "episode_id": ids, "success": v})  # fmt: skip
+
+    d = compare(frame(a), frame(b), "success")
+    assert d.paired and d.episodes == 200 and d.diff == pytest.approx(0.06) and d.lo > 0
+    # the same numbers on episodes the rows do not share: unpaired, and inconclusive
+    other = frame(b, ids=[f"x{i}" for i in range(200)])
+    u = compare(frame(a), other, "success")
+    assert not u.paired and u.diff == pytest.approx(0.06) and u.lo < 0 < u.hi
+    # several seeds: pairs on the episodes every seed of both rows has
+    two = pd.concat([frame(a, 0), frame(a, 1).iloc[:150]])
+    assert compare(two, frame(b), "success").episodes == 150
+
+
+def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir, cli):
+    """A record made from an uncommitted tree, or with --set overrides beyond its profile's,
+    never fills a cell by default; each is named once, and the --include flags print it
+    marked."""
+    shutil.copytree(PAPER, results_dir / "paper")
+    fake_run("ef", [1.0, 1.0, 0.0, 1.0])
+    fake_run("mf", [1.0, 0.0, 0.0, 0.0])
+    mf = results_dir / "runs" / "imagenav__mf__dagger__mini__seed0" / "meta.json"
+    meta = json.loads(mf.read_text())
+    meta["sessions"][0]["dirty"] = True
+    mf.write_text(json.dumps(meta))
+    base = profile_config(c.RunConfig(task="imagenav", agent="baseline", profile="mini",
+                                      trainer="dagger"))  # fmt: skip
+    run = Run.open(c.apply_overrides(base, {"il.demos": "10"}))
+    episodes = pd.DataFrame({"task": "imagenav", "dataset": "rooms", "split": "val",
+                             "difficulty": "easy", "episode_id": ["0", "1"], "control": "",
+                             "success": [1.0, 1.0], "spl": 0.5, "soft_spl": 0.5})  # fmt: skip
+    reporting.record_evaluation(run, episodes, wall_seconds=0.1)
+    assert "__set-" in run.id
+    code, out, err = cli("tables", "--profile", "mini")
+    assert code == 0, err
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
+    assert frame.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("75.0 [")
+    assert frame.loc["FGPrompt-MF (mid fusion)", "SR (ours)"] == "not run"
+    assert frame.loc["Late Fusion (baseline)", "SR (ours)"] == "not run"
+    assert "imagenav__mf__dagger__mini__seed0); --include-dirty prints them" in out
+    assert f"({run.id}); --include-overrides prints them" in out
+    code, out, err = cli("tables", "--profile", "mini", "--include-dirty", "--include-overrides")
+    assert code == 0, err
+    frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
+    assert frame.loc["FGPrompt-MF (mid fusion)", "SR (ours)"].endswith("(dirty tree)")
+    assert frame.loc["Late Fusion (baseline)", "SR (ours)"].endswith("(--set il.demos=10)")
+    assert "left out" not in out

@@ -44,6 +44,28 @@ class Case:
     extra_env: dict[str, str] = field(default_factory=dict)
 
 
+def run_id_of(*argv: str) -> str:
+    """The run id that ``benchmark run ARGV`` records (``--set`` values that change the
+    config are part of it: ``benchmark/core/runs.py`` ``run_id``)."""
+    import argparse
+
+    from benchmark.commands import run as run_cmd
+    from benchmark.core.runs import run_id
+
+    parser = argparse.ArgumentParser()
+    run_cmd.add_arguments(parser)
+    return run_id(run_cmd.resolve_config(parser.parse_args([a for a in argv if a != "run"])))
+
+
+def toy_id(agent: str, trainer: str = "bc") -> str:
+    """The run id of a toy run of ``agent`` with :data:`TOY`'s settings."""
+    from tests.toy_tasks import register_toy
+
+    register_toy()
+    trainer_args = ("--trainer", trainer) if trainer != "none" else ()
+    return run_id_of("--task", "toy", "--agent", agent, *trainer_args, *TOY)
+
+
 def env_for(ws: Path, **extra: str) -> dict[str, str]:
     """The environment of a command run in workspace ``ws`` (its results/ and data/)."""
     env = {**os.environ, "FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
@@ -71,10 +93,10 @@ def build_workspace(ws: Path) -> None:
         code, _, err = run_in_process(argv, ws)
         assert code == 0, err
     runs = ws / "results" / "runs"
-    ef = runs / "toy__ef__bc__smoke__seed0"
+    ef = runs / toy_id("ef")
 
     def unfinished(agent: str, edit=None) -> Path:
-        path = runs / f"toy__{agent}__bc__smoke__seed0"
+        path = runs / toy_id(agent)
         shutil.copytree(ef, path, ignore=shutil.ignore_patterns(".lock", "summary.json"))
         _json(path / "config.json", lambda cfg: cfg.update(agent=agent))
         if edit:

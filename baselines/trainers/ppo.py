@@ -69,7 +69,7 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     under the profile's imitation trainer), checked to be there (one-line error). Only
     ``ppo-ft`` reads ``ppo.init_from``; another trainer given one is refused."""
     from benchmark.core.registry import default_trainer
-    from benchmark.core.runs import run_id
+    from benchmark.core.runs import default_init_source
 
     if cfg.trainer != "ppo-ft":
         if cfg.ppo.init_from:
@@ -83,8 +83,9 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
             raise UsageError(f"trainer ppo-ft needs an imitation run to start from; profile "
                              f"'{cfg.profile}' trains {cfg.task} with {imitation}: --set "
                              "ppo.init_from=RUN")  # fmt: skip
-        source = dataclasses.replace(cfg, trainer=imitation)
-        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=run_id(source)))
+        # the profile's own imitation run (not one with this run's overrides)
+        source = default_init_source(cfg)
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=source))
         hint = (f"; make it first: python -m benchmark run --task {cfg.task} --agent "
                 f"{cfg.agent} --trainer {imitation} --profile {cfg.profile} "
                 f"--seed {cfg.seed}")  # fmt: skip

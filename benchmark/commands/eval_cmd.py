@@ -32,8 +32,12 @@ HELP = "evaluate a trained run on another task or split without retraining (resu
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--run", required=True, help="a finished run: its directory or its id under results/runs/"
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--run", help="a finished run: its directory or its id under results/runs/")
+    source.add_argument(
+        "--model",
+        help="a model folder (results/models/RUN, `benchmark export`): evaluated "
+        "without its run directory, recorded under results/model_evals/",
     )
     parser.add_argument(
         "--task", default=None, help="the task to evaluate on (default: the run's own)"
@@ -136,19 +140,41 @@ def checkpoint_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, str]]) -> str:
+def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, str]],
+                changed: dict[str, Any] | None = None) -> str:  # fmt: skip
+    """``<run>__on__<task>__<splits>``, and ``__set-<hash>`` for an evaluation with
+    ``eval.*`` overrides other than its splits (``changed``: :func:`own_overrides`)."""
+    from benchmark.core.runs import overrides_tag
+
     tag = "+".join(f"{d}-{s}" for d, s in splits)
-    return f"{src_id}__on__{cfg.task}__{tag}"
+    extra = overrides_tag(changed or {})
+    return f"{src_id}__on__{cfg.task}__{tag}" + (f"__{extra}" if extra else "")
+
+
+def own_overrides(cfg: config_mod.RunConfig, sets: list[str]) -> dict[str, Any]:
+    """The evaluation's ``--set`` keys that make it another evaluation than the run's own
+    settings give (all but ``eval.splits``, which its name holds, and execution keys), with
+    their resolved values."""
+    from benchmark.core.runs import EXECUTION_KEYS
+
+    flat = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(cfg))))
+    keys = config_mod.parse_set_args(sets)
+    return {k: flat.get(k) for k in sorted(keys) if k != "eval.splits" and k not in EXECUTION_KEYS}
 
 
 def covered(path: Path, task: str, src_task: str, evals: Path, name: str) -> set[str]:
     """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
-    record (if ``task`` is its task) and its other finished evaluation records. A new
-    record may not repeat them (the tables would count those episodes twice)."""
+    record (if ``task`` is its task) and its other finished evaluation records (those with
+    ``eval.*`` overrides of their own, which the tables keep apart, aside). A new record
+    may not repeat them (the tables would count those episodes twice)."""
+    from benchmark.core.runs import provenance
+
     summaries = [path / "summary.json"] if task == src_task else []
     prefix = f"{path.name}__on__{task}__"
+    mine = provenance(path).overrides  # what every record of the run carries
     summaries += [p for p in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir()
-                  and p.parent.name != name and not _stale_record(p.parent)]  # fmt: skip
+                  and p.parent.name != name and not _stale_record(p.parent)
+                  and provenance(p.parent).overrides == mine]  # fmt: skip
     out: set[str] = set()
     for summary in summaries:
         for agg in _read_json(summary).get("aggregates", []):
@@ -196,6 +222,8 @@ def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | No
 
 def main(args: argparse.Namespace) -> int:
     load_builtins()
+    if args.model:
+        return evaluate_model(args)
     path = source_run(args.run)
     src = stored_config(path)
     spec, _ = resolve_agent(src.agent)
@@ -210,7 +238,8 @@ def main(args: argparse.Namespace) -> int:
     check_values(cfg, task, training=False)
     splits = evaluation.eval_splits(cfg, task)
     evals = results_root() / "evals"
-    name = record_name(path.name, cfg, splits)
+    own = own_overrides(cfg, args.overrides)
+    name = record_name(path.name, cfg, splits, own)
     done = covered(path, task.name, src.task, evals, name)
     again = [f"{d}/{s}" for d, s in splits if f"{d}/{s}" in done]
     if again:
@@ -232,6 +261,9 @@ def main(args: argparse.Namespace) -> int:
     if spec.trainable:
         evaluation.check_spaces(cfg, task, payload["spaces"], source=path.name)
     source = _source(path, src, spec.trainable)
+    from benchmark.core.runs import provenance
+
+    changed = {**provenance(path).overrides, **own}  # the run's overrides, then its own
     existing = Run(evals / name, cfg)
     overwrite = args.overwrite
     if args.skip_recorded and existing.finished:
@@ -246,7 +278,7 @@ def main(args: argparse.Namespace) -> int:
     run = Run.open(cfg, overwrite=overwrite, root=evals, name=name)
     print(f"eval {path.name} on {task.name} -> {run.path}")
     try:
-        _evaluate(run, cfg, task, spec, ckpt_path, source, progress=not args.no_progress)
+        _evaluate(run, cfg, task, spec, ckpt_path, source, changed, progress=not args.no_progress)
     except BaseException as err:
         from benchmark.commands.run import _set_aside_if_nothing_to_resume
 
@@ -256,7 +288,8 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(run, cfg, task, spec, ckpt_path: Path, source: dict, *, progress: bool) -> None:
+def _evaluate(run, cfg, task, spec, ckpt_path: Path, source: dict, changed: dict, *,
+              progress: bool) -> None:  # fmt: skip
     from benchmark import evaluation, reporting
 
     run.write_json("source.json", source)
@@ -272,4 +305,45 @@ def _evaluate(run, cfg, task, spec, ckpt_path: Path, source: dict, *, progress: 
     episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
                                                  progress=progress)  # fmt: skip
     reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
-                                extra={"source": source})  # fmt: skip
+                                extra={"source": source, "overrides": changed})  # fmt: skip
+
+
+def evaluate_model(args: argparse.Namespace) -> int:
+    """``eval --model DIR``: a model folder on its run's task (or ``--task``) under its run's
+    evaluation settings and ``--set eval.*``, recorded in ``results/model_evals/``; its
+    episodes are compared with the run's recorded ones where that record is here."""
+    from baselines.models import read_config, spaces_from_json
+    from benchmark import evaluation, replay, reporting
+    from benchmark.commands.run import check_values
+    from benchmark.core.runs import Run, results_root
+
+    model = Path(args.model)
+    config = read_config(model)
+    src = replay.model_config(model)
+    task = TASKS.get(args.task or src.task)
+    cfg = eval_config(src, task.name, args.overrides)
+    check_values(cfg, task, training=False)
+    graphics.require(task.renderer)
+    TASKS.load(task.name)
+    evaluation.check_spaces(cfg, task, spaces_from_json(config["spaces"]), source=model.name)
+    own = own_overrides(cfg, args.overrides)
+    name = record_name(model.name, cfg, evaluation.eval_splits(cfg, task), own)
+    run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "model_evals", name=name)
+    print(f"eval model {model} on {task.name} -> {run.path}")
+    start = time.perf_counter()
+    episodes = replay.evaluate(model, cfg, controls=cfg.eval.controls,
+                               progress=not args.no_progress)  # fmt: skip
+    source = {"model": str(model), **config.get("source", {})}
+    reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
+                                extra={"source": source, "overrides": own})  # fmt: skip
+    print(reporting.summary_table(run))
+    run_name = str(config.get("source", {}).get("run", ""))
+    recorded = results_root() / "runs" / run_name / "episodes.parquet"
+    if task.name == src.task and recorded.exists():
+        import pandas as pd
+
+        same, compared, differ = replay.compare(episodes, pd.read_parquet(recorded))
+        print(f"{same} of {compared} episodes identical to the run's recorded ones "
+              f"({recorded.parent.name})" + (f"; differing: {', '.join(differ[:5])}" if differ
+                                             else ""))  # fmt: skip
+    return 0

@@ -281,22 +281,28 @@ def main(args: argparse.Namespace) -> int:
         cfg = with_init_source(cfg)  # the source run is there, this agent's; config names it
 
     from benchmark import reporting
-    from benchmark.core.runs import Run, results_root, run_id
+    from benchmark.core.runs import Run, overrides, provenance, results_root, run_id
 
     if cfg.trainer == "ddppo" and int(os.environ.get("RANK", "0")) != 0:
         # DD-PPO workers other than rank 0 train but record nothing and do not evaluate.
         trainer_fn(cfg, None, progress=False)
         return 0
 
-    resume = args.resume
+    resume, overwrite = args.resume, args.overwrite
     if args.skip_recorded:
         existing = Run(results_root() / "runs" / run_id(cfg), cfg)
-        if existing.finished:
+        legacy = provenance(existing.path).overrides if existing.finished else {}
+        if existing.finished and not (legacy and not overrides(cfg)):
             print(f"run {existing.id} already recorded; not rerun")
             print(reporting.summary_table(existing))
             return 0
-        resume = existing.path.exists()
-    run = Run.open(cfg, resume=resume, overwrite=args.overwrite,
+        if legacy:  # recorded with --set under the profile's own id, before ids held them
+            print(f"run {existing.id} is redone: it was recorded with --set "
+                  f"{', '.join(f'{k}={v}' for k, v in legacy.items())}, which is not the "
+                  f"profile's run (the old record moves to runs/.replaced/)")  # fmt: skip
+            overwrite = True
+        resume = existing.path.exists() and not overwrite
+    run = Run.open(cfg, resume=resume, overwrite=overwrite,
                    check=functools.partial(_check_checkpoints, cfg=cfg))  # fmt: skip
     print(f"run {run.id} -> {run.path}")
     try:

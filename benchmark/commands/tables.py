@@ -14,6 +14,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--profile", default=None, help="only use runs of this profile (default: all runs)"
     )
+    parser.add_argument(
+        "--include-dirty",
+        action="store_true",
+        help="also print records made from an uncommitted tree (marked)",
+    )
+    parser.add_argument("--include-overrides", action="store_true",
+                        help="also print records made with --set overrides (marked)")  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
@@ -25,7 +32,12 @@ def main(args: argparse.Namespace) -> int:
     from benchmark.table_defs import TABLES
     from benchmark.tables import build_all
 
-    written = build_all(TABLES, profile=args.profile)
+    include = frozenset(
+        name
+        for name, on in (("dirty", args.include_dirty), ("overrides", args.include_overrides))
+        if on
+    )
+    written = build_all(TABLES, profile=args.profile, include=include)
     root = results_root()
     out_dir = root / "tables" if args.profile is None else root / "tables" / args.profile
     written += speed_table.build(root, out_dir)

@@ -1,6 +1,9 @@
 """Run records under ``results/runs/<run id>/``.
 
-A run is (task, agent[:variant], trainer, profile, seed). Its directory holds:
+A run is (task, agent[:variant], trainer, profile, seed) and its whole resolved config: a
+run whose ``--set`` overrides change the config away from the profile's is another run,
+named with a short hash of those overrides (:func:`run_id`, :func:`overrides`). Its
+directory holds:
 
 ``config.json``     the resolved config (profile + ``--set`` applied)
 ``meta.json``       git commit, package versions, python, platform, command line, times
@@ -17,8 +20,10 @@ asks (``overwrite=True``), and even then the old record is moved aside, not dele
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import importlib.metadata
 import io
+import itertools
 import json
 import os
 import platform
@@ -55,9 +60,103 @@ def results_root() -> Path:
 TRAINING_EVAL_KEYS = ("eval.undo_class_weighting",)
 
 
+#: Settings that choose where or how fast a run executes, not what it learns or measures
+#: (``il.record_envs``: the episodes and their order do not depend on it): they never make
+#: a run another run.
+EXECUTION_KEYS = ("device", "eval.workers", "il.record_envs", "train.checkpoint_interval")
+
+
+def profile_config(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
+    """The config the profile alone gives ``cfg``'s (task, agent, trainer, profile, seed)."""
+    from benchmark.core.registry import PROFILES
+
+    base = config_mod.RunConfig(task=cfg.task, agent=cfg.agent, trainer=cfg.trainer,
+                                profile=cfg.profile, seed=cfg.seed)  # fmt: skip
+    return config_mod.apply_overrides(base, PROFILES.get(cfg.profile).resolved(cfg.task))
+
+
+def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:
+    """The settings in which ``cfg`` differs from its profile's config (flat keys, JSON
+    values), less :data:`EXECUTION_KEYS`; ``{}``: the profile's own run. A ``ppo-ft`` run's
+    ``ppo.init_from`` naming the profile's imitation run (its default) is no override."""
+    from benchmark.core.registry import PROFILES, load_builtins
+
+    load_builtins()
+    if cfg.profile not in PROFILES.names():
+        return {}
+    base = profile_config(cfg)
+    if cfg.trainer == "ppo-ft" and cfg.ppo.init_from == default_init_source(cfg):
+        base.ppo.init_from = cfg.ppo.init_from
+    now, then = (config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c))))
+                 for c in (cfg, base))  # fmt: skip
+    keys = sorted(k for k in set(now) | set(then)
+                  if now.get(k) != then.get(k) and k not in EXECUTION_KEYS)  # fmt: skip
+    return {k: now.get(k) for k in keys}
+
+
+def default_init_source(cfg: config_mod.RunConfig) -> str:
+    """The run a ``ppo-ft`` run starts from by default: the same agent's run of the
+    profile's imitation trainer, as the profile makes it."""
+    import dataclasses
+
+    from benchmark.core.registry import default_trainer
+
+    source = dataclasses.replace(cfg, trainer=default_trainer(cfg.profile, cfg.task))
+    return run_id(profile_config(source))
+
+
+def overrides_tag(changed: dict[str, Any]) -> str:
+    """``set-`` and 8 hex digits of a stable hash of the overrides ("" for none)."""
+    if not changed:
+        return ""
+    text = json.dumps(changed, sort_keys=True, default=str)
+    return "set-" + hashlib.blake2b(text.encode(), digest_size=4).hexdigest()
+
+
 def run_id(cfg: config_mod.RunConfig) -> str:
+    """``task__agent__trainer__profile__seedN``, and ``__set-<hash>`` when ``--set``
+    overrides make the resolved config differ from the profile's (:func:`overrides`)."""
     agent = cfg.agent.replace(":", "-")
-    return f"{cfg.task}__{agent}__{cfg.trainer}__{cfg.profile}__seed{cfg.seed}"
+    base = f"{cfg.task}__{agent}__{cfg.trainer}__{cfg.profile}__seed{cfg.seed}"
+    tag = overrides_tag(overrides(cfg))
+    return f"{base}__{tag}" if tag else base
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """What a record says of where it came from: whether any of its sessions ran from an
+    uncommitted tree, and the settings it was recorded with beyond its profile's."""
+
+    dirty: bool
+    overrides: dict[str, Any]
+
+
+def provenance(record: Path) -> Provenance:
+    """A run's or evaluation record's :class:`Provenance`, from its ``summary.json``
+    (``overrides``, written since run ids hold them) or, for older records, the ``--set``
+    arguments of its sessions (``meta.json``), less :data:`EXECUTION_KEYS` and, for an
+    evaluation record, ``eval.splits`` (its name holds them)."""
+    try:
+        meta = json.loads((record / "meta.json").read_text())
+        sessions = [s for s in meta.get("sessions", []) if isinstance(s, dict)]
+    except (OSError, ValueError, AttributeError):
+        sessions = []
+    dirty = any(s.get("dirty") for s in sessions)
+    try:
+        summary = json.loads((record / "summary.json").read_text())
+    except (OSError, ValueError):
+        summary = {}
+    changed = summary.get("overrides") if isinstance(summary, dict) else None
+    if not isinstance(changed, dict):
+        skip = {*EXECUTION_KEYS, *(("eval.splits",) if (record / "source.json").exists() else ())}
+        changed = {}
+        for session in sessions:
+            argv = [str(a) for a in session.get("argv", [])]
+            for flag, value in itertools.pairwise(argv):
+                key, _, raw = value.partition("=")
+                if flag == "--set" and key not in skip:
+                    changed[key] = raw
+    return Provenance(dirty, dict(changed))
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -184,7 +283,7 @@ class Run:
                     check(path)
                 run._check_config_matches()  # (may rewrite config.json: checks come first)
         elif resume:
-            raise UsageError(f"nothing to resume: no run {path.name} at {path}")
+            raise UsageError(f"nothing to resume: no run {path.name} at {path}{_siblings(path)}")
         path.mkdir(parents=True, exist_ok=True)
         hold_lock(path)
         if not (path / "config.json").exists():
@@ -203,6 +302,9 @@ class Run:
         return run
 
     def _check_config_matches(self) -> None:
+        """A resume of the same id with another resolved config (the profile's defaults
+        changed since it was recorded): refused unless only evaluation settings or a
+        larger step budget differ."""
         stored_path = self.path / "config.json"
         try:
             stored = json.loads(stored_path.read_text())
@@ -268,10 +370,29 @@ class Run:
         atomic_write_bytes(path, new.to_csv(index=False).encode())
 
     def finish(self, summary: dict[str, Any]) -> None:
+        """Write ``summary.json`` (with the run's :func:`overrides` unless ``summary``
+        names them, as an evaluation record does): the run is then finished."""
         meta = self.read_json("meta.json")
         meta["finished"] = _now()
         self.write_json("meta.json", meta)
-        self.write_json("summary.json", {"run": self.id, **summary})
+        summary = {"run": self.id, **summary}
+        summary.setdefault("overrides", overrides(self.cfg))
+        self.write_json("summary.json", summary)
+
+
+def _siblings(path: Path) -> str:
+    """For "nothing to resume": the runs of the same (task, agent, trainer, profile, seed)
+    under other ``--set`` overrides, which are other runs."""
+    base = path.name.split("__set-")[0]
+    others = sorted(p.name for p in path.parent.glob(f"{base}*")
+                    if p.is_dir() and p.name.split("__set-")[0] == base)  # fmt: skip
+    if not others:
+        return ""
+    return (
+        f"; this (task, agent, trainer, profile, seed) is recorded as {', '.join(others)}: "
+        "--set values that change the config are part of a run's id, so resume it with "
+        "the --set it was started with (config.json)"
+    )
 
 
 #: Run locks this process holds: run directory -> its open ``.lock`` file.

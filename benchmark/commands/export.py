@@ -1,0 +1,156 @@
+"""``benchmark export``: a finished learned run's policy as a model folder (results/models/).
+
+The folder (``baselines/models.py``: ``config.json``, ``model.safetensors``, ``README.md``)
+is written from the run's checkpoint, the policy its record was evaluated with. float16
+weights are kept only where they do not change what the policy does: the exported model
+is evaluated on the first ``--check-episodes`` episodes per difficulty of each of the
+run's evaluation splits and every metric compared with the run's recorded episodes; on any
+difference it is written again in float32 and checked again. ``config.json`` holds the
+check's result. ``benchmark eval --model DIR`` evaluates a model folder without its run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import shutil
+from pathlib import Path
+
+from benchmark.core.errors import UsageError
+
+NAME = "export"
+HELP = "export a finished learned run's policy as model.safetensors + config.json (results/models/)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run", required=True, help="a finished learned run (id or directory)")
+    parser.add_argument("--out", default=None, help="model folder (default: results/models/RUN)")
+    parser.add_argument("--dtype", default="float16", choices=("float16", "float32"),
+                        help="weights' precision (float16 falls back to float32 where the "
+                             "check finds a difference)")  # fmt: skip
+    parser.add_argument("--check-episodes", type=int, default=5, metavar="N",
+                        help="episodes per difficulty and split replayed against the record "
+                             "(0: no check)")  # fmt: skip
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing model folder (moved to models/.replaced/)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def main(args: argparse.Namespace) -> int:
+    from baselines import checkpoint as ckpt
+    from benchmark.commands.eval_cmd import _read_json, source_run, stored_config
+    from benchmark.core import config as config_mod
+    from benchmark.core.registry import load_builtins, resolve_agent
+    from benchmark.core.runs import results_root
+
+    load_builtins()
+    if args.check_episodes < 0:
+        raise UsageError(f"--check-episodes {args.check_episodes}: must be >= 0")
+    path = source_run(args.run)
+    cfg = stored_config(path)
+    spec, _ = resolve_agent(cfg.agent)
+    if not spec.trainable:
+        raise UsageError(f"run {path.name} is of reference agent '{spec.name}', which has no "
+                         "weights to export")  # fmt: skip
+    ckpt_path = path / "checkpoint.pt"
+    if not ckpt_path.exists():
+        raise UsageError(f"run {path.name} has no checkpoint.pt (checkpoints are not committed): "
+                         "train it here first with 'benchmark run ... --overwrite'")  # fmt: skip
+    payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(cfg))
+    out = Path(args.out) if args.out else results_root() / "models" / path.name
+    if (out / "config.json").exists() and not args.overwrite:
+        raise UsageError(f"model {out} exists; pass --overwrite to replace it (the old one is "
+                         "moved to models/.replaced/)")  # fmt: skip
+    tmp = out.parent / f".{out.name}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    source = _provenance(path, ckpt_path, _read_json)
+    episodes = _recorded_episodes(path)
+    for dtype in dict.fromkeys((args.dtype, "float32")):  # float16, then float32 if needed
+        _write(payload, tmp, dtype, source, path)
+        check = _check(tmp, cfg, episodes, args.check_episodes, progress=not args.no_progress)
+        print(f"{dtype}: {check['identical']} of {check['episodes']} checked episodes "
+              "identical to the run's record")  # fmt: skip
+        if check["identical"] == check["episodes"]:
+            break
+    else:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise UsageError(f"run {path.name}: even float32 weights do not reproduce its recorded "
+                         f"episodes ({check['identical']} of {check['episodes']}); its checkpoint "
+                         "is not the policy it was evaluated with")  # fmt: skip
+    _write(payload, tmp, dtype, source, path, check=check)
+    if out.exists():
+        stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        aside = out.parent / ".replaced" / f"{out.name}.{stamp}"
+        aside.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(str(out), str(aside))
+    tmp.rename(out)
+    size = (out / "model.safetensors").stat().st_size
+    print(f"model {out} ({dtype}, {size / 1e6:.1f} MB)")
+    return 0
+
+
+def _provenance(path: Path, ckpt_path: Path, read_json) -> dict:
+    from benchmark.commands.eval_cmd import checkpoint_sha256
+    from benchmark.core.runs import provenance
+
+    meta = read_json(path / "meta.json") if (path / "meta.json").exists() else {}
+    sessions = meta.get("sessions") or [{}]
+    return {"run": path.name, "started": meta.get("started"),
+            "commit": sessions[-1].get("commit"), "dirty": provenance(path).dirty,
+            "checkpoint_sha256": checkpoint_sha256(ckpt_path)}  # fmt: skip
+
+
+def _recorded_episodes(path: Path):
+    import pandas as pd
+
+    episodes = pd.read_parquet(path / "episodes.parquet")
+    control = episodes["control"].fillna("") if "control" in episodes else ""
+    return episodes[control == ""]
+
+
+def _write(payload, folder: Path, dtype: str, source: dict, run: Path, check=None) -> None:
+    from baselines import models
+
+    card = _card(run, dtype, check)
+    models.export(payload, folder, dtype=dtype, card=card, source=source)
+    if check is not None:  # the check's result joins config.json
+        import json
+
+        config = json.loads((folder / "config.json").read_text())
+        config["check"] = check
+        (folder / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+
+
+def _check(folder: Path, cfg, recorded, per_level: int, *, progress: bool) -> dict:
+    """Evaluate the model on the first ``per_level`` episodes per difficulty of the run's
+    evaluation splits (no controls) and compare each with its recorded row."""
+    from benchmark.replay import replay
+
+    if per_level == 0:
+        return {"episodes": 0, "identical": 0, "per_difficulty": 0}
+    identical, total = replay(folder, cfg, recorded, per_level, progress=progress)
+    return {"episodes": total, "identical": identical, "per_difficulty": per_level}
+
+
+def _card(run: Path, dtype: str, check) -> str:
+    import json
+
+    from benchmark.reporting import summary_frame
+
+    summary = json.loads((run / "summary.json").read_text())
+    frame = summary_frame(summary)
+    lines = [f"# {run.name}", "",
+             f"The policy of the FGPrompt Bench run `{run.name}` (task `{summary['task']}`, "
+             f"agent `{summary['agent']}`, trainer `{summary['trainer']}`, profile "
+             f"`{summary['profile']}`, seed {summary['seed']}), exported by `python -m "
+             f"benchmark export --run {run.name}` in {dtype}. `config.json` rebuilds it; "
+             "`python -m benchmark eval --model <this folder>` evaluates it.", "",
+             "The run's recorded evaluation (mean [95% bootstrap CI]):", "",
+             frame.to_markdown(index=False, disable_numparse=True)]  # fmt: skip
+    if check:
+        lines += ["", f"Checked: {check['identical']} of {check['episodes']} replayed episodes "
+                      "identical to the recorded ones."]  # fmt: skip
+    return "\n".join(lines) + "\n"

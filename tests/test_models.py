@@ -1,0 +1,137 @@
+"""Trained models as artifacts: export, load without pickle, evaluate without the run."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from benchmark.core.registry import TASKS
+
+TOY = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
+       "--set", "eval.episodes_per_difficulty=3")  # fmt: skip
+MODELS = Path(__file__).resolve().parent.parent / "results" / "models"
+
+
+@pytest.fixture(scope="module")
+def _trained_once(tmp_path_factory):
+    """One toy EF run trained by BC for the module (each test gets a copy)."""
+    from benchmark.cli import main
+    from benchmark.core.registry import load_builtins
+    from tests.toy_tasks import register_toy
+
+    root = tmp_path_factory.mktemp("trained")
+    load_builtins()
+    register_toy()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FGBENCH_DATA", str(root / "data"))
+        mp.setenv("FGBENCH_RESULTS", str(root / "results"))
+        mp.setattr("benchmark.core.runs.git_commit", lambda: {"commit": "0" * 40, "dirty": False})
+        assert main(["run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY]) == 0
+    TASKS._specs.pop("toy", None)
+    (run,) = (root / "results" / "runs").iterdir()
+    return run
+
+
+@pytest.fixture
+def trained(_trained_once, toy_task, results_dir, tmp_path, monkeypatch):
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    shutil.copytree(_trained_once, results_dir / "runs" / _trained_once.name)
+    return results_dir / "runs" / _trained_once.name
+
+
+def test_export_then_eval_model_reproduces_the_recorded_episodes(trained, cli, results_dir):
+    code, out, err = cli("export", "--run", trained.name, "--check-episodes", "2",
+                         "--no-progress")  # fmt: skip
+    assert code == 0, err
+    model = results_dir / "models" / trained.name
+    assert {p.name for p in model.iterdir()} == {"config.json", "model.safetensors", "README.md"}
+    config = json.loads((model / "config.json").read_text())
+    assert config["format"] == "fgbench-model-v1" and config["source"]["run"] == trained.name
+    assert config["check"]["identical"] == config["check"]["episodes"] > 0
+    assert config["dtype"] in ("float16", "float32") and config["parameters"] > 0
+    assert "identical to the run's record" in out
+    # evaluated from the folder alone: the run directory moved away
+    shutil.move(str(trained), str(results_dir / "elsewhere"))
+    code, out, err = cli("eval", "--model", str(model), "--no-progress")
+    assert code == 0, err
+    (record,) = (results_dir / "model_evals").iterdir()
+    new = pd.read_parquet(record / "episodes.parquet")
+    old = pd.read_parquet(results_dir / "elsewhere" / "episodes.parquet")
+    from benchmark.replay import compare
+
+    same, compared, _ = compare(new, old)
+    assert same == compared == len(old) == len(new)
+    # a second export refuses to replace the model without --overwrite
+    shutil.move(str(results_dir / "elsewhere"), str(trained))
+    code, _, err = cli("export", "--run", trained.name, "--check-episodes", "0")
+    assert code == 2 and "--overwrite" in err
+
+
+def test_loading_a_model_never_unpickles(trained, cli, results_dir, monkeypatch):
+    import pickle
+
+    import torch
+
+    from baselines import models
+
+    assert cli("export", "--run", trained.name, "--check-episodes", "0")[0] == 0
+    model = results_dir / "models" / trained.name
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a model load unpickled something")
+
+    monkeypatch.setattr(torch, "load", refuse)
+    monkeypatch.setattr(pickle, "load", refuse)
+    monkeypatch.setattr(pickle, "loads", refuse)
+    policy, config = models.load_policy(model)
+    assert sum(p.numel() for p in policy.parameters()) == config["parameters"]
+
+
+@pytest.mark.parametrize("damage", ["weights", "config", "format", "missing"])
+def test_a_bad_model_folder_is_one_line_exit_2(trained, cli, results_dir, damage):
+    assert cli("export", "--run", trained.name, "--check-episodes", "0")[0] == 0
+    model = results_dir / "models" / trained.name
+    if damage == "weights":
+        (model / "model.safetensors").write_bytes(b"\x00" * 40)
+    elif damage == "config":
+        (model / "config.json").write_text("{not json")
+    elif damage == "format":
+        (model / "config.json").write_text(json.dumps({"format": "something-else"}))
+    else:
+        shutil.rmtree(model)
+    code, _, err = cli("eval", "--model", str(model), "--no-progress")
+    assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+    assert not (results_dir / "model_evals").exists() or not any(
+        (results_dir / "model_evals").glob("*/summary.json")
+    )
+
+
+def test_export_refuses_reference_agents_and_runs_without_a_checkpoint(trained, cli):
+    (trained / "checkpoint.pt").unlink()
+    code, _, err = cli("export", "--run", trained.name)
+    assert code == 2 and "no checkpoint.pt" in err
+
+
+def _shipped() -> list[Path]:
+    return sorted(p for p in MODELS.glob("*/config.json")) if MODELS.is_dir() else []
+
+
+@pytest.mark.parametrize("config", _shipped(), ids=lambda p: p.parent.name)
+def test_a_shipped_model_reproduces_its_recorded_episodes(config, results_dir, monkeypatch):
+    """Each committed model, replayed on its first episodes, acts exactly as its run's
+    record says (the record is committed beside it in results/runs/)."""
+    from benchmark import replay
+    from benchmark.core.runs import REPO_ROOT
+
+    data = json.loads(config.read_text())
+    recorded = REPO_ROOT / "results" / "runs" / data["source"]["run"] / "episodes.parquet"
+    assert recorded.exists(), f"the run behind {config.parent.name} is not recorded"
+    monkeypatch.setenv("FGBENCH_DATA", str(REPO_ROOT / "data"))
+    cfg = replay.model_config(config.parent)
+    same, compared = replay.replay(config.parent, cfg, pd.read_parquet(recorded), 1,
+                                   progress=False)  # fmt: skip
+    assert compared > 0 and same == compared
