@@ -74,7 +74,11 @@ def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
         raise UsageError(f"unknown model dtype '{dtype}'; valid dtypes: {', '.join(DTYPES)}")
     cfg = payload["config"]
     spec, variant = resolve_agent(cfg["agent"])
-    state = {k: (v.to(DTYPES[dtype]) if v.is_floating_point() else v).contiguous()
+    policy = _rebuilt(spec.name, variant, payload)
+    params = {name for name, _ in policy.named_parameters()}
+    # parameters in ``dtype``; buffers (running statistics, their sample counts, which
+    # overflow float16) stay as trained
+    state = {k: (v.to(DTYPES[dtype]) if k in params and v.is_floating_point() else v).contiguous()
              for k, v in payload["policy"].items()}  # fmt: skip
     config = {
         "format": FORMAT,
@@ -86,7 +90,7 @@ def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
         "spaces": spaces_to_json(*payload["spaces"]),
         "class_weights": payload.get("class_weights"),
         "dtype": dtype,
-        "parameters": _parameters(spec.name, variant, payload),
+        "parameters": int(sum(p.numel() for p in policy.parameters())),
         "source": source,
         "run_config": cfg,
     }  # fmt: skip
@@ -98,15 +102,17 @@ def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
     return out_dir
 
 
-def _parameters(family: str, variant: str, payload: dict[str, Any]) -> int:
-    """The policy's trainable parameter count, from the spaces as exported (which also
-    checks that they rebuild it)."""
+def _rebuilt(family: str, variant: str, payload: dict[str, Any]):
+    """The checkpoint's policy rebuilt from its spaces as exported (which checks that they
+    rebuild it) with its weights."""
+    from baselines import checkpoint as ckpt
     from baselines.agents import build
 
     obs_space, action_space = spaces_from_json(spaces_to_json(*payload["spaces"]))
     policy = build(family, variant, obs_space, action_space, **payload.get("build_kwargs", {}),
                    device="cpu")  # fmt: skip
-    return int(sum(p.numel() for p in policy.parameters()))
+    ckpt.load_policy_state(policy, payload["policy"], Path("checkpoint.pt"))
+    return policy
 
 
 def read_config(model_dir: Path) -> dict[str, Any]:

@@ -149,28 +149,46 @@ def _seed_resample(runs: Sequence[np.ndarray], reps: int, gen: np.random.Generat
 
 
 def hierarchical_ci(
-    runs: Sequence[Sequence[float] | np.ndarray],
+    runs: Sequence[Sequence[float] | np.ndarray] | np.ndarray,
     reps: int = 2000,
     confidence: float = 0.95,
     seed: int = 0,
+    shared: bool = False,
 ) -> tuple[float, float, float]:
-    """IQM of the runs' (seeds') episode means and its two-level bootstrap CI: seeds
-    resampled with replacement, then each resampled seed's episodes (Saravanan et al.
-    2020). One run: the episode bootstrap. NaNs when there are no episodes.
+    """IQM of the runs' (seeds') episode means and its two-level bootstrap CI (Saravanan
+    et al. 2020). ``shared=True``: ``runs`` is a (seeds x episodes) matrix of the same
+    episodes, column by column (the suite's design: every seed runs the same evaluation
+    episodes), and each replicate draws seeds and one set of episodes for all of them, so
+    the episode variance is not divided among the seeds; else each run's episodes are its
+    own and each drawn seed draws its own. One run: the episode bootstrap. NaNs when there
+    are no episodes.
 
     >>> hierarchical_ci([[1, 1], [1, 1, 1]])
     (1.0, 1.0, 1.0)
+    >>> hierarchical_ci([[1, 0], [1, 0]], shared=True)[0]
+    0.5
     """
-    arrays = [np.asarray(r, dtype=np.float64).ravel() for r in runs]
-    arrays = [a for a in arrays if a.size]
-    if not arrays:
-        return float("nan"), float("nan"), float("nan")
-    gen = rng("hierarchical-bootstrap", seed, len(arrays), *(a.size for a in arrays))
-    resampled = _seed_resample(arrays, reps, gen)  # (reps, seeds)
+    if shared:
+        x = np.atleast_2d(np.asarray(runs, dtype=np.float64))
+        if x.size == 0:
+            return float("nan"), float("nan"), float("nan")
+        gen = rng("crossed-bootstrap", seed, *x.shape)
+        seeds = gen.integers(0, len(x), size=(reps, len(x))) if len(x) > 1 else np.zeros(
+            (reps, 1), dtype=int)  # fmt: skip
+        episodes = gen.integers(0, x.shape[1], size=(reps, 1, x.shape[1]))
+        resampled = np.take_along_axis(x[seeds], episodes, axis=2).mean(axis=2)  # (reps, seeds)
+        point = iqm(x.mean(axis=1))
+    else:
+        arrays = [a for a in (np.asarray(r, dtype=np.float64).ravel() for r in runs) if a.size]
+        if not arrays:
+            return float("nan"), float("nan"), float("nan")
+        gen = rng("hierarchical-bootstrap", seed, len(arrays), *(a.size for a in arrays))
+        resampled = _seed_resample(arrays, reps, gen)  # (reps, seeds)
+        point = iqm([a.mean() for a in arrays])
     k = int(0.25 * resampled.shape[1])
     trimmed = np.sort(resampled, axis=1)[:, k : resampled.shape[1] - k].mean(axis=1)
     lo, hi = np.percentile(trimmed, [_tail(confidence), 100.0 - _tail(confidence)])
-    return iqm([a.mean() for a in arrays]), float(lo), float(hi)
+    return point, float(lo), float(hi)
 
 
 @dataclass(frozen=True)
@@ -208,22 +226,29 @@ def paired_difference(
     reps: int = 4000,
     confidence: float = 0.95,
     seed: int = 0,
+    same_runs: bool = False,
 ) -> Difference:
     """Paired hierarchical bootstrap of ``mean(a) - mean(b)``: ``a`` (seeds_a x episodes)
     and ``b`` (seeds_b x episodes) hold each seed's metric on the same episodes, column by
-    column. Each replicate resamples a's seeds and b's seeds (independent runs), then one
-    set of episodes for both (the pairing kept): the difference of the resampled seeds'
-    means on the resampled episodes."""
+    column. Each replicate resamples a's seeds and b's seeds (independent runs; with
+    ``same_runs``, row i of both is the same trained run, as an agent and its
+    shuffled-goal control: one draw of seeds for both), then one set of episodes for both
+    (the pairing kept): the difference of the resampled seeds' means on the resampled
+    episodes."""
     x, y = (np.atleast_2d(np.asarray(m, dtype=np.float64)) for m in (a, b))
     if x.shape[1] != y.shape[1]:
         raise ValueError(f"paired rows need the same episodes: {x.shape[1]} vs {y.shape[1]}")
+    if same_runs and len(x) != len(y):
+        raise ValueError(f"rows of the same runs need as many seeds: {len(x)} vs {len(y)}")
     if x.size == 0 or y.size == 0:
         nan = float("nan")
         return Difference(nan, nan, nan, nan, True, 0, (len(x), len(y)))
-    gen = rng("paired-bootstrap", seed, *x.shape, *y.shape)
+    gen = rng("paired-bootstrap", seed, *x.shape, *y.shape, same_runs)
     n = x.shape[1]
-    ax = x[gen.integers(0, len(x), size=(reps, len(x)))].mean(axis=1)  # (reps, episodes)
-    by = y[gen.integers(0, len(y), size=(reps, len(y)))].mean(axis=1)
+    picks_x = gen.integers(0, len(x), size=(reps, len(x)))
+    picks_y = picks_x if same_runs else gen.integers(0, len(y), size=(reps, len(y)))
+    ax = x[picks_x].mean(axis=1)  # (reps, episodes)
+    by = y[picks_y].mean(axis=1)
     episodes = gen.integers(0, n, size=(reps, n))
     d = np.take_along_axis(ax - by, episodes, axis=1).mean(axis=1)
     return _difference(d, x.mean() - y.mean(), confidence, True, n, (len(x), len(y)))

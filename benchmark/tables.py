@@ -140,8 +140,10 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
             df[f"run_{key}"] = summary[key]
         prov = provenance(summary_path.parent)
         src_dir = root / "runs" / str(source.get("run", "")) if source else None
-        df["run_dirty"] = prov.dirty or bool(src_dir and provenance(src_dir).dirty)
-        df["run_overrides"] = ", ".join(f"{k}={v}" for k, v in prov.overrides.items())
+        src = provenance(src_dir) if src_dir and src_dir.is_dir() else None
+        changed = {**(src.overrides if src else {}), **prov.overrides}  # the run's, its own
+        df["run_dirty"] = prov.dirty or bool(src and src.dirty)
+        df["run_overrides"] = ", ".join(f"{k}={v}" for k, v in changed.items())
         df["run_task"] = summary["task"]
         df["run_dir"] = str(summary_path.parent)
         df["run_source"] = source.get("run", "")
@@ -259,9 +261,32 @@ def _seed_list(seeds: tuple) -> str:
 
 def _cell(part: pd.DataFrame, column: str) -> tuple[float, float, float]:
     """The IQM of the seeds' run means (one seed: its episodes' mean) and its hierarchical
-    bootstrap CI: seeds, then each seed's episodes, resampled (``stats.hierarchical_ci``)."""
-    runs = [g[column].to_numpy(float) for _, g in part.groupby("run_seed", sort=True)]
+    bootstrap CI (``stats.hierarchical_ci``): seeds resampled, and the episodes, one draw
+    for all seeds where every seed ran the same ones (the suite's design), else each
+    seed's own."""
+    matrix = _by_run(part, column)
+    if matrix is not None and not matrix.isna().to_numpy().any():
+        return stats.hierarchical_ci(matrix.to_numpy(), shared=True)
+    runs = [g[column].to_numpy(float) for _, g in part.groupby(_unit(part), sort=True)]
     return stats.hierarchical_ci(runs)
+
+
+def _unit(part: pd.DataFrame) -> pd.Series:
+    """The trained run each episode row comes from (a seed of its row): an evaluation
+    record's training run, else the run's own record."""
+    source = part["run_source"].fillna("") if "run_source" in part else ""
+    own = part["run_dir"].map(lambda d: Path(d).name) if "run_dir" in part else part["run_seed"]
+    return own.where(source == "", source) if isinstance(source, pd.Series) else own
+
+
+def _by_run(part: pd.DataFrame, column: str) -> pd.DataFrame | None:
+    """(training runs x episodes) of ``column``, episodes keyed by ``EPISODE_KEY`` (None:
+    the rows carry no episode ids)."""
+    keys = [k for k in EPISODE_KEY if k in part]
+    if "episode_id" not in keys:
+        return None
+    frame = part.assign(_unit=_unit(part))
+    return frame.pivot_table(index="_unit", columns=keys, values=column, aggfunc="mean")
 
 
 def _select(episodes: pd.DataFrame, row: Row, splits: tuple[str, ...], profile: str | None):
@@ -312,17 +337,20 @@ EPISODE_KEY = ("dataset", "split", "difficulty", "episode_id")
 
 def compare(a: pd.DataFrame, b: pd.DataFrame, column: str, seed: int = 0) -> stats.Difference:
     """``a - b`` on ``column`` for two rows' episodes: the paired hierarchical bootstrap over
-    the episodes every seed of both rows has (``EPISODE_KEY``), else the unpaired one."""
-    keys = [k for k in EPISODE_KEY if k in a and k in b]
-    if "episode_id" in keys:
-        mats = [part.pivot_table(index="run_seed", columns=keys, values=column, aggfunc="mean")
-                for part in (a, b)]  # fmt: skip
+    the episodes every training run (seed) of both rows has (``EPISODE_KEY``), else the
+    unpaired one."""
+    mats = [_by_run(part, column) for part in (a, b)]
+    if mats[0] is not None and mats[1] is not None:
         shared = mats[0].columns.intersection(mats[1].columns)
         x, y = (m[shared].dropna(axis=1) for m in mats)
         shared = x.columns.intersection(y.columns)
         if len(shared):
-            return stats.paired_difference(x[shared].to_numpy(), y[shared].to_numpy(), seed=seed)
-    runs = [[g[column].to_numpy(float) for _, g in part.groupby("run_seed")] for part in (a, b)]
+            # the same trained runs behind both rows (an agent and its control): seeds
+            # drawn once for both
+            same = list(x.index) == list(y.index)
+            return stats.paired_difference(x[shared].to_numpy(), y[shared].to_numpy(),
+                                           seed=seed, same_runs=same)  # fmt: skip
+    runs = [[g[column].to_numpy(float) for _, g in part.groupby(_unit(part))] for part in (a, b)]
     return stats.unpaired_difference(*runs, seed=seed)
 
 
@@ -342,6 +370,11 @@ def verdicts(claims: tuple[Claim, ...], parts: dict, scales: dict[str, float]) -
     adjusted = stats.holm([x[0].p if x else float("nan") for x in diffs])
     return [_verdict(c, x, p, scales[c.metric]) for c, x, p in zip(claims, diffs, adjusted,
                                                                     strict=True)]  # fmt: skip
+
+
+def _p(p: float) -> str:
+    """A bootstrap p-value as printed: below the 4,000 replicates' resolution, a bound."""
+    return "p < 0.001" if p < 0.001 else f"p = {p:.3f}"
 
 
 def _decide(d: stats.Difference, p: float | None = None) -> str:
@@ -372,13 +405,13 @@ def _verdict(claim: Claim, result, p_holm: float, scale: float = 100.0) -> str:
     lo, hi = sorted((sign * d.lo * scale, sign * d.hi * scale))
     nums = (f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f}; difference "
             f"{sign * d.diff * scale:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}], "
-            f"p = {d.p:.3f}, {how})")  # fmt: skip
+            f"{_p(d.p)}, {how})")  # fmt: skip
     line = f"- {claim.text}: {_WORDS[raw]}"
     if raw == "inconclusive":
         way = ("equal means" if d.diff == 0 else
                f"ours points {'the same way' if d.diff > 0 else 'the other way'}")  # fmt: skip
         line += f" ({way})"
-    holm = f"Holm-corrected over the table's claims: {_WORDS[corrected]} (p = {p_holm:.3f})"
+    holm = f"Holm-corrected over the table's claims: {_WORDS[corrected]} ({_p(p_holm)})"
     return f"{line} {nums}; {holm}"
 
 

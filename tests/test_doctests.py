@@ -16,6 +16,7 @@ import pytest
         "benchmark.core.seeding",
         "benchmark.core.argtypes",
         "benchmark.stats",
+        "baselines.models",
     ],
 )
 def test_doctests(module):

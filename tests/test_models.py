@@ -89,6 +89,14 @@ def test_loading_a_model_never_unpickles(trained, cli, results_dir, monkeypatch)
     monkeypatch.setattr(pickle, "loads", refuse)
     policy, config = models.load_policy(model)
     assert sum(p.numel() for p in policy.parameters()) == config["parameters"]
+    # float16 (or 32) parameters; buffers (running statistics and their counts) as trained
+    from safetensors.torch import load_file
+
+    stored = load_file(str(model / "model.safetensors"))
+    params = {name for name, _ in policy.named_parameters()}
+    assert {str(stored[k].dtype) for k in params} == {f"torch.{config['dtype']}"}
+    buffers = [v for k, v in stored.items() if k not in params and v.is_floating_point()]
+    assert buffers and all(v.dtype == torch.float32 for v in buffers)
 
 
 @pytest.mark.parametrize("damage", ["weights", "config", "format", "missing"])

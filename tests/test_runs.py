@@ -85,18 +85,21 @@ def test_the_summary_names_the_overrides_and_provenance_reads_old_records(result
     reporting.record_evaluation(run, episodes(), wall_seconds=0.1)
     assert run.read_json("summary.json")["overrides"] == {"train.total_steps": 256}
     assert provenance(run.path).overrides == {"train.total_steps": 256}
-    # a record made before ids held overrides: its --set arguments say what it was run with
-    old = Run.open(cfg())
+    # a record made before ids held overrides, under the profile's own id: the --set
+    # arguments of its sessions whose stored value is not the profile's
+    legacy = cfg(**{"train.total_steps": "256"})
+    old = Run.open(legacy, name=run_id(cfg()))
     reporting.record_evaluation(old, episodes(), wall_seconds=0.1)
     summary = old.read_json("summary.json")
     del summary["overrides"]
     old.write_json("summary.json", summary)
     meta = old.read_json("meta.json")
+    lr = cfg().ppo.lr  # the profile's own value: no override
     meta["sessions"][0]["argv"] = ["x", "run", "--set", "train.total_steps=256", "--set",
-                                   "eval.workers=2"]  # fmt: skip
+                                   "eval.workers=2", f"--set=ppo.lr={lr}"]  # fmt: skip
     meta["sessions"][0]["dirty"] = True
     old.write_json("meta.json", meta)
-    assert provenance(old.path).overrides == {"train.total_steps": "256"}  # not eval.workers
+    assert provenance(old.path).overrides == {"train.total_steps": 256}
     assert provenance(old.path).dirty and not provenance(run.path).dirty
 
 

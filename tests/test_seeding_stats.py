@@ -111,6 +111,20 @@ def test_hierarchical_ci_is_seeded_and_stays_within_the_data(runs):
     assert mean == pytest.approx(stats.iqm([r.mean() for r in runs]))
 
 
+def test_seeds_that_ran_the_same_episodes_share_one_episode_draw():
+    """Three identical seeds of the same 200 episodes are one seed's worth of evidence about
+    the episodes: the shared (crossed) interval is as wide as the episode bootstrap of one
+    seed, where resampling each seed's episodes on its own would narrow it by ~sqrt(3)."""
+    gen = np.random.default_rng(3)
+    one = (gen.random(200) < 0.3).astype(float)
+    three = np.stack([one, one, one])
+    _, lo, hi = stats.hierarchical_ci(three, shared=True)
+    _, blo, bhi = stats.bootstrap_ci(one)
+    _, nlo, nhi = stats.hierarchical_ci(list(three))
+    assert abs((hi - lo) - (bhi - blo)) < 0.02 and (nhi - nlo) < 0.75 * (hi - lo)
+    assert all(np.isnan(stats.hierarchical_ci(np.zeros((0, 0)), shared=True)))
+
+
 def test_hierarchical_ci_holds_seed_and_episode_variance():
     """One seed: the episode bootstrap's width. Seeds that disagree widen it past what
     pooling their episodes gives; it is never just the seeds' range."""

@@ -168,6 +168,10 @@ def test_a_record_made_with_overrides_under_the_plain_id_is_not_counted(results_
     meta = json.loads(meta_path.read_text())
     meta["sessions"][0]["argv"] = ["benchmark", "run", "--set", "train.total_steps=256"]
     meta_path.write_text(json.dumps(meta))
+    config_path = meta_path.with_name("config.json")
+    config = json.loads(config_path.read_text())
+    config["train"]["total_steps"] = 256
+    config_path.write_text(json.dumps(config))
     summary = json.loads(summary_path.read_text())
     del summary["overrides"]  # as such a record was written
     summary_path.write_text(json.dumps(summary))

@@ -265,7 +265,8 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
     build_all((FUSION,), root=results_dir, profile="mini", echo=lambda _: None)
     frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
     row = frame.loc["FGPrompt-EF (early fusion)"]
-    mean, lo, hi = stats.hierarchical_ci(list(per_seed.values()))
+    # every seed ran the same 4 episodes: seeds and one set of episodes resampled
+    mean, lo, hi = stats.hierarchical_ci(np.array(list(per_seed.values())), shared=True)
     assert row["seeds"] == 3 and row["SR (ours)"] == stats.format_ci(mean, lo, hi, 100.0, 1)
     assert str(row["episodes"]) == "4"  # per seed
     # seeds and their episodes resampled: wider than the seeds' range (0.25 to 1.0), which a

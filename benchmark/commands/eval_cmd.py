@@ -151,30 +151,40 @@ def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, 
     return f"{src_id}__on__{cfg.task}__{tag}" + (f"__{extra}" if extra else "")
 
 
-def own_overrides(cfg: config_mod.RunConfig, sets: list[str]) -> dict[str, Any]:
-    """The evaluation's ``--set`` keys that make it another evaluation than the run's own
-    settings give (all but ``eval.splits``, which its name holds, and execution keys), with
-    their resolved values."""
+def own_overrides(cfg: config_mod.RunConfig, sets: list[str],
+                  base: config_mod.RunConfig) -> dict[str, Any]:  # fmt: skip
+    """The evaluation's ``--set`` keys whose value differs from what the run's own settings
+    give (``base``: the evaluation without ``--set``), less ``eval.splits`` (its name holds
+    them) and execution keys, with their resolved values: what makes it another
+    evaluation."""
     from benchmark.core.runs import EXECUTION_KEYS
 
-    flat = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(cfg))))
+    flat, then = (config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c))))
+                  for c in (cfg, base))  # fmt: skip
     keys = config_mod.parse_set_args(sets)
-    return {k: flat.get(k) for k in sorted(keys) if k != "eval.splits" and k not in EXECUTION_KEYS}
+    return {
+        k: flat.get(k)
+        for k in sorted(keys)
+        if k != "eval.splits" and k not in EXECUTION_KEYS and flat.get(k) != then.get(k)
+    }
 
 
-def covered(path: Path, task: str, src_task: str, evals: Path, name: str) -> set[str]:
+def covered(path: Path, task: str, src_task: str, evals: Path, name: str,
+            own: dict[str, Any] | None = None) -> set[str]:  # fmt: skip
     """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
-    record (if ``task`` is its task) and its other finished evaluation records (those with
-    ``eval.*`` overrides of their own, which the tables keep apart, aside). A new record
-    may not repeat them (the tables would count those episodes twice)."""
+    record (if ``task`` is its task) and its other finished evaluation records, of those
+    made with the same ``eval.*`` overrides of their own as ``own`` (the tables keep
+    evaluations of other settings apart). A new record may not repeat them (the tables
+    would count those episodes twice)."""
     from benchmark.core.runs import provenance
 
-    summaries = [path / "summary.json"] if task == src_task else []
+    summaries = [path / "summary.json"] if task == src_task and not own else []
     prefix = f"{path.name}__on__{task}__"
-    mine = provenance(path).overrides  # what every record of the run carries
+    # what every record of the run carries (its own overrides), then this evaluation's
+    wanted = {**provenance(path).overrides, **(own or {})}
     summaries += [p for p in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir()
                   and p.parent.name != name and not _stale_record(p.parent)
-                  and provenance(p.parent).overrides == mine]  # fmt: skip
+                  and provenance(p.parent).overrides == wanted]  # fmt: skip
     out: set[str] = set()
     for summary in summaries:
         for agg in _read_json(summary).get("aggregates", []):
@@ -238,9 +248,9 @@ def main(args: argparse.Namespace) -> int:
     check_values(cfg, task, training=False)
     splits = evaluation.eval_splits(cfg, task)
     evals = results_root() / "evals"
-    own = own_overrides(cfg, args.overrides)
+    own = own_overrides(cfg, args.overrides, eval_config(src, task.name, []))
     name = record_name(path.name, cfg, splits, own)
-    done = covered(path, task.name, src.task, evals, name)
+    done = covered(path, task.name, src.task, evals, name, own)
     again = [f"{d}/{s}" for d, s in splits if f"{d}/{s}" in done]
     if again:
         raise UsageError(f"run {path.name} already has {task.name} episodes on "
@@ -326,7 +336,7 @@ def evaluate_model(args: argparse.Namespace) -> int:
     graphics.require(task.renderer)
     TASKS.load(task.name)
     evaluation.check_spaces(cfg, task, spaces_from_json(config["spaces"]), source=model.name)
-    own = own_overrides(cfg, args.overrides)
+    own = own_overrides(cfg, args.overrides, eval_config(src, task.name, []))
     name = record_name(model.name, cfg, evaluation.eval_splits(cfg, task), own)
     run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "model_evals", name=name)
     print(f"eval model {model} on {task.name} -> {run.path}")

@@ -61,9 +61,11 @@ def main(args: argparse.Namespace) -> int:
                          "train it here first with 'benchmark run ... --overwrite'")  # fmt: skip
     payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(cfg))
     out = Path(args.out) if args.out else results_root() / "models" / path.name
-    if (out / "config.json").exists() and not args.overwrite:
-        raise UsageError(f"model {out} exists; pass --overwrite to replace it (the old one is "
-                         "moved to models/.replaced/)")  # fmt: skip
+    if out.exists() and not args.overwrite:
+        raise UsageError(f"{out} exists; pass --overwrite to replace it (the old one is moved "
+                         "to .replaced/ beside it) or name a new --out")  # fmt: skip
+    if out.exists() and not (out / "config.json").exists():
+        raise UsageError(f"{out} is not a model folder (no config.json); name a new --out")
     tmp = out.parent / f".{out.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
     source = _provenance(path, ckpt_path, _read_json)
@@ -73,13 +75,16 @@ def main(args: argparse.Namespace) -> int:
         check = _check(tmp, cfg, episodes, args.check_episodes, progress=not args.no_progress)
         print(f"{dtype}: {check['identical']} of {check['episodes']} checked episodes "
               "identical to the run's record")  # fmt: skip
-        if check["identical"] == check["episodes"]:
+        if check["identical"] == check["episodes"] and (
+            check["episodes"] or not args.check_episodes
+        ):
             break
     else:
         shutil.rmtree(tmp, ignore_errors=True)
         raise UsageError(f"run {path.name}: even float32 weights do not reproduce its recorded "
-                         f"episodes ({check['identical']} of {check['episodes']}); its checkpoint "
-                         "is not the policy it was evaluated with")  # fmt: skip
+                         f"episodes ({check['identical']} of {check['episodes']} replayed ones "
+                         "identical); its checkpoint is not the policy it was evaluated with, "
+                         "or its episodes.parquet lacks those episodes")  # fmt: skip
     _write(payload, tmp, dtype, source, path, check=check)
     if out.exists():
         stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")

@@ -148,15 +148,34 @@ def provenance(record: Path) -> Provenance:
         summary = {}
     changed = summary.get("overrides") if isinstance(summary, dict) else None
     if not isinstance(changed, dict):
-        skip = {*EXECUTION_KEYS, *(("eval.splits",) if (record / "source.json").exists() else ())}
-        changed = {}
-        for session in sessions:
-            argv = [str(a) for a in session.get("argv", [])]
-            for flag, value in itertools.pairwise(argv):
-                key, _, raw = value.partition("=")
-                if flag == "--set" and key not in skip:
-                    changed[key] = raw
+        changed = _legacy_overrides(record, sessions)
     return Provenance(dirty, dict(changed))
+
+
+def _legacy_overrides(record: Path, sessions: list[dict]) -> dict[str, Any]:
+    """A record written before summaries named their overrides: the keys its sessions
+    passed with ``--set`` (``--set k=v`` or ``--set=k=v``) whose value in its stored
+    config is not its profile's, less :data:`EXECUTION_KEYS` and, for an evaluation
+    record, ``eval.splits`` (its name holds them)."""
+    skip = {*EXECUTION_KEYS, *(("eval.splits",) if (record / "source.json").exists() else ())}
+    keys: dict[str, str] = {}
+    for session in sessions:
+        argv = [str(a) for a in session.get("argv", [])]
+        pairs = [(a, b) for a, b in itertools.pairwise(argv) if a == "--set"]
+        pairs += [("--set", a.removeprefix("--set=")) for a in argv if a.startswith("--set=")]
+        for _, value in pairs:
+            key, _, raw = value.partition("=")
+            if key not in skip:
+                keys[key] = raw
+    if not keys:
+        return {}
+    try:
+        stored = config_mod.stored_flat(json.loads((record / "config.json").read_text()))
+        cfg = config_mod.from_dict(json.loads((record / "config.json").read_text()))
+        base = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(profile_config(cfg)))))
+    except (OSError, ValueError, KeyError, TypeError, UsageError):
+        return keys  # unreadable: every --set stands
+    return {k: stored.get(k, v) for k, v in keys.items() if stored.get(k, v) != base.get(k)}
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -189,7 +208,10 @@ def git_commit() -> dict[str, Any]:
         return out.stdout.strip() if out.returncode == 0 else ""
 
     commit = git("rev-parse", "HEAD")
-    return {"commit": commit or None, "dirty": bool(git("status", "--porcelain", "-uno"))}
+    # results/ (records, tables, models) is data, not code: a run recorded or a table
+    # rebuilt since the last commit does not make the next run's code uncommitted
+    status = git("status", "--porcelain", "-uno", "--", ".", ":(exclude)results")
+    return {"commit": commit or None, "dirty": bool(status)}
 
 
 def package_versions() -> dict[str, str | None]:
