@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -53,10 +54,32 @@ def evaluate(model_dir: Path, cfg: config_mod.RunConfig, *, controls: tuple[str,
                                              controls=controls, progress=progress)  # fmt: skip
 
 
-def compare(new: pd.DataFrame, recorded: pd.DataFrame) -> tuple[int, int, list[str]]:
-    """``(identical, compared, differing episode ids)``: each new episode against the
-    recorded one of the same key, on every metric column both have (exactly; NaN equals
-    NaN). A new episode with no recorded counterpart is not compared."""
+#: How far a summary metric that is not a rate may differ for the same outcome (its unit).
+OUTCOME_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class Match:
+    """New episodes against recorded ones of the same key: ``identical`` (every metric
+    column exactly, NaN equals NaN), ``same_outcome`` (every rate metric exactly and every
+    other summary metric within :data:`OUTCOME_TOLERANCE`), of ``compared``."""
+
+    identical: int
+    same_outcome: int
+    compared: int
+    differing: tuple[str, ...]
+    """Episode ids whose outcome differs."""
+
+
+def compare(new: pd.DataFrame, recorded: pd.DataFrame, task: str | None = None) -> Match:
+    """Each new episode against the recorded one of the same key; a new episode with no
+    recorded counterpart is not compared. The outcome metrics are ``task``'s contract's
+    (``tasks/contract.py``: rate and summary metrics; default: ``new``'s task column).
+    Navigation replays exactly; rearrangement's PhysX steps carry float noise that depends
+    on what the env simulated before (measured: energies differ in the 3rd-4th decimal and
+    a settling count by 10 steps when fewer episodes run), hence the outcome level."""
+    from benchmark.core.registry import TASKS
+
     keys = [k for k in KEY if k in new and k in recorded]
     rec, new = (f.assign(control=f["control"].fillna("")) if "control" in f else f
                 for f in (recorded, new))  # fmt: skip
@@ -66,15 +89,24 @@ def compare(new: pd.DataFrame, recorded: pd.DataFrame) -> tuple[int, int, list[s
     for m in metrics:
         a, b = merged[m], merged[f"{m}_rec"]
         same &= (a == b) | (a.isna() & b.isna())
-    return int(same.sum()), len(merged), merged.loc[~same, "episode_id"].astype(str).tolist()
+    name = task or (str(new["task"].iloc[0]) if "task" in new and len(new) else "")
+    contract = TASKS.load(name).METRICS if name in TASKS.names() else ()
+    outcome = pd.Series(True, index=merged.index)
+    for m in contract:
+        if m.name not in metrics or not (m.kind == "rate" or m.summary):
+            continue
+        a, b = merged[m.name].astype(float), merged[f"{m.name}_rec"].astype(float)
+        close = (a == b) if m.kind == "rate" else (a - b).abs() <= OUTCOME_TOLERANCE
+        outcome &= close | (a.isna() & b.isna())
+    differing = tuple(merged.loc[~outcome, "episode_id"].astype(str))
+    return Match(int(same.sum()), int(outcome.sum()), len(merged), differing)
 
 
 def replay(model_dir: Path, cfg: config_mod.RunConfig, recorded: pd.DataFrame, per_level: int,
-           *, progress: bool = True) -> tuple[int, int]:  # fmt: skip
+           *, progress: bool = True) -> Match:  # fmt: skip
     """Evaluate the model on the first ``per_level`` episodes per difficulty of ``cfg``'s
     evaluation splits, no controls, and compare them with ``recorded``."""
     short = dataclasses.replace(cfg, eval=dataclasses.replace(
         cfg.eval, episodes_per_difficulty=min(per_level, cfg.eval.episodes_per_difficulty),
         controls=()))  # fmt: skip
-    identical, compared, _ = compare(evaluate(model_dir, short, progress=progress), recorded)
-    return identical, compared
+    return compare(evaluate(model_dir, short, progress=progress), recorded, cfg.task)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -51,9 +52,9 @@ def test_export_then_eval_model_reproduces_the_recorded_episodes(trained, cli, r
     assert {p.name for p in model.iterdir()} == {"config.json", "model.safetensors", "README.md"}
     config = json.loads((model / "config.json").read_text())
     assert config["format"] == "fgbench-model-v1" and config["source"]["run"] == trained.name
-    assert config["check"]["identical"] == config["check"]["episodes"] > 0
+    assert config["check"]["same_outcome"] == config["check"]["episodes"] > 0
     assert config["dtype"] in ("float16", "float32") and config["parameters"] > 0
-    assert "identical to the run's record" in out
+    assert "with the run's recorded outcome" in out
     # evaluated from the folder alone: the run directory moved away
     shutil.move(str(trained), str(results_dir / "elsewhere"))
     code, out, err = cli("eval", "--model", str(model), "--no-progress")
@@ -63,8 +64,8 @@ def test_export_then_eval_model_reproduces_the_recorded_episodes(trained, cli, r
     old = pd.read_parquet(results_dir / "elsewhere" / "episodes.parquet")
     from benchmark.replay import compare
 
-    same, compared, _ = compare(new, old)
-    assert same == compared == len(old) == len(new)
+    match = compare(new, old, "toy")
+    assert match.identical == match.same_outcome == match.compared == len(old) == len(new)
     # a second export refuses to replace the model without --overwrite
     shutil.move(str(results_dir / "elsewhere"), str(trained))
     code, _, err = cli("export", "--run", trained.name, "--check-episodes", "0")
@@ -140,6 +141,8 @@ def test_a_shipped_model_reproduces_its_recorded_episodes(config, results_dir, m
     assert recorded.exists(), f"the run behind {config.parent.name} is not recorded"
     monkeypatch.setenv("FGBENCH_DATA", str(REPO_ROOT / "data"))
     cfg = replay.model_config(config.parent)
-    same, compared = replay.replay(config.parent, cfg, pd.read_parquet(recorded), 1,
-                                   progress=False)  # fmt: skip
-    assert compared > 0 and same == compared
+    one = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=1))
+    match = replay.replay(config.parent, one, pd.read_parquet(recorded), 1, progress=False)
+    assert match.compared > 0 and match.same_outcome == match.compared
+    if data["task"] != "rearrange":  # kinematic navigation replays every column exactly
+        assert match.identical == match.compared

@@ -352,8 +352,9 @@ def evaluate_model(args: argparse.Namespace) -> int:
     if task.name == src.task and recorded.exists():
         import pandas as pd
 
-        same, compared, differ = replay.compare(episodes, pd.read_parquet(recorded))
-        print(f"{same} of {compared} episodes identical to the run's recorded ones "
-              f"({recorded.parent.name})" + (f"; differing: {', '.join(differ[:5])}" if differ
-                                             else ""))  # fmt: skip
+        match = replay.compare(episodes, pd.read_parquet(recorded), task.name)
+        other = f"; other outcomes: {', '.join(match.differing[:5])}" if match.differing else ""
+        print(f"of {match.compared} episodes, {match.same_outcome} with the outcome the run "
+              f"{recorded.parent.name} recorded and {match.identical} identical in every "
+              f"column{other}")  # fmt: skip
     return 0

@@ -12,6 +12,7 @@ check's result. ``benchmark eval --model DIR`` evaluates a model folder without 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import shutil
 from pathlib import Path
@@ -73,18 +74,22 @@ def main(args: argparse.Namespace) -> int:
     for dtype in dict.fromkeys((args.dtype, "float32")):  # float16, then float32 if needed
         _write(payload, tmp, dtype, source, path)
         check = _check(tmp, cfg, episodes, args.check_episodes, progress=not args.no_progress)
-        print(f"{dtype}: {check['identical']} of {check['episodes']} checked episodes "
-              "identical to the run's record")  # fmt: skip
-        if check["identical"] == check["episodes"] and (
+        print(
+            f"{dtype}: of {check['episodes']} replayed episodes, {check['same_outcome']} with "
+            f"the run's recorded outcome, {check['identical']} identical in every column"
+        )
+        if check["same_outcome"] == check["episodes"] and (
             check["episodes"] or not args.check_episodes
         ):
             break
     else:
         shutil.rmtree(tmp, ignore_errors=True)
-        raise UsageError(f"run {path.name}: even float32 weights do not reproduce its recorded "
-                         f"episodes ({check['identical']} of {check['episodes']} replayed ones "
-                         "identical); its checkpoint is not the policy it was evaluated with, "
-                         "or its episodes.parquet lacks those episodes")  # fmt: skip
+        raise UsageError(
+            f"run {path.name}: even float32 weights do not reproduce its recorded "
+            f"episodes ({check['same_outcome']} of {check['episodes']} replayed "
+            "ones with the recorded outcome); its checkpoint is not the policy it "
+            "was evaluated with, or its episodes.parquet lacks those episodes"
+        )
     _write(payload, tmp, dtype, source, path, check=check)
     if out.exists():
         stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -131,13 +136,17 @@ def _write(payload, folder: Path, dtype: str, source: dict, run: Path, check=Non
 
 def _check(folder: Path, cfg, recorded, per_level: int, *, progress: bool) -> dict:
     """Evaluate the model on the first ``per_level`` episodes per difficulty of the run's
-    evaluation splits (no controls) and compare each with its recorded row."""
+    evaluation splits (no controls, one worker: the same schedule on every machine, since
+    rearrangement's physics noise depends on what ran before in the same env) and compare
+    each with its recorded row (``benchmark.replay.compare``)."""
     from benchmark.replay import replay
 
     if per_level == 0:
-        return {"episodes": 0, "identical": 0, "per_difficulty": 0}
-    identical, total = replay(folder, cfg, recorded, per_level, progress=progress)
-    return {"episodes": total, "identical": identical, "per_difficulty": per_level}
+        return {"episodes": 0, "identical": 0, "same_outcome": 0, "per_difficulty": 0}
+    one = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=1))
+    match = replay(folder, one, recorded, per_level, progress=progress)
+    return {"episodes": match.compared, "identical": match.identical,
+            "same_outcome": match.same_outcome, "per_difficulty": per_level}  # fmt: skip
 
 
 def _card(run: Path, dtype: str, check) -> str:
@@ -156,6 +165,8 @@ def _card(run: Path, dtype: str, check) -> str:
              "The run's recorded evaluation (mean [95% bootstrap CI]):", "",
              frame.to_markdown(index=False, disable_numparse=True)]  # fmt: skip
     if check:
-        lines += ["", f"Checked: {check['identical']} of {check['episodes']} replayed episodes "
-                      "identical to the recorded ones."]  # fmt: skip
+        lines += ["", f"Checked: of {check['episodes']} replayed episodes (the first "
+                      f"{check['per_difficulty']} per difficulty of each split), "
+                      f"{check['same_outcome']} with the recorded outcome and "
+                      f"{check['identical']} identical in every column."]  # fmt: skip
     return "\n".join(lines) + "\n"
