@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 import gymnasium
 import pandas as pd
@@ -11,10 +10,8 @@ import pytest
 from gymnasium import spaces
 
 from benchmark.core.registry import TASKS, TaskSpec
+from tests.conftest import TOY_TRAINED as TOY
 from tests.toy_tasks import ToyGoalEnv
-
-TOY = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
-       "--set", "eval.episodes_per_difficulty=3")  # fmt: skip
 
 
 class WideToyEnv(ToyGoalEnv):
@@ -32,32 +29,6 @@ def _toy_run(agent: str, *trainer: str) -> str:
 
     register_toy()
     return run_id_of("--task", "toy", "--agent", agent, *trainer, *TOY)
-
-
-@pytest.fixture(scope="module")
-def _trained_once(tmp_path_factory):
-    """One toy EF run trained for the whole module (each test gets a copy of it)."""
-    from benchmark.cli import main
-    from benchmark.core.registry import load_builtins
-    from tests.toy_tasks import register_toy
-
-    root = tmp_path_factory.mktemp("trained")
-    load_builtins()
-    register_toy()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("FGBENCH_DATA", str(root / "data"))
-        mp.setenv("FGBENCH_RESULTS", str(root / "results"))
-        assert main(["run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY]) == 0
-    run = root / "results" / "runs" / _toy_run("ef", "--trainer", "bc")
-    TASKS._specs.pop("toy", None)
-    return run
-
-
-@pytest.fixture
-def trained(_trained_once, toy_task, results_dir, tmp_path, monkeypatch):
-    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    shutil.copytree(_trained_once, results_dir / "runs" / _trained_once.name)
-    return results_dir / "runs" / _trained_once.name
 
 
 def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir):

@@ -10,38 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmark.core.registry import TASKS
-
-TOY = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
-       "--set", "eval.episodes_per_difficulty=3")  # fmt: skip
 MODELS = Path(__file__).resolve().parent.parent / "results" / "models"
-
-
-@pytest.fixture(scope="module")
-def _trained_once(tmp_path_factory):
-    """One toy EF run trained by BC for the module (each test gets a copy)."""
-    from benchmark.cli import main
-    from benchmark.core.registry import load_builtins
-    from tests.toy_tasks import register_toy
-
-    root = tmp_path_factory.mktemp("trained")
-    load_builtins()
-    register_toy()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("FGBENCH_DATA", str(root / "data"))
-        mp.setenv("FGBENCH_RESULTS", str(root / "results"))
-        mp.setattr("benchmark.core.runs.git_commit", lambda: {"commit": "0" * 40, "dirty": False})
-        assert main(["run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY]) == 0
-    TASKS._specs.pop("toy", None)
-    (run,) = (root / "results" / "runs").iterdir()
-    return run
-
-
-@pytest.fixture
-def trained(_trained_once, toy_task, results_dir, tmp_path, monkeypatch):
-    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    shutil.copytree(_trained_once, results_dir / "runs" / _trained_once.name)
-    return results_dir / "runs" / _trained_once.name
 
 
 def test_export_then_eval_model_reproduces_the_recorded_episodes(trained, cli, results_dir):
