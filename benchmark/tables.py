@@ -508,6 +508,9 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
         cmds = row_commands(table, row, profile)
         if row.control or not cmds or not (cells == "not run").any():
             continue
+        if len(cmds) == 1 and _recorded(runs, cmds[0], profile):
+            # recorded, but left out (a dirty tree, --set overrides): only a rerun fills it
+            cmds = [(*cmds[0], "--overwrite")]
         if len(cmds) > 1 and (runs / cmds[-1][2] / "summary.json").exists():
             run_dir, retrain = runs / cmds[-1][2], (*cmds[0], "--overwrite")
             cmds = _missing_evaluations(table, row, cells, cmds[1:], profile)
@@ -522,6 +525,20 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
                 cmds = [retrain, *cmds]
         out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
     return out
+
+
+def _recorded(runs: Path, cmd: tuple[str, ...], profile: str | None) -> bool:
+    """Whether the run that ``benchmark run`` argv ``cmd`` makes has a finished record."""
+    from benchmark.core.config import RunConfig
+    from benchmark.core.registry import resolve_agent
+    from benchmark.core.runs import profile_config, run_id
+
+    args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    spec, _ = resolve_agent(args["--agent"])
+    prof = profile or "paper"
+    trainer = (_profile_trainer(prof, args["--task"]) or "none") if spec.trainable else "none"
+    cfg = RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer, profile=prof)
+    return (runs / run_id(profile_config(cfg)) / "summary.json").exists()
 
 
 def _missing_evaluations(table: TableDef, row: Row, cells: pd.Series, evaluations: list,

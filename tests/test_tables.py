@@ -404,6 +404,9 @@ def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir,
     assert frame.loc["FGPrompt-MF (mid fusion)", "SR (ours)"] == "not run"
     assert frame.loc["Late Fusion (baseline)", "SR (ours)"] == "not run"
     assert "imagenav__mf__dagger__mini__seed0); --include-dirty prints them" in out
+    md = (results_dir / "tables" / "mini" / "fusion.md").read_text()
+    # recorded but left out: only a rerun fills the row
+    assert "`python -m benchmark run --task imagenav --agent mf --profile mini --overwrite`" in md
     assert f"({run.id}); --include-overrides prints them" in out
     code, out, err = cli("tables", "--profile", "mini", "--include-dirty", "--include-overrides")
     assert code == 0, err
