@@ -112,9 +112,11 @@ def demo(session: nox.Session) -> None:
         if not (model / "config.json").exists():
             session.log(f"no shipped model {name}: skipped")
             continue
+        # one worker: the schedule `benchmark export` checked the model under (rearrangement's
+        # physics noise depends on what ran before in the same env)
         _bench(session, "eval", "--model", str(model), "--set",
                f"eval.episodes_per_difficulty={per_level}", "--set", "eval.controls=",
-               "--overwrite", *session.posargs)  # fmt: skip
+               "--set", "eval.workers=1", "--overwrite", *session.posargs)  # fmt: skip
 
 
 @nox.session
