@@ -477,12 +477,7 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     missing = [split for split in row.splits(table, profile) if split not in own]
     if not missing:  # the run's own evaluation covers the row's splits
         return [run]
-    from benchmark.core.config import RunConfig
-    from benchmark.core.runs import profile_config, run_id
-
-    trainer = _profile_trainer(prof, source) if spec.trainable else "none"
-    cfg = RunConfig(task=source, agent=agent, trainer=trainer or "none", profile=prof)
-    evaluate = ("eval", "--run", run_id(profile_config(cfg)))
+    evaluate = ("eval", "--run", _profile_run_id(source, agent, prof))
     if row.trained_on:
         evaluate += ("--task", row.task)
     if table.settings:  # one evaluation record per column group (a group can come later)
@@ -527,18 +522,24 @@ def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
     return out
 
 
-def _recorded(runs: Path, cmd: tuple[str, ...], profile: str | None) -> bool:
-    """Whether the run that ``benchmark run`` argv ``cmd`` makes has a finished record."""
+def _profile_run_id(task: str, agent: str, profile: str) -> str:
+    """The id of the run ``benchmark run --task T --agent A --profile P`` records (seed 0,
+    the profile's trainer, no overrides)."""
     from benchmark.core.config import RunConfig
     from benchmark.core.registry import resolve_agent
     from benchmark.core.runs import profile_config, run_id
 
+    spec, _ = resolve_agent(agent)
+    trainer = (_profile_trainer(profile, task) or "none") if spec.trainable else "none"
+    cfg = RunConfig(task=task, agent=agent, trainer=trainer, profile=profile)
+    return run_id(profile_config(cfg))
+
+
+def _recorded(runs: Path, cmd: tuple[str, ...], profile: str | None) -> bool:
+    """Whether the run that ``benchmark run`` argv ``cmd`` makes has a finished record."""
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
-    spec, _ = resolve_agent(args["--agent"])
-    prof = profile or "paper"
-    trainer = (_profile_trainer(prof, args["--task"]) or "none") if spec.trainable else "none"
-    cfg = RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer, profile=prof)
-    return (runs / run_id(profile_config(cfg)) / "summary.json").exists()
+    run = _profile_run_id(args["--task"], args["--agent"], profile or "paper")
+    return (runs / run / "summary.json").exists()
 
 
 def _missing_evaluations(table: TableDef, row: Row, cells: pd.Series, evaluations: list,

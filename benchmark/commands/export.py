@@ -90,7 +90,7 @@ def main(args: argparse.Namespace) -> int:
             "ones with the recorded outcome); its checkpoint is not the policy it "
             "was evaluated with, or its episodes.parquet lacks those episodes"
         )
-    _write(payload, tmp, dtype, source, path, check=check)
+    _record_check(tmp, path, dtype, check)
     if out.exists():
         stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         aside = out.parent / ".replaced" / f"{out.name}.{stamp}"
@@ -121,17 +121,21 @@ def _recorded_episodes(path: Path):
     return episodes[control == ""]
 
 
-def _write(payload, folder: Path, dtype: str, source: dict, run: Path, check=None) -> None:
+def _write(payload, folder: Path, dtype: str, source: dict, run: Path) -> None:
     from baselines import models
 
-    card = _card(run, dtype, check)
-    models.export(payload, folder, dtype=dtype, card=card, source=source)
-    if check is not None:  # the check's result joins config.json
-        import json
+    models.export(payload, folder, dtype=dtype, card=_card(run, dtype, None), source=source)
 
-        config = json.loads((folder / "config.json").read_text())
-        config["check"] = check
-        (folder / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+
+def _record_check(folder: Path, run: Path, dtype: str, check: dict) -> None:
+    """The check's result joins the written folder's config.json and model card (the
+    weights stay as written)."""
+    import json
+
+    config = json.loads((folder / "config.json").read_text())
+    config["check"] = check
+    (folder / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+    (folder / "README.md").write_text(_card(run, dtype, check))
 
 
 def _check(folder: Path, cfg, recorded, per_level: int, *, progress: bool) -> dict:
