@@ -1,4 +1,4 @@
-"""nox sessions of the suite: tests, smoke, demo, ablations, tables, bench, lint.
+"""nox sessions of the suite: tests, fuzz, smoke, demo, ablations, tables, bench, lint.
 
 All sessions share the one environment in ``.venv`` that ``scripts/bootstrap.sh``
 creates (torch and its CUDA libraries are ~9 GB; installing them per session would cost
@@ -41,6 +41,21 @@ def lint(session: nox.Session) -> None:
     _env(session)
     session.run(PY, "-m", "ruff", "check", ".", external=True)
     session.run(PY, "-m", "ruff", "format", "--check", ".", external=True)
+
+
+#: Examples per Hypothesis fuzz test under ``nox -s fuzz`` (the default suite draws 25-40).
+FUZZ_EXAMPLES = "500"
+FUZZ_TESTS = ("tests/test_fuzz_settings.py", "tests/test_fuzz_records.py")
+
+
+@nox.session
+def fuzz(session: nox.Session) -> None:
+    """The Hypothesis fuzz suites at length: generated --set values for every key and
+    generated corruptions of every record file (docs/reliability.md); ~20 min on 2 cores.
+    ``nox -s fuzz -- -x`` stops at the first falsifying example."""
+    _env(session)
+    session.run(PY, "-m", "pytest", *FUZZ_TESTS, "-p", "no:cacheprovider", *session.posargs,
+                env={"FGBENCH_FUZZ_EXAMPLES": FUZZ_EXAMPLES}, external=True)  # fmt: skip
 
 
 @nox.session

@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 import errno
 import importlib
+import os
 import signal
 import sys
 import threading
 from collections.abc import Sequence
 
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UsageError, one_line
 
 COMMANDS = (
     "benchmark.commands.list_cmd",
@@ -70,7 +71,13 @@ PATH_ERRNOS = (errno.ENOTDIR, errno.EISDIR, errno.EEXIST)
 
 def os_error(err: OSError) -> str | None:
     """One line for a user-fixable OS error naming the file, or None for any other."""
-    where = f" {err.filename}" if err.filename else ""
+    name = str(err.filename) if err.filename else ""
+    if len(name) > 400:  # an over-long name: its start and end say which
+        name = f"{name[:60]}...{name[-40:]} ({len(os.fsencode(name))} bytes)"
+    where = f" {name}" if name else ""
+    if err.errno == errno.ENAMETOOLONG:
+        return (f"cannot use{where}: a file name (or one of its parts) is longer than the "
+                "file system allows; use a shorter one")  # fmt: skip
     why = f"{err.strerror or err} (errno {errno.errorcode.get(err.errno, err.errno)})"
     if err.errno in FULL_ERRNOS:
         return (f"cannot write{where}: {why}; free space or write elsewhere (--out, "
@@ -96,19 +103,19 @@ def _terminated(signum: int, frame: object) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
     try:
+        args = parser.parse_args(argv)  # (argument types stat paths: their errors too)
         return int(args._main(args) or 0)
     except UsageError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"error: {one_line(str(err))}", file=sys.stderr)
         return err.exit_code
     except OSError as err:
         line = os_error(err)
         if line is None:
             raise
-        print(f"error: {line}", file=sys.stderr)
+        print(f"error: {one_line(line)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -39,6 +39,8 @@ def _params(agent: str) -> float | None:
 
 def _imagenav(episodes: pd.DataFrame, split: str, profile: str | None) -> pd.DataFrame:
     """Episodes of runs trained and evaluated on imagenav ``split`` (no controls)."""
+    if episodes.empty:  # no records at all (a new FGBENCH_RESULTS): nothing to draw
+        return episodes
     source = episodes.get("run_source_task", pd.Series("", index=episodes.index)).fillna("")
     mask = ((episodes["task"] == "imagenav") & (episodes["run_task"] == "imagenav")
             & source.isin(["", "imagenav"]) & (episodes["control"].fillna("") == "")
@@ -54,6 +56,8 @@ def points(episodes: pd.DataFrame, split: str, profile: str | None = None) -> pd
     """One row per learned imagenav agent and trainer: params, SR and its interval
     (fractions), seeds."""
     sel = _imagenav(episodes, split, profile)
+    if sel.empty:
+        return pd.DataFrame()
     if "run_trainer" not in sel:
         sel = sel.assign(run_trainer="")
     rows = []

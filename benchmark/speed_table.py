@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from benchmark.core.runs import paper_root
+
 ROWS = (
     # (our label, the paper's method, our speed row, device when not the GPU's)
     ("SIFT, OpenCV per image (sf)", "SIFT", "ppo sf"),
@@ -26,7 +28,7 @@ CLAIM = "batched matching trains faster than per-image SIFT"
 
 
 def _paper(root: Path) -> dict[str, tuple[str, str]]:
-    paper = pd.read_csv(root / "paper" / "supp_matching_speed.csv", dtype=str,
+    paper = pd.read_csv(paper_root(root) / "supp_matching_speed.csv", dtype=str,
                         keep_default_na=False)  # fmt: skip
     return {r["method"]: (r["value"], r["setting"].replace("device=", "")) for _, r in
             paper.iterrows()}  # fmt: skip

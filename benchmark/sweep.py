@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmark.core import records
 from benchmark.core.runs import provenance, results_root
 
 
@@ -46,6 +47,8 @@ class Step:
         repeat them)."""
         if not (self.record / "summary.json").exists():
             return self.argv[0] == "eval" and self._covered()
+        if self.unreadable:
+            return False
         if provenance(self.record).overrides:  # made with --set under this plain id
             return False
         if self.argv[0] != "eval":
@@ -58,6 +61,15 @@ class Step:
             return False
         runs = self.record.parent.parent / "runs"
         return isinstance(source, dict) and _stale(source, runs) is None
+
+    @property
+    def unreadable(self) -> str:
+        """Why the record's ``summary.json`` does not read back ("" when it does)."""
+        try:
+            records.read_summary(self.record)
+        except records.RecordError as err:
+            return err.why
+        return ""
 
     def _covered(self) -> bool:
         from benchmark.commands.eval_cmd import covered
@@ -124,8 +136,8 @@ def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None 
 
 def _wall(step: Step) -> float | None:
     try:
-        return float(json.loads((step.record / "summary.json").read_text())["wall_seconds"])
-    except (OSError, ValueError, KeyError, TypeError):
+        return float(records.read_summary(step.record)["wall_seconds"])
+    except records.RecordError:
         return None
 
 
@@ -167,6 +179,9 @@ def _why(step: Step) -> str:
     """Why a finished record at the step's name does not count (else "")."""
     if step.recorded or not (step.record / "summary.json").exists():
         return ""
+    if step.unreadable:
+        return (f"  (its summary.json is unreadable: {step.unreadable}; the step stops on it: "
+                "repair it, or run the step with --overwrite)")  # fmt: skip
     changed = provenance(step.record).overrides
     if changed:
         sets = ", ".join(f"{k}={v}" for k, v in changed.items())

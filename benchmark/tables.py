@@ -11,7 +11,6 @@ which. A row without a recorded run says so and names the command that fills it.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from collections.abc import Callable
@@ -21,7 +20,15 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark import stats
-from benchmark.core.runs import atomic_write_bytes, provenance, results_root, source_started
+from benchmark.core import records
+from benchmark.core.records import RecordError
+from benchmark.core.runs import (
+    atomic_write_bytes,
+    paper_root,
+    provenance,
+    results_root,
+    source_started,
+)
 
 
 @dataclass(frozen=True)
@@ -114,20 +121,15 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
     summaries = [*sorted((root / "runs").glob("*/summary.json")),
                  *sorted((root / "evals").glob("*/summary.json"))]  # fmt: skip
     for summary_path in summaries:
-        episodes_path = summary_path.parent / "episodes.parquet"
+        record = summary_path.parent
         try:
-            summary = json.loads(summary_path.read_text())
-            if not episodes_path.exists():
-                continue
-            df = pd.read_parquet(episodes_path)
-            missing = [k for k in ("agent", "trainer", "profile", "seed", "task")
-                       if k not in summary]  # fmt: skip
-            if missing:
-                raise ValueError(f"no {', '.join(missing)}")
-        except (OSError, ValueError, KeyError, TypeError) as err:  # one bad record only
-            print(f"warning: skipping run {summary_path.parent.name}: unreadable record "
-                  f"({type(err).__name__}: {err}); rerun it with --overwrite",
-                  file=sys.stderr)  # fmt: skip
+            summary, df = read_record(record)
+        except RecordError as err:  # one bad record only: never a number of a table
+            kind = "evaluation record" if record.parent.name == "evals" else "run"
+            print(f"warning: skipping {kind} {record.name}: {err.path.name}: {err.why}; rerun it "
+                  "with --overwrite", file=sys.stderr)  # fmt: skip
+            continue
+        if df is None:
             continue
         source = summary.get("source")
         source = source if isinstance(source, dict) else {}
@@ -150,6 +152,24 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
         df["run_source_task"] = source.get("task", "")
         frames.append(df)
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
+def read_record(record: Path) -> tuple[dict, pd.DataFrame | None]:
+    """A finished record's summary and episodes (None: it has no episode table), both
+    checked (``benchmark/core/records.py``): the summary's fields and types, the episode
+    table's columns, row count and metric ranges for its task."""
+    from benchmark.core.registry import TASKS, load_builtins
+    from tasks import contract
+
+    summary = records.read_summary(record)
+    if not (record / "episodes.parquet").exists():
+        return summary, None
+    load_builtins()
+    if summary["task"] not in TASKS.names():
+        raise RecordError(record / "summary.json", f"task '{summary['task']}' is not registered")
+    cls = TASKS.load(summary["task"])
+    episodes = records.read_episodes(record, cls, contract.columns(cls), summary["episodes"])
+    return summary, episodes
 
 
 def _stale(source: dict, runs: Path) -> str | None:
@@ -621,7 +641,7 @@ def build_all(
 
     written = []
     for table in tables:
-        frame, verdicts = build_table(table, episodes, root / "paper", profile)
+        frame, verdicts = build_table(table, episodes, paper_root(root), profile)
         write_table(table, frame, verdicts, out_dir, profile, root)
         try:
             curves = curve_figure(table, episodes, out_dir, profile)

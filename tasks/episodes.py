@@ -32,6 +32,7 @@ import math
 import multiprocessing as mp
 import os
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 
@@ -187,12 +188,12 @@ def episode_path(
 
 
 def write_episodes(path: str, episodes: list[dict], per_difficulty: int) -> None:
-    """Write atomically (a temporary file, then rename)."""
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = f"{path}.{os.getpid()}.tmp"
-    with gzip.open(tmp, "wt", encoding="utf-8") as f:
-        json.dump({"per_difficulty": per_difficulty, "episodes": episodes}, f)
-    os.replace(tmp, path)
+    """Write atomically (a temporary file, then rename; a failed write leaves no temporary
+    file, and its error names ``path``)."""
+    from benchmark.core.runs import atomic_write_bytes
+
+    text = json.dumps({"per_difficulty": per_difficulty, "episodes": episodes})
+    atomic_write_bytes(Path(path), gzip.compress(text.encode("utf-8"), mtime=0))
 
 
 def read_episodes(path: str) -> tuple[int, list[dict]]:

@@ -54,5 +54,37 @@ def make_vector_env(
     methods = mp.get_all_start_methods()
     context = "forkserver" if "forkserver" in methods else "spawn"
     return gymnasium.vector.AsyncVectorEnv(
-        fns, context=context, shared_memory=True, autoreset_mode=autoreset_mode
+        fns, context=context, shared_memory=True, autoreset_mode=autoreset_mode, worker=_worker
     )
+
+
+class _ParentPipe:
+    """A worker's end of its pipe, for which a parent that is gone (killed, so the pipe
+    reads EOF or cannot be written) ends the worker quietly: gymnasium's worker would
+    report it as an error to a parent that is not there, as a traceback on the terminal."""
+
+    def __init__(self, pipe: Any) -> None:
+        self._pipe = pipe
+
+    def recv(self) -> Any:
+        try:
+            return self._pipe.recv()
+        except (EOFError, ConnectionResetError):
+            raise SystemExit(0) from None
+
+    def send(self, obj: Any) -> None:
+        try:
+            self._pipe.send(obj)
+        except (BrokenPipeError, ConnectionResetError):
+            raise SystemExit(0) from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._pipe, name)
+
+
+def _worker(index: int, env_fn: Any, pipe: Any, *rest: Any) -> None:
+    """gymnasium's async worker on a :class:`_ParentPipe` (a ``SystemExit`` is not among
+    the errors it catches and reports, so a dead parent ends it through its ``finally``)."""
+    from gymnasium.vector.async_vector_env import _async_worker
+
+    _async_worker(index, env_fn, _ParentPipe(pipe), *rest)

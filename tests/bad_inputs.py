@@ -48,6 +48,42 @@ def _corrupt_summary(ws: Path) -> None:
     (ws / "results" / "runs" / toy_id("oracle", "none") / "summary.json").write_text("{")
 
 
+def _edit_file(ws: Path, agent: str, trainer: str, name: str, data: bytes) -> None:
+    (ws / "results" / "runs" / toy_id(agent, trainer) / name).write_bytes(data)
+
+
+def _edit_summary(ws: Path, **fields) -> None:
+    import json
+
+    path = ws / "results" / "runs" / toy_id("oracle", "none") / "summary.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), **fields}))
+
+
+def _edit_episodes(ws: Path, frame_of) -> None:
+    import pandas as pd
+
+    path = ws / "results" / "runs" / toy_id("ef") / "episodes.parquet"
+    frame_of(pd.read_parquet(path)).to_parquet(path)
+
+
+def _out_of_range(frame):
+    frame["success"] = frame["success"].astype(float)
+    frame.loc[frame.index[0], "success"] = 1.5
+    return frame
+
+
+def _malicious_checkpoint(ws: Path) -> None:
+    import torch
+
+    from tests.workspace import Evil
+
+    torch.save({"format": "fgbench-checkpoint-v1", "x": Evil(str(ws / "pwned"))},
+               ws / "results" / "runs" / toy_id("mf") / "checkpoint.pt")  # fmt: skip
+
+
+LONG = "x" * 300
+
+
 def _stopped(
     what: str, agent: str, trainer: str, stage: str, sig: int, *extra: str, slow: bool = False
 ) -> Case:
@@ -195,6 +231,73 @@ CASES: tuple[Case, ...] = (
          code=0, setup=_corrupt_summary, warn_ok=True),
     Case("tables: a truncated episodes.parquet", ("tables",), ("skipping run toy__ef__bc",),
          code=0, setup=lambda ws: _garble(ws, "ef", "episodes.parquet"), warn_ok=True),
+    # --- values that used to pass --set and fail later (issue 35) -----------------------
+    Case("--set a typo in eval.difficulties", (*RUN, "--set", "eval.difficulties=easy,hrad"),
+         ("unknown bin 'hrad' in eval.difficulties", "did you mean 'hard'")),
+    Case("--set a list with a repeat", (*RUN, "--set", "eval.difficulties=easy,easy"),
+         ("'easy' is listed more than once",)),
+    Case("--set a side the encoders cannot take", (*RUN, "--set", "env.resolution=33"),
+         ("env.resolution=33", "multiple of 32", "32 or 64")),
+    Case("--set an unknown device", (*RUN, "--set", "device=banana"),
+         ("device=banana: not a device", "auto, cpu, cuda, cuda:N")),
+    Case("--set NaN", (*RUN, "--set", "ppo.lr=nan"), ("'nan'", "expected a finite number")),
+    Case("--set infinity", (*RUN, "--set", "il.lr=inf"), ("'inf'", "expected a finite number")),
+    Case("--set a huge integer", (*RUN, "--set", "train.total_steps=1e30"),
+         ("train.total_steps", "must be <= 9007199254740992")),
+    Case("--set a control character", (*RUN, "--set", "il.memory=g\nru"),
+         ("il.memory", "control character")),
+    Case("--set more PPO minibatches than envs",
+         (*RUN, "--trainer", "ppo", "--set", "ppo.num_mini_batch=5"),
+         ("ppo.num_mini_batch=5", "<= ppo.num_envs")),
+    Case("--skip-recorded with --overwrite", (*RUN, "--skip-recorded", "--overwrite"),
+         ("--overwrite and --skip-recorded exclude each other",)),
+    Case("an empty --trainer", (*RUN, "--trainer", ""), ("--trainer is empty",)),
+    Case("eval --run .", ("eval", "--run", "."), ("is not a run directory",)),
+    Case("eval: an over-long run name", ("eval", "--run", LONG),
+         ("longer than the file system allows",)),
+    Case("goal-views: an over-long run name", ("goal-views", "--run", LONG),
+         ("longer than the file system allows",)),
+    Case("budget: an over-long run name", ("budget", "--run", LONG),
+         ("longer than the file system allows",)),
+    Case("record: an over-long --out", (*REC, "--out", f"{{ws}}/{LONG}.mcap"),
+         ("longer than the file system allows",)),
+    Case("episodes: a root that cannot be made", ("episodes", "--root", "/proc/no/such"),
+         ("--root /proc/no/such: cannot create it",)),
+    Case("FGBENCH_RESULTS set but empty", ("tables",), ("FGBENCH_RESULTS is set but empty",),
+         extra_env={"FGBENCH_RESULTS": ""}),
+    # --- records of the wrong shape (issue 35) -------------------------------------------
+    Case("--skip-recorded over a 0-byte summary.json",
+         ("run", "--task", "toy", "--agent", "oracle", "--skip-recorded", *TOY),
+         ("summary.json is unreadable (empty file)", "--overwrite"),
+         setup=lambda ws: _edit_file(ws, "oracle", "none", "summary.json", b"")),
+    Case("resume: meta.json is a list",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", "--resume", *TOY),
+         ("meta.json is unreadable (not a JSON object but a list)",),
+         setup=lambda ws: _edit_file(ws, "sf", "bc", "meta.json", b"[]")),
+    Case("resume: config.json is {}",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", "--resume", *TOY),
+         ("config.json is unreadable (no field 'task')",),
+         setup=lambda ws: _edit_file(ws, "sf", "bc", "config.json", b"{}")),
+    Case("--skip-recorded: config.json is null",
+         ("run", "--task", "toy", "--agent", "sf", "--trainer", "bc", "--skip-recorded", *TOY),
+         ("config.json is unreadable (not a JSON object but null)",),
+         setup=lambda ws: _edit_file(ws, "sf", "bc", "config.json", b"null")),
+    Case("tables: a summary field of the wrong type", ("tables",),
+         ("skipping run toy__oracle", "field 'seed' is a string"), code=0, warn_ok=True,
+         setup=lambda ws: _edit_summary(ws, seed="zero")),
+    Case("tables: an episode value out of range", ("tables",),
+         ("skipping run toy__ef__bc", "'success'", "not in [0, 1], e.g. 1.5"), code=0,
+         warn_ok=True, setup=lambda ws: _edit_episodes(ws, _out_of_range)),
+    Case("tables: a parquet file that is no episode table", ("tables",),
+         ("skipping run toy__ef__bc", "not an episode table of its task"), code=0,
+         warn_ok=True, setup=lambda ws: _edit_episodes(ws, lambda f: f[["success"]])),
+    Case("a checkpoint that would run code when loaded",
+         ("run", "--task", "toy", "--agent", "mf", "--trainer", "bc", "--resume", *TOY),
+         ("holds 'posix.system'", "refused without loading it"),
+         setup=_malicious_checkpoint),
+    Case("read-only results/: a recorded run again",
+         ("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
+         ("already recorded",), process=True, read_only_runs=True),
     # --- processes: locks, permissions, a full disk, signals ---------------------------
     Case("read-only results/", ("run", "--task", "toy", "--agent", "random", *TOY),
          ("permission denied on", "runs/toy__random"), process=True, read_only_runs=True),

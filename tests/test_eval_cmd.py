@@ -184,9 +184,9 @@ def test_the_target_tasks_own_eval_settings_apply():
     assert picked.eval.splits == ("houses-novel/val",)
     # The run's training dataset (one-room `rooms`) is not instance ImageNav's to use, but
     # an evaluation does not train: only a run is refused for it.
-    from benchmark.commands.run import check_values
     from benchmark.core.errors import UsageError
     from benchmark.core.registry import TASKS
+    from benchmark.validation import check_values
 
     cfg = eval_config(src, "instance-imagenav", [])
     check_values(cfg, TASKS.get("instance-imagenav"), training=False)

@@ -4,16 +4,17 @@ blocks the same command; one corrupt record does not stop the tables."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
 
 import pytest
 
-from benchmark.commands.run import RANGES
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, release_lock
+from benchmark.validation import RANGES
 
 
 def test_every_range_names_a_settable_key():
@@ -35,7 +36,7 @@ def test_every_range_names_a_settable_key():
      ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
      ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
      ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
-     ("mini", "il.record_workers=0", "il.record_workers=0: must be >= 1"),
+     ("mini", "il.record_workers=0", "il.record_workers=0: must be in [1, 1024]"),
      ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
      ("mini", "eval.difficulties=hard", "dataset 'rooms' has none of these bins")],
 )  # fmt: skip
@@ -104,7 +105,7 @@ def test_tables_skip_a_corrupt_record(results_dir, cli, capsys):
     (bad / "episodes.parquet").write_bytes(b"")
     code, out, err = cli("tables", "--profile", "mini")
     assert code == 0 and "50.0 [" in out  # EF's table is still built
-    assert f"skipping run {bad.name}: unreadable record (JSONDecodeError" in err
+    assert f"skipping run {bad.name}: summary.json: not JSON" in err
     json.loads((results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "summary.json")
                .read_text())  # fmt: skip
 
@@ -130,3 +131,41 @@ def test_lock_follows_a_recreated_directory_and_a_refused_open_holds_nothing(res
     with pytest.raises(UsageError, match="already recorded"):
         Run.open(_cfg())
     assert not _locked_elsewhere(again.path / ".lock")  # refused: released
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_before_any_of_it_runs(tmp_path):
+    import torch
+
+    from baselines import checkpoint as ckpt
+    from tests.workspace import Evil
+
+    marker = tmp_path / "pwned"
+    path = tmp_path / "checkpoint.pt"
+    torch.save({"format": ckpt.FORMAT, "payload": Evil(str(marker))}, path)
+    with pytest.raises(UsageError, match=r"holds 'posix.system'.*refused without loading it"):
+        ckpt.load(path)
+    assert not marker.exists()
+    torch.save({"format": ckpt.FORMAT, "identity": {}, "x": torch.zeros(2)}, path)
+    assert torch.equal(ckpt.load(path)["x"], torch.zeros(2))  # tensors and containers load
+
+
+@pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
+def test_cuda_on_a_machine_without_it_is_one_line(cli, results_dir):
+    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke",
+                       "--set", "device=cuda", "--dry-run")  # fmt: skip
+    assert code == 2 and "no CUDA device" in err and len(err.strip().splitlines()) == 1
+    assert not (results_dir / "runs").exists() or not any((results_dir / "runs").iterdir())
+
+
+def test_records_are_written_with_the_umask_mode(tmp_path):
+    from benchmark.core.runs import atomic_write_bytes, file_mode
+
+    old = os.umask(0o027)
+    try:
+        atomic_write_bytes(tmp_path / "a.json", b"{}")
+        assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o640 == file_mode()
+    finally:
+        os.umask(old)
+    atomic_write_bytes(tmp_path / "b.json", b"{}")
+    assert (tmp_path / "b.json").stat().st_mode & 0o777 == 0o666 & ~old
+    assert not list(tmp_path.glob(".*.tmp"))

@@ -11,6 +11,7 @@ from benchmark import reporting
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, atomic_write_bytes, overrides, profile_config, run_id
+from tests.workspace import complete_episodes
 
 
 def cfg(**over):
@@ -28,17 +29,19 @@ def _edit_stored(run: Run, section: str, **values) -> None:
 
 
 def episodes(n=6):
-    return pd.DataFrame(
-        {
-            "task": ["imagenav"] * n,
-            "dataset": ["houses"] * n,
-            "split": ["val"] * n,
-            "difficulty": (["easy", "medium", "hard"] * n)[:n],
-            "episode_id": [str(i) for i in range(n)],
-            "success": [1.0, 0.0] * (n // 2),
-            "spl": [0.5, 0.0] * (n // 2),
-            "soft_spl": [0.7, 0.2] * (n // 2),
-        }
+    return complete_episodes(
+        pd.DataFrame(
+            {
+                "task": ["imagenav"] * n,
+                "dataset": ["houses"] * n,
+                "split": ["val"] * n,
+                "difficulty": (["easy", "medium", "hard"] * n)[:n],
+                "episode_id": [str(i) for i in range(n)],
+                "success": [1.0, 0.0] * (n // 2),
+                "spl": [0.5, 0.0] * (n // 2),
+                "soft_spl": [0.7, 0.2] * (n // 2),
+            }
+        )
     )
 
 
@@ -120,13 +123,58 @@ def test_record_then_refuse_overwrite(results_dir):
     assert "SUCCESS" in table and "50.0 [" in table
 
 
-def test_overwrite_moves_old_record_aside(results_dir):
+def test_overwrite_replaces_the_record_only_when_the_new_one_finishes(results_dir):
     run = Run.open(cfg())
     reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    home = run.path
+    old = {p.name: p.read_bytes() for p in home.iterdir() if p.name != ".lock"}
     again = Run.open(cfg(), overwrite=True)
-    assert not again.finished
+    assert not again.finished and again.path.parent.name == ".replacing"
+    assert {p.name: p.read_bytes() for p in home.iterdir() if p.name != ".lock"} == old
+    reporting.record_evaluation(again, episodes(), wall_seconds=2.0)
+    assert again.path == home and again.read_json("summary.json")["wall_seconds"] == 2.0
     kept = list((results_dir / "runs" / ".replaced").iterdir())
-    assert len(kept) == 1 and (kept[0] / "summary.json").exists()
+    assert len(kept) == 1 and (kept[0] / "summary.json").read_bytes() == old["summary.json"]
+    assert not list((results_dir / "runs" / ".replacing").iterdir())
+
+
+def test_a_replacement_that_fails_leaves_the_record_in_place(results_dir):
+    run = Run.open(cfg())
+    reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    old = (run.path / "summary.json").read_bytes()
+    again = Run.open(cfg(), overwrite=True)
+    again.abandon()  # what `benchmark run` does on an error or a signal
+    assert (run.path / "summary.json").read_bytes() == old
+    assert [p.name.split(".")[0] for p in (results_dir / "runs" / ".failed").iterdir()] == [run.id]
+    assert not (results_dir / "runs" / ".replaced").exists()
+    # a replacement killed outright (nothing ran abandon) is set aside by the next one
+    Run.open(cfg(), overwrite=True)
+    from benchmark.core.locks import _LOCKS
+
+    for key in list(_LOCKS):
+        _LOCKS.pop(key).close()  # as if that process had died
+    third = Run.open(cfg(), overwrite=True)
+    assert len(list((results_dir / "runs" / ".failed").iterdir())) == 2
+    assert (run.path / "summary.json").read_bytes() == old and not third.finished
+
+
+def test_a_first_write_that_fails_leaves_nothing_in_the_way(results_dir, monkeypatch):
+    import errno
+
+    from benchmark.core import runs as runs_mod
+
+    real = runs_mod.atomic_write_json
+
+    def full(path, obj):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(runs_mod, "atomic_write_json", full)
+    with pytest.raises(OSError):
+        Run.open(cfg())
+    monkeypatch.setattr(runs_mod, "atomic_write_json", real)
+    assert not (results_dir / "runs" / run_id(cfg())).exists()
+    assert len(list((results_dir / "runs" / ".failed").iterdir())) == 1
+    assert not Run.open(cfg()).finished  # the same command, once there is space again
 
 
 def test_unfinished_run_needs_resume_and_same_config(results_dir):

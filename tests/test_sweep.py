@@ -129,7 +129,10 @@ def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
     steps = sweep.plan((CAMERA_PERTURBED,), "mini")
     step = next(s for s in steps if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2])
     step.record.mkdir(parents=True)
-    (step.record / "summary.json").write_text("{}")
+    summary = {"task": "imagenav-perturbed", "agent": "ef", "trainer": "dagger",
+               "profile": "mini", "seed": 0, "episodes": 0, "wall_seconds": 1.0,
+               "metrics": [], "aggregates": []}  # fmt: skip
+    (step.record / "summary.json").write_text(json.dumps(summary))
     run_dir = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0"
     started = json.loads((run_dir / "meta.json").read_text())["started"]
     (step.record / "source.json").write_text(json.dumps({"run": run_dir.name, "started": started}))

@@ -15,6 +15,7 @@ from benchmark.core import config as c
 from benchmark.core.runs import Run, profile_config
 from benchmark.table_defs import FUSION
 from benchmark.tables import build_all
+from tests.workspace import complete_episodes
 
 PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
 
@@ -47,14 +48,14 @@ def fake_run(
             "soft_spl": [0.5] * n,
         }
     )
-    reporting.record_evaluation(Run.open(cfg), episodes, wall_seconds=0.1)
+    reporting.record_evaluation(Run.open(cfg), complete_episodes(episodes), wall_seconds=0.1)
 
 
 def record_eval(results_dir: Path, cfg: c.RunConfig, episodes: pd.DataFrame, name: str):
     """An evaluation record (results/evals/) of the run ``cfg`` names."""
     run = Run.open(profile_config(cfg), root=results_dir / "evals", name=name)
     source = {"source": {"run": f"imagenav__{cfg.agent}"}}
-    reporting.record_evaluation(run, episodes, wall_seconds=0.1, extra=source)
+    reporting.record_evaluation(run, complete_episodes(episodes), wall_seconds=0.1, extra=source)
 
 
 def cross_domain_frame(results_dir: Path) -> pd.DataFrame:
@@ -261,7 +262,9 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
             "episode_id": [str(i) for i in range(4)], "control": "", "success": successes,
             "spl": successes, "soft_spl": successes,
         })  # fmt: skip
-        reporting.record_evaluation(Run.open(profile_config(cfg)), episodes, wall_seconds=0.1)
+        reporting.record_evaluation(
+            Run.open(profile_config(cfg)), complete_episodes(episodes), wall_seconds=0.1
+        )
     build_all((FUSION,), root=results_dir, profile="mini", echo=lambda _: None)
     frame = pd.read_csv(results_dir / "tables" / "mini" / "fusion.csv").set_index("method")
     row = frame.loc["FGPrompt-EF (early fusion)"]
@@ -395,7 +398,7 @@ def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir,
     episodes = pd.DataFrame({"task": "imagenav", "dataset": "rooms", "split": "val",
                              "difficulty": "easy", "episode_id": ["0", "1"], "control": "",
                              "success": [1.0, 1.0], "spl": 0.5, "soft_spl": 0.5})  # fmt: skip
-    reporting.record_evaluation(run, episodes, wall_seconds=0.1)
+    reporting.record_evaluation(run, complete_episodes(episodes), wall_seconds=0.1)
     assert "__set-" in run.id
     code, out, err = cli("tables", "--profile", "mini")
     assert code == 0, err

@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import pandas as pd
+
 REPO = Path(__file__).resolve().parents[1]
 #: the toy task's small settings: every toy command shares them, so a resume matches
 TOY = ("--profile", "smoke", "--set", "env.resolution=32", "--set", "il.demos=4", "--set",
@@ -226,3 +228,37 @@ def run_case(case: Case, ws: Path, *, prepared: bool = False) -> tuple[int, str,
     if case.process:
         return run_in_subprocess(case, ws)
     return run_in_process(argv_of(case, ws), ws, case_env(case, ws))
+
+
+def complete_episodes(frame: pd.DataFrame, task: str = "imagenav") -> pd.DataFrame:
+    """A hand-made episode table with every column of ``task``'s contract
+    (``tasks/contract.py``) that it leaves out, at a neutral in-range value, as the tables'
+    record check (``benchmark/core/records.py``) requires of a recorded run's."""
+    from benchmark.core.registry import TASKS, load_builtins
+    from tasks import contract
+
+    load_builtins()
+    cls = TASKS.load(task)
+    frame = frame.copy()
+    kinds = {m.name: m.kind for m in cls.METRICS}
+    for column in contract.columns(cls):
+        if column not in frame.columns:
+            frame[column] = "" if column not in kinds and column != "seed" else 0
+    return frame
+
+
+def fuzz_examples(default: int) -> int:
+    """Examples per Hypothesis fuzz test: ``default`` in the default suite (bounded, for
+    the CI budget), ``FGBENCH_FUZZ_EXAMPLES`` under ``nox -s fuzz``."""
+    return int(os.environ.get("FGBENCH_FUZZ_EXAMPLES", default))
+
+
+class Evil:
+    """A pickle that would create ``marker`` when unpickled (``os.system``): what a
+    checkpoint from someone else could do if the suite unpickled it unchecked."""
+
+    def __init__(self, marker: str) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))

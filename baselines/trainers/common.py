@@ -14,6 +14,7 @@ import fcntl
 import functools
 import hashlib
 import json
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -85,16 +86,34 @@ def recorded(
         except BlockingIOError:
             print(f"waiting for another process recording {root.name}", flush=True)
             fcntl.flock(lock, fcntl.LOCK_EX)
-        if redo and root.exists():  # benchmark demos --overwrite: under the lock
-            shutil.rmtree(root)
-        if not (root / "complete.json").exists():
-            if root.exists():
-                shutil.rmtree(root)  # an interrupted recording: redo it
-            stats = imitation.record(cfg, root, episodes, tag=tag, progress=progress, **kwargs)
-            atomic_write_json(root / "complete.json", stats)
+        if redo or not (root / "complete.json").exists():
+            stats = _record_beside(root, lambda part: imitation.record(
+                cfg, part, episodes, tag=tag, progress=progress, **kwargs))  # fmt: skip
             if run is not None:
                 run.append_curve({"stage": f"record-{tag}", **stats})
     return demo_io.load(root, f"fgbench/{cfg.task}-{tag}", views)
+
+
+def _record_beside(root: Path, record: Callable[[Path], dict[str, Any]]) -> dict[str, Any]:
+    """Record a dataset into ``.<name>.partial`` beside ``root`` and rename it to ``root``
+    once complete (``complete.json`` written): a recording that fails (a full disk, a
+    signal) leaves neither a partial dataset in ``root``'s place nor the space it took, and
+    a dataset it was to replace (``--overwrite``) stays as it was."""
+    partial = root.parent / f".{root.name}.partial"
+    if partial.exists():
+        shutil.rmtree(partial)  # an interrupted recording: redone
+    try:
+        stats = record(partial)
+        atomic_write_json(partial / "complete.json", stats)
+    except BaseException as err:
+        shutil.rmtree(partial, ignore_errors=True)
+        if isinstance(err, OSError) and err.filename is None:
+            err.filename = str(partial)  # lerobot's and pyarrow's write errors name no file
+        raise
+    if root.exists():
+        shutil.rmtree(root)  # the one replaced (--overwrite), or an interrupted older one
+    os.replace(partial, root)
+    return stats
 
 
 class ImitationSession:

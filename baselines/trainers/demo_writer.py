@@ -219,6 +219,22 @@ class DemoWriter:
             self._writer.close()
             self._writer, self._file_bytes = None, 0
 
+    def abandon(self) -> None:
+        """Drop what is buffered without writing it: a recording that failed (a full disk,
+        a signal) is deleted whole, and lerobot's metadata writer would otherwise retry
+        its buffered write when collected, printing that failure as a traceback."""
+        import contextlib
+
+        meta = self.dataset.meta
+        if hasattr(meta, "metadata_buffer"):
+            meta.metadata_buffer.clear()
+        for owner, name in ((self, "_writer"), (meta, "writer")):
+            writer = getattr(owner, name, None)
+            setattr(owner, name, None)
+            if writer is not None:
+                with contextlib.suppress(Exception):  # its own flush may fail the same way
+                    writer.close()
+
     def finalize(self) -> None:
         if self._episode:
             raise ValueError(f"finalize() with an unfinished episode ({len(self._episode)} frames)")

@@ -185,41 +185,45 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         order, ep, index = own[slot].popleft()
         return _Episode(order, envs[slot], cfg, tag, ep, index, agent, slot)
 
-    running: list[_Episode | None] = [None] * len(envs)
-    done: dict[int, tuple[list, float]] = {}
-    written = 0
-    while True:
-        running = [e if e is not None else start(s) for s, e in enumerate(running)]
-        if all(e is None for e in running) and (blocks or any(own)):
-            running[0] = start(0, force=True)  # every env idle: the budget cannot be met
-        if all(e is None for e in running):
-            break
-        active = [s for s, e in enumerate(running) if e is not None]
-        labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
-        proposals = labels
-        if agent is not None:
-            obs, infos = [running[s].obs for s in active], [running[s].info for s in active]
-            proposals = agent.act(active, obs, infos)
-        for s, label, proposal in zip(active, labels, proposals, strict=True):
-            e, act = running[s], label
+    try:
+        running: list[_Episode | None] = [None] * len(envs)
+        done: dict[int, tuple[list, float]] = {}
+        written = 0
+        while True:
+            running = [e if e is not None else start(s) for s, e in enumerate(running)]
+            if all(e is None for e in running) and (blocks or any(own)):
+                running[0] = start(0, force=True)  # every env idle: the budget cannot be met
+            if all(e is None for e in running):
+                break
+            active = [s for s, e in enumerate(running) if e is not None]
+            labels = [running[s].oracle.act(running[s].obs, running[s].info) for s in active]
+            proposals = labels
             if agent is not None:
-                act = label if e.mix.random() < beta else proposal
-            if noise > 0 and e.mix.random() < noise:  # DART: the task's random action
-                act = dart(envs[s], e.mix)
-            if agent is not None:
-                agent.executed(s, act)
-            e.frames.append(({k: np.array(v) for k, v in e.obs.items()}, label, act))
-            e.obs, _, term, trunc, e.info = envs[s].step(act)
-            if term or trunc:
-                done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
-                held[0] += len(e.frames)
-                running[s] = None  # the next one starts at the top of the loop
-        while written in done:  # write in index order
-            frames, success = done.pop(written)
-            held[0] -= len(frames)
-            for obs, label, act in frames:
-                writer.add(obs, label, act, cfg.task)
-            writer.end_episode()
-            written += 1
-            yield len(frames), success
-    writer.finalize()
+                obs, infos = [running[s].obs for s in active], [running[s].info for s in active]
+                proposals = agent.act(active, obs, infos)
+            for s, label, proposal in zip(active, labels, proposals, strict=True):
+                e, act = running[s], label
+                if agent is not None:
+                    act = label if e.mix.random() < beta else proposal
+                if noise > 0 and e.mix.random() < noise:  # DART: the task's random action
+                    act = dart(envs[s], e.mix)
+                if agent is not None:
+                    agent.executed(s, act)
+                e.frames.append(({k: np.array(v) for k, v in e.obs.items()}, label, act))
+                e.obs, _, term, trunc, e.info = envs[s].step(act)
+                if term or trunc:
+                    done[e.order] = (e.frames, float(e.info.get("success", 0.0)))
+                    held[0] += len(e.frames)
+                    running[s] = None  # the next one starts at the top of the loop
+            while written in done:  # write in index order
+                frames, success = done.pop(written)
+                held[0] -= len(frames)
+                for obs, label, act in frames:
+                    writer.add(obs, label, act, cfg.task)
+                writer.end_episode()
+                written += 1
+                yield len(frames), success
+        writer.finalize()
+    except BaseException:
+        writer.abandon()
+        raise

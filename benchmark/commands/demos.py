@@ -40,8 +40,10 @@ def main(args: argparse.Namespace) -> int:
     from baselines.trainers.common import data_root, demo_key
 
     out = Path(args.out) if args.out else data_root() / "demos" / demo_key(cfg)
-    if out.exists() and not args.overwrite:
+    if (out / "complete.json").exists() and not args.overwrite:
         raise UsageError(f"dataset {out} exists; pass --overwrite to replace it")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out} is a file, not a dataset directory")
     graphics.require(task.renderer)
     from baselines.trainers.common import recorded
 

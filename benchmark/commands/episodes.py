@@ -10,6 +10,7 @@ import argparse
 import time
 
 from benchmark.core.argtypes import at_least, new_dir
+from benchmark.core.errors import UsageError
 
 NAME = "episodes"
 HELP = "generate ImageNav episodes for a dataset split (json.gz, habitat ImageNav fields)"
@@ -29,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenes", type=at_least(1), default=None, help="only the first N scenes")
     parser.add_argument("--root", type=new_dir, default=None,
                         help="data directory (default $FGBENCH_DATA)")  # fmt: skip
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -44,9 +46,16 @@ def main(args: argparse.Namespace) -> int:
     else:
         per = args.per_scene // 3
     scenes = range(min(n_scenes, args.scenes or n_scenes))
+    if args.root:  # here, not in a worker process: a place that cannot be made is one line
+        try:
+            args.root.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise UsageError(f"--root {args.root}: cannot create it ({err.strerror or err}); "
+                             "name a directory that can be written") from None  # fmt: skip
     start = time.perf_counter()
     E.ensure_episodes(args.dataset, args.split, per, scenes, workers=args.workers,
-                      root=str(args.root) if args.root else None)  # fmt: skip
+                      root=str(args.root) if args.root else None,
+                      progress=not args.no_progress)  # fmt: skip
     wall = time.perf_counter() - start
     total = 3 * per * len(scenes)
     print(

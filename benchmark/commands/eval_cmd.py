@@ -68,7 +68,12 @@ def source_run(text: str) -> Path:
     """The run directory named by ``--run``: a path, or an id under ``results/runs/``."""
     from benchmark.core.runs import results_root
 
-    path = Path(text)
+    if not text.strip():
+        raise UsageError("--run is empty; name a run id or a run directory ('benchmark runs')")
+    path = Path(text).resolve() if Path(text).is_dir() else Path(text)
+    if path.is_dir() and not (path / "config.json").exists() and path.parent.name != "runs":
+        raise UsageError(f"{text} ({path}) is not a run directory (no config.json); name a "
+                         "run id or a run's directory ('benchmark runs')")  # fmt: skip
     if not path.is_dir():
         path = results_root() / "runs" / text
     if not path.is_dir():
@@ -99,10 +104,19 @@ def _read_json(path: Path) -> dict:
 
 
 def stored_config(path: Path) -> config_mod.RunConfig:
+    """The run's resolved config, read back (``benchmark/core/records.py``) and rebuilt
+    with every field's type checked (``config.from_dict``)."""
+    from benchmark.core import records
+
     try:
-        return config_mod.from_dict(json.loads((path / "config.json").read_text()))
-    except (OSError, ValueError, KeyError, TypeError, UsageError) as err:
-        raise UsageError(f"run {path.name}: {path / 'config.json'} is unreadable ({err})") from None
+        return config_mod.from_dict(records.read_config(path))
+    except records.RecordError as err:
+        raise UsageError(f"run {path.name}: {err.path} is unreadable ({err.why}); repair it, "
+                         "or rerun its run with --overwrite") from None  # fmt: skip
+    except (ValueError, KeyError, TypeError, AttributeError, UsageError) as err:
+        raise UsageError(f"run {path.name}: {path / 'config.json'} is unreadable "
+                         f"({reason(err)}); repair it, or rerun its run with --overwrite"
+                         ) from None  # fmt: skip
 
 
 def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> config_mod.RunConfig:
@@ -241,8 +255,8 @@ def main(args: argparse.Namespace) -> int:
     task = TASKS.get(target)
     from baselines import checkpoint as ckpt
     from benchmark import evaluation, reporting
-    from benchmark.commands.run import check_values
     from benchmark.core.runs import Run, results_root
+    from benchmark.validation import check_values
 
     cfg = eval_config(src, task.name, args.overrides)
     check_values(cfg, task, training=False)
@@ -290,9 +304,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         _evaluate(run, cfg, task, spec, ckpt_path, source, changed, progress=not args.no_progress)
     except BaseException as err:
-        from benchmark.commands.run import _set_aside_if_nothing_to_resume
-
-        _set_aside_if_nothing_to_resume(run, quiet=isinstance(err, UsageError))
+        run.abandon(quiet=isinstance(err, UsageError))
         raise
     print(reporting.summary_table(run))
     return 0
@@ -324,8 +336,8 @@ def evaluate_model(args: argparse.Namespace) -> int:
     episodes are compared with the run's recorded ones where that record is here."""
     from baselines.models import read_config, spaces_from_json
     from benchmark import evaluation, replay, reporting
-    from benchmark.commands.run import check_values
     from benchmark.core.runs import Run, results_root
+    from benchmark.validation import check_values
 
     model = Path(args.model)
     config = read_config(model)

@@ -63,6 +63,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", type=resolution, default=128)
     parser.add_argument("--max-steps", type=at_least(1), default=500)
     parser.add_argument("--seed", type=at_least(0), default=0)
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _png(img) -> str:
@@ -92,15 +93,17 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
     """
     import tempfile
 
+    from benchmark.core.runs import file_mode
+
     fd, tmp = tempfile.mkstemp(dir=Path(out).parent, prefix=f".{Path(out).name}.", suffix=".tmp")
-    umask = os.umask(0)
-    os.umask(umask)
-    os.fchmod(fd, 0o666 & ~umask)  # as open() would have made it (mkstemp makes it 0600)
+    os.fchmod(fd, file_mode())  # as open() would have made it (mkstemp makes it 0600)
     try:
         count = _write(fd, env, agent, episodes, seed, progress)
         os.replace(tmp, out)
-    except BaseException:
+    except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError) and err.filename in (None, tmp):
+            err.filename = str(out)  # a failed write() names no file: the CLI's line does
         raise
     return count
 
@@ -196,7 +199,7 @@ def main(args: argparse.Namespace) -> int:
         max_episode_steps=args.max_steps, per_difficulty=max(1, math.ceil(args.episodes / 3)),
     )  # fmt: skip
     try:
-        n = record(env, agent, args.episodes, args.out, args.seed, progress=True)
+        n = record(env, agent, args.episodes, args.out, args.seed, progress=not args.no_progress)
     finally:
         env.close()
     print(f"wrote {n} messages ({args.episodes} episodes) to {args.out}")

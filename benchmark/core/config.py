@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -216,14 +217,22 @@ def parse_value(key: str, raw: Any, hint: Any) -> Any:
         value = tuple(raw) if is_tuple and isinstance(raw, list) else raw
         if hint is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
+    for item in value if isinstance(value, tuple) else ():
+        if not isinstance(item, str) or any(not ch.isprintable() for ch in item):
+            raise UsageError(f"invalid value {raw!r} for --set {key}: expected a list of "
+                             "names")  # fmt: skip
     for item in value if key in CHOICES and isinstance(value, tuple) else ():
         if item not in CHOICES[key]:
             raise UnknownNameError("bin", item, CHOICES[key], where=f"in --set {key}")
     expected = tuple if is_tuple else hint
     if not isinstance(value, expected) or (hint in (int, float) and isinstance(value, bool)):
         raise UsageError(f"invalid value {raw!r} for --set {key}: expected {expected.__name__}")
+    if hint is float and not math.isfinite(value):
+        raise UsageError(f"invalid value {raw!r} for --set {key}: expected a finite number")
     if hint in (int, float) and value < 0:
         raise UsageError(f"invalid value {raw!r} for --set {key}: must be >= 0")
+    if isinstance(value, str) and any(not ch.isprintable() for ch in value):
+        raise UsageError(f"invalid value {raw!r} for --set {key}: holds a control character")
     return value
 
 
@@ -312,7 +321,22 @@ def stored_flat(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
-    """Inverse of :func:`to_dict` (used to reload a run's resolved config)."""
+    """Inverse of :func:`to_dict` (used to reload a run's resolved config). A dict that is
+    not one (a field missing or of another type, a section that is not an object) is a
+    one-line ``UsageError``: a recorded ``config.json`` is read through here."""
+    if not isinstance(data, dict):
+        raise UsageError(f"a config is a JSON object, not {type(data).__name__}")
+    for key in RUN_FIELDS:
+        want = int if key == "seed" else str
+        value = data.get(key)
+        if not isinstance(value, want) or isinstance(value, bool) or value == "":
+            what = "an integer" if want is int else "a name"
+            raise UsageError(f"config field '{key}' is {value!r}, not {what}")
+    if data["seed"] < 0:
+        raise UsageError(f"config field 'seed' is {data['seed']}, not >= 0")
+    for key, value in data.items():
+        if key not in RUN_FIELDS and key != "device" and not isinstance(value, dict):
+            raise UsageError(f"config section '{key}' is {type(value).__name__}, not an object")
     base = RunConfig(**{k: data[k] for k in RUN_FIELDS})
     data = without_legacy_env(data, base.env)
     rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in RUN_FIELDS}

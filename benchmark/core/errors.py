@@ -44,6 +44,16 @@ class GraphicsUnavailableError(UsageError):
     """No EGL (MiniWorld) or Vulkan (ManiSkill/SAPIEN) device could be opened."""
 
 
+def one_line(text: str) -> str:
+    """``text`` with every control character (a newline, a carriage return, a NUL a user
+    typed into a value) written as its escape: a message stays one line on a terminal.
+
+    >>> one_line("invalid value '0\\r0'")
+    "invalid value '0\\\\r0'"
+    """
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+
+
 def reason(err: BaseException) -> str:
     """The first line of an exception's message, or its type name: for one-line errors."""
     text = str(err).strip()

@@ -39,7 +39,9 @@ from typing import Any
 import pandas as pd
 
 from benchmark.core import config as config_mod
+from benchmark.core import records
 from benchmark.core.errors import UsageError, reason
+from benchmark.core.locks import hold_lock, release_lock
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 # The installed packages a run's results can depend on, recorded in its meta.json. rliable
@@ -52,8 +54,23 @@ PACKAGES = (
 
 
 def results_root() -> Path:
-    """``results/`` of the checkout; ``FGBENCH_RESULTS`` overrides (tests use a tmp dir)."""
-    return Path(os.environ.get("FGBENCH_RESULTS", REPO_ROOT / "results"))
+    """``results/`` of the checkout; ``FGBENCH_RESULTS`` overrides (tests use a tmp dir).
+    Set but empty is an error, not the current directory."""
+    value = os.environ.get("FGBENCH_RESULTS")
+    if value is None:
+        return REPO_ROOT / "results"
+    if not value.strip():
+        raise UsageError("FGBENCH_RESULTS is set but empty; unset it (results/ of the "
+                         "checkout) or name a directory")  # fmt: skip
+    return Path(value)
+
+
+def paper_root(root: Path | None = None) -> Path:
+    """The paper's transcribed numbers: ``paper/`` under ``root`` (default
+    :func:`results_root`), or the checkout's ``results/paper/`` when that one has none (a
+    new or empty ``FGBENCH_RESULTS``)."""
+    own = (root or results_root()) / "paper"
+    return own if own.is_dir() else REPO_ROOT / "results" / "paper"
 
 
 #: ``eval.*`` settings that also act during training (so a resume may not change them).
@@ -178,18 +195,43 @@ def _legacy_overrides(record: Path, sessions: list[dict]) -> dict[str, Any]:
     return {k: stored.get(k, v) for k, v in keys.items() if stored.get(k, v) != base.get(k)}
 
 
+def file_mode() -> int:
+    """The mode a new file gets under this process's umask (0o666 less the umask): what
+    ``open()`` would give, and what the atomic writer gives its temp file (``mkstemp``
+    makes it 0600 whatever the umask, so others sharing ``results/`` could not read it)."""
+    try:  # Linux 4.7+: read, without setting it (os.umask sets; racy with threads)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    """Write ``data`` to ``path`` through a temp file and ``os.replace``: a reader sees the
+    old content or the new, never a part. The file gets the umask's mode (:func:`file_mode`);
+    a failed write leaves no temp file, and its error names ``path``."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as err:
+        if err.filename is None:
+            err.filename = str(path)
+        raise
     try:
         with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), file_mode())
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
-        if isinstance(err, OSError) and err.filename is None:
+        if isinstance(err, OSError) and err.filename in (None, tmp):
             err.filename = str(path)  # a failed write() names no file: the CLI's line does
         raise
 
@@ -234,12 +276,35 @@ def source_started(run_dir: Path) -> str | None:
         return None
 
 
+def _stamp() -> str:
+    return _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+
+
+def set_aside(path: Path, folder: str, runs: Path | None = None) -> Path:
+    """Move the record directory ``path`` to ``<runs>/<folder>/<name>.<stamp>`` (``runs``:
+    default its parent; one rename: it needs no free space) and drop this process's lock
+    on it."""
+    aside = (runs or path.parent) / folder / f"{path.name}.{_stamp()}"
+    aside.parent.mkdir(parents=True, exist_ok=True)
+    shutil.move(str(path), str(aside))
+    release_lock(path)
+    return aside
+
+
 @dataclass
 class Run:
-    """An open run directory. Create with :meth:`open`."""
+    """An open run directory. Create with :meth:`open`.
+
+    ``path`` is where the run's files are written. A replacement (``overwrite=True`` over
+    an existing record) is written in ``runs/.replacing/<id>/`` while ``home``, the
+    record's own place, keeps the old record untouched: :meth:`finish` swaps them (the old
+    record then moves to ``runs/.replaced/``), and a replacement that does not finish
+    (:meth:`abandon`, or a killed process) never touched the old record.
+    """
 
     path: Path
     cfg: config_mod.RunConfig
+    home: Path | None = None
 
     @property
     def id(self) -> str:
@@ -263,7 +328,9 @@ class Run:
         """Start, resume or (explicitly) replace the record of ``cfg``'s run (in ``root``,
         default ``results/runs/``, named ``name``, default :func:`run_id`). On a resume,
         ``check(path)`` (e.g. the checkpoints load and are this run's) runs with the lock
-        held and before anything is written; it raises to refuse."""
+        held and before anything is written; it raises to refuse. A start whose first
+        writes fail (a full disk) leaves nothing in the way of the same command: its
+        directory moves to ``.failed/``."""
         if resume and overwrite:
             raise UsageError("--resume and --overwrite exclude each other")
         runs = root or results_root() / "runs"
@@ -272,45 +339,66 @@ class Run:
                 raise UsageError(f"{folder} is a file, not a results directory; move it, or "
                                  "point FGBENCH_RESULTS at a directory")  # fmt: skip
         path = runs / (name or run_id(cfg))
+        _check_name(path)
         run = cls(path, cfg)
         try:
             return run._open(resume, overwrite, check)
         except BaseException:
-            release_lock(path)  # a refused or failed open holds nothing
+            for held in (run.path, path):
+                release_lock(held)  # a refused or failed open holds nothing
             raise
 
     def _open(self, resume: bool, overwrite: bool, check) -> Run:
-        run, path, cfg = self, self.path, self.cfg
+        path = self.path
         if path.exists():
+            if (path / "summary.json").exists() and not overwrite:  # before any lock: a
+                raise UsageError(  # read-only checkout still says what is there
+                    f"run {path.name} is already recorded at {path}; pass --overwrite to "
+                    "replace it (the old record moves to runs/.replaced/ once the new one "
+                    "is finished)"
+                )
             hold_lock(path)  # refuses a run that a live process is writing
             if overwrite:
-                stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-                aside = path.parent / ".replaced" / f"{path.name}.{stamp}"
-                aside.parent.mkdir(parents=True, exist_ok=True)
-                shutil.move(str(path), str(aside))
-                release_lock(path)
-            elif run.finished:
-                raise UsageError(
-                    f"run {path.name} is already recorded at {path}; "
-                    "pass --overwrite to replace it (the old record is moved to runs/.replaced/)"
-                )
+                self._stage()
             elif not resume:
                 raise UsageError(
                     f"an unfinished run {path.name} exists at {path}; pass --resume to continue "
                     "it or --overwrite to start over"
                 )
             else:
-                run._check_readable()
+                self._check_readable()
                 if check is not None:
                     check(path)
-                run._check_config_matches()  # (may rewrite config.json: checks come first)
+                self._check_config_matches()  # (may rewrite config.json: checks come first)
         elif resume:
             raise UsageError(f"nothing to resume: no run {path.name} at {path}{_siblings(path)}")
+        new = not self.path.exists()
+        try:
+            self._start(resume)
+        except BaseException:
+            if new or self.home is not None:  # nothing of it is worth resuming
+                self._set_aside_quietly()
+            raise
+        return self
+
+    def _stage(self) -> None:
+        """Write the replacement of the record at ``path`` beside it, in ``.replacing/``;
+        a replacement left there by a killed process moves to ``.failed/`` first."""
+        staging = self.path.parent / ".replacing" / self.path.name
+        if staging.exists():
+            hold_lock(staging)
+            aside = set_aside(staging, ".failed", self.path.parent)
+            print(f"an earlier replacement of {self.path.name} that did not finish was moved "
+                  f"to {aside}")  # fmt: skip
+        self.home, self.path = self.path, staging
+
+    def _start(self, resume: bool) -> None:
+        path = self.path
         path.mkdir(parents=True, exist_ok=True)
         hold_lock(path)
         if not (path / "config.json").exists():
-            atomic_write_json(path / "config.json", config_mod.to_dict(cfg))
-        meta = run.read_json("meta.json") if (path / "meta.json").exists() else {}
+            atomic_write_json(path / "config.json", config_mod.to_dict(self.cfg))
+        meta = self.read_json("meta.json") if (path / "meta.json").exists() else {}
         meta.setdefault("started", _now())
         meta.setdefault("sessions", []).append(
             {"started": _now(), "argv": sys.argv, "resume": resume, **git_commit()}
@@ -321,19 +409,43 @@ class Run:
             packages=package_versions(),
         )
         atomic_write_json(path / "meta.json", meta)
-        return run
+
+    def _set_aside_quietly(self) -> Path | None:
+        try:
+            runs = (self.home or self.path).parent
+            return set_aside(self.path, ".failed", runs) if self.path.exists() else None
+        except OSError:
+            return None
+
+    def abandon(self, quiet: bool = False) -> None:
+        """The run stopped with an error or a signal: a replacement moves to ``.failed/``
+        (the record it was to replace stays where it is, as it was); a new run with no
+        checkpoint to resume from moves there too, so the same command can simply be run
+        again. Never raises: the original error (and its exit code) is what the user
+        must see."""
+        if self.finished and self.home is None:
+            return
+        replacing = self.home is not None
+        if not replacing and any(self.path.glob("checkpoint*.pt")):
+            return  # for --resume
+        try:
+            aside = set_aside(self.path, ".failed", (self.home or self.path).parent)
+        except Exception as err:  # noqa: BLE001 - see the docstring
+            print(f"warning: could not move the failed attempt {self.path} aside: {err}",
+                  file=sys.stderr)  # fmt: skip
+            return
+        if replacing:
+            release_lock(self.home)
+            print(f"the replacement did not finish: the recorded run {self.id} stays at "
+                  f"{self.home}; the attempt was moved to {aside}")  # fmt: skip
+        elif not quiet:  # on stdout: stderr keeps the one line that says what went wrong
+            print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}")
 
     def _check_config_matches(self) -> None:
         """A resume of the same id with another resolved config (the profile's defaults
         changed since it was recorded): refused unless only evaluation settings or a
         larger step budget differ."""
-        stored_path = self.path / "config.json"
-        try:
-            stored = json.loads(stored_path.read_text())
-        except (OSError, ValueError) as err:
-            raise UsageError(
-                f"cannot resume {self.id}: {stored_path} is unreadable ({err})"
-            ) from None
+        stored = self._read_for_resume(records.read_config)
         now = json.loads(json.dumps(config_mod.to_dict(self.cfg)))
         old = config_mod.stored_flat(stored)
         new = config_mod.flatten(now)
@@ -357,19 +469,28 @@ class Run:
             self.write_json("config.json", now)
             print(f"resuming {self.id} with new settings: {', '.join(diff)}")
 
+    def _read_for_resume(self, read: Callable[[Path], Any]) -> Any:
+        try:
+            return read(self.path)
+        except records.RecordError as err:
+            raise UsageError(f"cannot resume {self.id}: {err.path} is unreadable ({err.why}); "
+                             "repair or delete it, or --overwrite") from None  # fmt: skip
+
     def _check_readable(self) -> None:
-        """Before a resume writes anything: the files it will append to read back."""
-        for name, read in (("meta.json", lambda p: json.loads(p.read_text())),
-                           ("curve.csv", pd.read_csv)):  # fmt: skip
-            path = self.path / name
-            if path.exists():
-                try:
-                    read(path)
-                except (OSError, ValueError) as err:
-                    raise UsageError(
-                        f"cannot resume {self.id}: {path} is unreadable ({reason(err)}); repair or "
-                        "delete it, or --overwrite"
-                    ) from None
+        """Before a resume writes anything: the files it will read or append to read back,
+        with the shape the suite writes (``benchmark/core/records.py``)."""
+        self._read_for_resume(records.read_config)
+        if (self.path / "meta.json").exists():
+            self._read_for_resume(records.read_meta)
+        path = self.path / "curve.csv"
+        if path.exists():
+            try:
+                pd.read_csv(path)
+            except (OSError, ValueError) as err:
+                raise UsageError(
+                    f"cannot resume {self.id}: {path} is unreadable ({reason(err)}); repair or "
+                    "delete it, or --overwrite"
+                ) from None
 
     # --- files -----------------------------------------------------------------------
     def read_json(self, name: str) -> Any:
@@ -400,6 +521,29 @@ class Run:
         summary = {"run": self.id, **summary}
         summary.setdefault("overrides", overrides(self.cfg))
         self.write_json("summary.json", summary)
+        if self.home is not None:
+            self._swap()
+
+    def _swap(self) -> None:
+        """A finished replacement takes the record's place; the old record moves to
+        ``.replaced/`` (two renames, both on the same file system)."""
+        home, staging = self.home, self.path
+        set_aside(home, ".replaced")
+        os.replace(staging, home)
+        release_lock(staging)
+        self.path, self.home = home, None
+        hold_lock(home)
+
+
+def _check_name(path: Path) -> None:
+    """A record's name must be one directory entry the file system can hold."""
+    name = path.name
+    if name in ("", ".", "..") or "/" in name or "\0" in name:
+        raise UsageError(f"'{name}' is not a record name")
+    limit = os.pathconf(path.parent, "PC_NAME_MAX") if path.parent.is_dir() else 255
+    if len(os.fsencode(name)) > limit:
+        raise UsageError(f"record name {name[:40]}... is {len(os.fsencode(name))} bytes; "
+                         f"the file system's limit is {limit}")  # fmt: skip
 
 
 def _siblings(path: Path) -> str:
@@ -415,60 +559,6 @@ def _siblings(path: Path) -> str:
         "--set values that change the config are part of a run's id, so resume it with "
         "the --set it was started with (config.json)"
     )
-
-
-#: Run locks this process holds: run directory -> its open ``.lock`` file.
-_LOCKS: dict[str, Any] = {}
-
-
-def hold_lock(path: Path) -> None:
-    """Hold an exclusive OS lock (``flock``) on ``path/.lock`` until this process ends.
-
-    The kernel drops it when the process dies, however it dies, so a killed run never
-    blocks the next one; a live one refuses a second ``run``/``--resume``/``--overwrite``
-    naming the process that holds it. Re-entrant within one process.
-    """
-    import fcntl
-
-    key, lock_path = str(Path(path).resolve()), Path(path) / ".lock"
-    held = _LOCKS.get(key)
-    if held is not None:
-        if _same_file(held, lock_path):
-            return
-        release_lock(path)  # the directory was moved or recreated: lock the new one
-    fh = open(lock_path, "a+")  # noqa: SIM115 - held open for the process's life
-    try:
-        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        fh.seek(0)
-        holder = fh.read().strip() or "another process"
-        fh.close()
-        raise UsageError(
-            f"run {Path(path).name} is in use by {holder}; let it finish or stop it before "
-            "running, resuming or overwriting it"
-        ) from None
-    if not _same_file(fh, lock_path):  # moved aside between open and flock: retry
-        fh.close()
-        hold_lock(path)
-        return
-    fh.seek(0)
-    fh.truncate()
-    fh.write(f"process {os.getpid()} on {platform.node()} (since {_now()})\n")
-    fh.flush()
-    _LOCKS[key] = fh
-
-
-def _same_file(fh: Any, path: Path) -> bool:
-    try:
-        return os.fstat(fh.fileno()).st_ino == os.stat(path).st_ino
-    except OSError:
-        return False
-
-
-def release_lock(path: Path) -> None:
-    fh = _LOCKS.pop(str(Path(path).resolve()), None)
-    if fh is not None:
-        fh.close()
 
 
 def _now() -> str:

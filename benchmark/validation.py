@@ -1,0 +1,219 @@
+"""One validation pass over a resolved run config, before any state exists.
+
+``benchmark run`` and ``benchmark eval`` call :func:`check_values` on the config that the
+profile and every ``--set`` resolve to (``benchmark/commands/run.py``: ``resolve_config``)
+before a run directory is created, so a value that would fail later (after a whole
+training run, or as a traceback) is one line and exit code 2 now. What it checks, beyond
+the field's type (``benchmark.core.config.parse_value``, which also refuses NaN and
+infinities):
+
+- ranges (:data:`RANGES`; every other integer is at most :data:`MAX_INT`);
+- membership: controls, policy memory, class weighting, learning-rate schedule, the
+  training dataset and its bins, every evaluation split and every evaluation bin;
+- no repeated item in a list value;
+- cross-field rules: a learned agent's image side is a multiple of its encoders'
+  downsampling (32), PPO's ``num_envs >= num_mini_batch``;
+- the device exists on this machine (``auto``, ``cpu``, ``cuda``, ``cuda:N``).
+"""
+
+from __future__ import annotations
+
+from benchmark.core import config as config_mod
+from benchmark.core.argtypes import RESOLUTION
+from benchmark.core.errors import UnknownNameError, UsageError
+
+#: The largest integer a setting may hold: JSON numbers are exact up to 2**53.
+MAX_INT = 2**53
+#: Worker processes and lockstep environments: more than this is a typo, not a machine.
+MAX_PROCS = 1024
+#: ``device`` values: ``auto``, or a torch device of these types (``cuda:N`` included).
+DEVICE_TYPES = ("cpu", "cuda")
+
+#: ``--set`` key -> (lowest, highest) allowed value (None = unbounded); the type is the
+#: field's own (checked by ``config.parse_value``). A value outside fails before anything runs.
+RANGES: dict[str, tuple[float | None, float | None]] = {
+    "seed": (0, MAX_INT),
+    "env.resolution": RESOLUTION,
+    "env.max_episode_steps": (1, None),
+    "env.eval_max_episode_steps": (1, None),
+    "env.train_episodes_per_scene": (1, None),
+    "env.train_scenes": (1, None),
+    "env.train_scene_repeat_episodes": (1, None),
+    "env.max_decisions": (1, None),
+    "ppo.lr": (1e-12, None),
+    "ppo.eps": (1e-12, None),
+    "ppo.clip_param": (1e-12, None),
+    "ppo.ppo_epoch": (1, None),
+    "ppo.num_mini_batch": (1, None),
+    "ppo.num_steps": (1, None),
+    "ppo.value_loss_coef": (0, None),
+    "ppo.entropy_coef": (0, None),
+    "ppo.max_grad_norm": (1e-12, None),
+    "ppo.gamma": (0, 1),
+    "ppo.tau": (0, 1),
+    "ppo.sync_frac": (0, 1),
+    "ppo.num_envs": (1, MAX_PROCS),
+    "ppo.critic_warmup_updates": (0, None),
+    "train.total_steps": (1, None),
+    "train.checkpoint_interval": (1, None),
+    "train.log_interval": (1, None),
+    "il.demos": (1, None),
+    "il.lr": (1e-12, None),
+    "il.batch_episodes": (1, None),
+    "il.bptt": (1, None),
+    "il.epochs": (1, None),
+    "il.dagger_epochs": (0, None),
+    "il.dagger_iterations": (0, None),
+    "il.dagger_episodes": (1, None),
+    "il.dagger_beta0": (0, 1),
+    "il.dagger_beta_decay": (0, 1),
+    "il.demo_noise": (0, 1),
+    "il.shift_px": (0, None),
+    "il.record_workers": (1, MAX_PROCS),
+    "il.record_envs": (1, MAX_PROCS),
+    "eval.episodes_per_difficulty": (1, None),
+    "eval.workers": (1, MAX_PROCS),
+    "eval.temperature": (1e-3, 100.0),
+}
+
+
+def _field(cfg: config_mod.RunConfig, key: str):
+    obj = cfg
+    for part in key.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None:
+    """Range and membership checks that a field's type cannot express (one-line errors);
+    ``training=False`` (``benchmark eval``): the training dataset is not the task's to use."""
+    from baselines.policy import MEMORIES
+    from baselines.trainers.imitation import LR_SCHEDULES
+    from benchmark.evaluation import CONTROLS, eval_splits
+    from tasks.houses import DATASETS
+
+    keys = config_mod.settable_keys(cfg)
+    _check_lists(cfg, keys)
+    ints = {k for k, hint in keys.items() if hint is int} | {"seed"}
+    bounds = {k: (None, MAX_INT) for k in ints}
+    for key, (lo, hi) in RANGES.items():  # every integer also within the JSON bound
+        bounds[key] = (lo, MAX_INT if key in ints and (hi is None or hi > MAX_INT) else hi)
+    for key, (lo, hi) in bounds.items():
+        if key.startswith("env.") and key not in keys:  # another task's env section
+            continue
+        value = _field(cfg, key)
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            if hi == MAX_INT:  # the JSON bound, not a setting's own: name the side broken
+                hi = None if value < lo else hi
+                lo = None if hi is not None else lo
+            rule = (f">= {lo:g}" if hi is None else f"<= {hi} (2**53)" if hi == MAX_INT
+                    else f"<= {hi:g}" if lo is None else f"in [{lo:g}, {hi:g}]")  # fmt: skip
+            flag = "--seed " if key == "seed" else f"--set {key}="
+            raise UsageError(f"{flag}{value}: must be {rule}")
+    for control in cfg.eval.controls:
+        if control not in CONTROLS:
+            raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
+    if cfg.il.memory not in MEMORIES:
+        raise UnknownNameError("policy memory", cfg.il.memory, MEMORIES, where="in il.memory")
+    if cfg.il.class_weighting not in ("none", "inv_sqrt"):
+        raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
+                               where="in il.class_weighting")  # fmt: skip
+    if cfg.il.lr_schedule not in LR_SCHEDULES:
+        raise UnknownNameError("learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES,
+                               where="in il.lr_schedule")  # fmt: skip
+    train = getattr(cfg.env, "train_dataset", None)
+    if train in DATASETS and cfg.trainer != "none" and training:
+        try:
+            cfg.env.check_split(train, "train", cfg.task)
+        except UsageError as err:
+            raise UsageError(f"--set env.train_dataset: {err}") from None
+    from tasks.episodes import GOAL_VIEW_TASKS
+
+    if getattr(cfg.env, "train_goal_min_wall", 0.0) > 0 and cfg.task not in GOAL_VIEW_TASKS:
+        raise UsageError(f"--set env.train_goal_min_wall: goal images facing a wall are "
+                         f"filtered for the tasks whose goal camera is the agent's "
+                         f"({', '.join(GOAL_VIEW_TASKS)}); not '{cfg.task}'")  # fmt: skip
+    if train in DATASETS:
+        bins = DATASETS[train].difficulties
+        for d in cfg.env.train_difficulties:
+            if d not in bins:
+                where = f"of dataset '{train}' in env.train_difficulties"
+                raise UnknownNameError("bin", d, bins, where=where)
+    for name, split in eval_splits(cfg, task):
+        try:
+            cfg.env.check_split(name, split, cfg.task)
+        except UsageError as err:
+            if not cfg.eval.splits:  # the task's own splits: not the user's to fix
+                raise
+            raise UsageError(f"--set eval.splits: {err}") from None
+    if cfg.eval.difficulties:
+        for name, _split in eval_splits(cfg, task):
+            bins = DATASETS[name].difficulties if name in DATASETS else ()
+            if not set(cfg.eval.difficulties) & set(bins):
+                raise UsageError(
+                    f"--set eval.difficulties={','.join(cfg.eval.difficulties)}: dataset "
+                    f"'{name}' has none of these bins (it has: {', '.join(bins) or 'none'})"
+                )
+        every = {b for name, _ in eval_splits(cfg, task) if name in DATASETS
+                 for b in DATASETS[name].difficulties}  # fmt: skip
+        for d in cfg.eval.difficulties:
+            if d not in every:
+                raise UnknownNameError("bin", d, every, where="in eval.difficulties")
+    _check_cross_fields(cfg)
+    check_device(cfg.device)
+
+
+def _check_lists(cfg: config_mod.RunConfig, keys: dict) -> None:
+    """A list value names each item once (``easy,easy`` is a typo, not a weight)."""
+    import typing
+
+    for key, hint in keys.items():
+        if typing.get_origin(hint) is not tuple:
+            continue
+        value = _field(cfg, key)
+        repeated = sorted({v for v in value if value.count(v) > 1})
+        if repeated:
+            raise UsageError(f"--set {key}={','.join(value)}: '{repeated[0]}' is listed more "
+                             "than once")  # fmt: skip
+
+
+def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
+    from baselines.encoders import SPATIAL_COMPRESS
+    from benchmark.core.registry import resolve_agent
+
+    spec, _ = resolve_agent(cfg.agent)
+    side = cfg.env.resolution
+    if spec.trainable and side % SPATIAL_COMPRESS:
+        near = sorted({max(SPATIAL_COMPRESS, side // SPATIAL_COMPRESS * SPATIAL_COMPRESS),
+                       (side // SPATIAL_COMPRESS + 1) * SPATIAL_COMPRESS})  # fmt: skip
+        raise UsageError(f"--set env.resolution={side}: agent '{cfg.agent}' needs a multiple of "
+                         f"{SPATIAL_COMPRESS} (its encoders downsample by {SPATIAL_COMPRESS}); "
+                         f"e.g. {' or '.join(map(str, near))}")  # fmt: skip
+    if cfg.trainer in ("ppo", "ddppo", "ppo-ft") and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
+        raise UsageError(f"--set ppo.num_mini_batch={cfg.ppo.num_mini_batch}: PPO splits "
+                         f"ppo.num_envs={cfg.ppo.num_envs} environments into minibatches, so "
+                         "it must be <= ppo.num_envs")  # fmt: skip
+
+
+def check_device(value: str) -> None:
+    """``auto``, ``cpu``, or a CUDA device this machine has (one line otherwise)."""
+    if value == "auto":
+        return
+    import torch
+
+    valid = "auto, cpu, cuda, cuda:N"
+    try:
+        device = torch.device(value)
+    except (RuntimeError, ValueError):
+        raise UsageError(f"--set device={value}: not a device; valid: {valid}") from None
+    if device.type not in DEVICE_TYPES:
+        raise UsageError(f"--set device={value}: the suite runs on {valid}, not "
+                         f"'{device.type}'")  # fmt: skip
+    if device.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0:
+            raise UsageError(f"--set device={value}: this machine has no CUDA device (torch "
+                             f"{torch.__version__}); use auto or cpu")  # fmt: skip
+        if device.index is not None and device.index >= count:
+            raise UsageError(f"--set device={value}: this machine has {count} CUDA "
+                             f"device(s), cuda:0 to cuda:{count - 1}")  # fmt: skip
