@@ -89,7 +89,7 @@ def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, resu
 @pytest.mark.parametrize(
     ("args", "message"),
     [(("--run", "nope"), "no run 'nope'"),
-     (("--set", "il.lr=1"), "benchmark eval changes eval.* settings only"),
+     (("--set", "il.lr=1"), "benchmark eval changes eval.* settings (and the device) only"),
      (("--set", "eval.nope=1"), "unknown --set key 'eval.nope'"),
      ((), "already has toy episodes on toy/val (its own record"),
      (("--task", "nope"), "unknown task 'nope'"),

@@ -264,3 +264,67 @@ def test_resume_reads_a_field_added_since_at_its_default(results_dir):
     _edit_stored(resumed, "env", train_goal_min_wall=1.0)
     with pytest.raises(UsageError, match=r"differs in env\.train_goal_min_wall"):
         Run.open(cfg(), resume=True)
+
+
+def test_an_interrupted_replacement_with_a_checkpoint_resumes(results_dir):
+    run = Run.open(cfg())
+    reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    old = (run.path / "summary.json").read_bytes()
+    again = Run.open(cfg(), overwrite=True)
+    (again.path / "checkpoint.pt").write_bytes(b"trainer state")
+    again.abandon()  # stopped after its first checkpoint: kept for --resume
+    assert (again.path / "checkpoint.pt").exists() and again.path.parent.name == ".replacing"
+    resumed = Run.open(cfg(), resume=True)
+    assert resumed.path == again.path and resumed.home == run.path
+    assert (run.path / "summary.json").read_bytes() == old  # still the record
+    reporting.record_evaluation(resumed, episodes(), wall_seconds=3.0)
+    assert resumed.path == run.path and (run.path / "checkpoint.pt").exists()
+    assert (results_dir / "runs" / ".replaced").is_dir()
+
+
+def test_a_swap_that_fails_puts_the_old_record_back(results_dir, monkeypatch):
+    import os
+
+    from benchmark.core import runs as runs_mod
+
+    run = Run.open(cfg())
+    reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    old = (run.path / "summary.json").read_bytes()
+    again = Run.open(cfg(), overwrite=True)
+    real, calls = os.replace, []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if len(calls) == 2:  # the staging -> home rename (1: the new summary.json)
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(runs_mod.os, "replace", flaky)
+    with pytest.raises(OSError):
+        reporting.record_evaluation(again, episodes(), wall_seconds=2.0)
+    monkeypatch.setattr(runs_mod.os, "replace", real)
+    assert (run.path / "summary.json").read_bytes() == old
+
+
+def test_a_swap_killed_between_its_renames_is_finished_by_the_next_open(results_dir):
+    import shutil
+
+    run = Run.open(cfg())
+    reporting.record_evaluation(run, episodes(), wall_seconds=1.0)
+    again = Run.open(cfg(), overwrite=True)
+    reporting.record_evaluation(again, episodes(), wall_seconds=2.0)
+    # as if killed after the old record went to .replaced/ and before the new one came in
+    staging = results_dir / "runs" / ".replacing" / run.id
+    shutil.move(str(run.path), str(staging))
+    from benchmark.core.locks import _LOCKS
+
+    for key in list(_LOCKS):
+        _LOCKS.pop(key).close()
+    with pytest.raises(UsageError, match="already recorded"):
+        Run.open(cfg())
+    assert json.loads((run.path / "summary.json").read_text())["wall_seconds"] == 2.0
+
+
+def test_a_name_too_long_to_set_aside_is_refused_up_front(results_dir):
+    with pytest.raises(UsageError, match="a record name may have"):
+        Run.open(cfg(), name="x" * 240)

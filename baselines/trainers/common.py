@@ -116,6 +116,15 @@ def _record_beside(root: Path, record: Callable[[Path], dict[str, Any]]) -> dict
     return stats
 
 
+def _move_data(src: Path, dst: Path) -> None:
+    """A finished replacement's rollouts take the replaced record's place."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    if src.exists():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(src, dst)
+
+
 class ImitationSession:
     """``round``: 0 = nothing trained, 1 = BC done, 1 + k = k DAgger rounds done."""
 
@@ -139,7 +148,14 @@ class ImitationSession:
         self.class_weights: list[float] | None = None  # of the last fit (il.class_weighting)
         self.config_dict = config_mod.to_dict(cfg)
         self.ckpt_path = run.path / "checkpoint.pt" if run is not None else None
-        self.own_dir = data_root() / "runs" / (run.id if run is not None else "unrecorded")
+        runs = data_root() / "runs"
+        # a replacement (--overwrite) keeps its rollouts apart from the record it replaces
+        # and takes their place with it (Run.on_swap)
+        replacing = getattr(run, "home", None) is not None
+        self.own_dir = runs / (f".replacing/{run.id}" if replacing else run.id if run is not None
+                               else "unrecorded")  # fmt: skip
+        if replacing:
+            run.on_swap.append(functools.partial(_move_data, self.own_dir, runs / run.id))
         if self.ckpt_path is None or not self.ckpt_path.exists():
             # A fresh start (a new or --overwrite'n run): rollouts left by an earlier run of
             # the same id were made by another policy and must not be aggregated.

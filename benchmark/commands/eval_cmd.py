@@ -123,20 +123,22 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
     """The evaluation's config: the training run's identity and settings on ``task`` (its
     ``env`` keys that the target task's section has; the rest are the section's defaults
     under the run's profile), then the target task's own ``eval.*`` settings under that
-    profile (``ProfileSpec.task_overrides``), then the ``eval.*`` overrides."""
+    profile (``ProfileSpec.task_overrides``), then the ``eval.*`` overrides. The device is
+    this machine's choice (``auto`` unless ``--set device=...``), not the training run's."""
     from benchmark.core.registry import PROFILES
 
     sets = config_mod.parse_set_args(overrides)
-    bad = [k for k in sets if not k.startswith("eval.")]
+    bad = [k for k in sets if not k.startswith("eval.") and k != "device"]
     if bad:
-        raise UsageError(f"--set {bad[0]}: benchmark eval changes eval.* settings only (the "
-                         "policy was trained under the others)")  # fmt: skip
+        raise UsageError(f"--set {bad[0]}: benchmark eval changes eval.* settings (and the "
+                         "device) only; the policy was trained under the others")  # fmt: skip
     cfg = config_mod.RunConfig(task=task, agent=src.agent, trainer=src.trainer,
                                profile=src.profile, seed=src.seed)  # fmt: skip
     profile_env = {k: v for k, v in PROFILES.get(src.profile).resolved(task).items()
                    if k.startswith("env.")}  # fmt: skip
     keys = config_mod.settable_keys(cfg)
-    trained = {k: v for k, v in config_mod.flatten(config_mod.to_dict(src)).items() if k in keys}
+    trained = {k: v for k, v in config_mod.flatten(config_mod.to_dict(src)).items()
+               if k in keys and k != "device"}  # fmt: skip
     # The target task's own evaluation settings under the profile, if it has any (mini's
     # instance-imagenav: houses/val only, its houses need several rooms), come next.
     own = {} if task == src.task else {
@@ -291,6 +293,9 @@ def main(args: argparse.Namespace) -> int:
     existing = Run(evals / name, cfg)
     overwrite = args.overwrite
     if args.skip_recorded and existing.finished:
+        from benchmark.core import records
+
+        records.read_summary(existing.path)  # a record that does not read back: one line
         why = _current(existing, cfg, source)
         if why is None:
             print(f"evaluation {name} already recorded; not rerun")
@@ -353,11 +358,15 @@ def evaluate_model(args: argparse.Namespace) -> int:
     run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "model_evals", name=name)
     print(f"eval model {model} on {task.name} -> {run.path}")
     start = time.perf_counter()
-    episodes = replay.evaluate(model, cfg, controls=cfg.eval.controls,
-                               progress=not args.no_progress)  # fmt: skip
-    source = {"model": str(model), **config.get("source", {})}
-    reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
-                                extra={"source": source, "overrides": own})  # fmt: skip
+    try:
+        episodes = replay.evaluate(model, cfg, controls=cfg.eval.controls,
+                                   progress=not args.no_progress)  # fmt: skip
+        source = {"model": str(model), **config.get("source", {})}
+        reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
+                                    extra={"source": source, "overrides": own})  # fmt: skip
+    except BaseException as err:
+        run.abandon(quiet=isinstance(err, UsageError))
+        raise
     print(reporting.summary_table(run))
     run_name = str(config.get("source", {}).get("run", ""))
     recorded = results_root() / "runs" / run_name / "episodes.parquet"

@@ -186,11 +186,12 @@ def main(args: argparse.Namespace) -> int:
             print(f"run {existing.id} already recorded; not rerun")
             print(reporting.summary_table(existing))
             return 0
+        staged = existing.path.parent / ".replacing" / existing.id
         if legacy:  # recorded with --set under the profile's own id, before ids held them
             note = (f"run {existing.id} is redone: it was recorded with --set "
                     f"{', '.join(f'{k}={v}' for k, v in legacy.items())}, which is not the "
                     f"profile's run (the old record moves to runs/.replaced/)")  # fmt: skip
-            overwrite = True
+            overwrite = not any(staged.glob("checkpoint*.pt"))  # else: resume the redo
         resume = existing.path.exists() and not overwrite
     if args.dry_run:
         _describe(cfg, existing, "redone" if overwrite else "resumed" if resume else "")
@@ -199,7 +200,8 @@ def main(args: argparse.Namespace) -> int:
         print(note)
     run = Run.open(cfg, resume=resume, overwrite=overwrite,
                    check=functools.partial(_check_checkpoints, cfg=cfg))  # fmt: skip
-    print(f"run {run.id} -> {run.path}")
+    replacing = f" (replaces {run.home} once finished)" if run.home else ""
+    print(f"run {run.id} -> {run.path}{replacing}")
     try:
         _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args)
     except BaseException as err:

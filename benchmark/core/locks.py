@@ -75,3 +75,11 @@ def release_lock(path: Path) -> None:
     fh = _LOCKS.pop(str(Path(path).resolve()), None)
     if fh is not None:
         fh.close()
+
+
+def rekey_lock(old: Path, new: Path) -> None:
+    """The run directory holding a lock of this process was renamed from ``old`` to
+    ``new``: the lock (an open file in it) moved with it and stays held."""
+    fh = _LOCKS.pop(str(Path(old).resolve()), None)
+    if fh is not None:
+        _LOCKS[str(Path(new).resolve())] = fh

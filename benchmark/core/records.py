@@ -137,7 +137,8 @@ def check_episodes(path: Path, frame: Any, metrics: Iterable[Any], columns: Iter
                    rows: int | None = None) -> None:  # fmt: skip
     """An episode table as the task writes it: its ``columns`` (``tasks/contract.py``),
     ``rows`` rows (the summary's count), and each metric in its kind's range (a rate in
-    [0, 1], a ratio >= 0, a count a whole number >= 0, a value numeric; none NaN)."""
+    [0, 1], a ratio >= 0, a count a whole number >= 0, none NaN; a value numeric, NaN where
+    the episode did not measure it)."""
     import numpy as np
     import pandas as pd
 
@@ -153,7 +154,7 @@ def check_episodes(path: Path, frame: Any, metrics: Iterable[Any], columns: Iter
         if not pd.api.types.is_numeric_dtype(col) or (boolean and metric.kind != "rate"):
             raise RecordError(path, f"column '{metric.name}' is not numeric")
         values = col.to_numpy(dtype=float)
-        if np.isnan(values).any():
+        if metric.kind != "value" and np.isnan(values).any():  # (a value may be unmeasured)
             raise RecordError(path, f"column '{metric.name}' holds NaN")
         bad = {
             "rate": (values < 0) | (values > 1),

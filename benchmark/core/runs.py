@@ -32,7 +32,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,7 @@ import pandas as pd
 from benchmark.core import config as config_mod
 from benchmark.core import records
 from benchmark.core.errors import UsageError, reason
-from benchmark.core.locks import hold_lock, release_lock
+from benchmark.core.locks import hold_lock, rekey_lock, release_lock
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 # The installed packages a run's results can depend on, recorded in its meta.json. rliable
@@ -305,6 +305,9 @@ class Run:
     path: Path
     cfg: config_mod.RunConfig
     home: Path | None = None
+    on_swap: list[Callable[[], None]] = field(default_factory=list)
+    """Called after a finished replacement took the record's place (a trainer moves the
+    data it keeps under the run's id: ``baselines/trainers/common.py``)."""
 
     @property
     def id(self) -> str:
@@ -350,6 +353,16 @@ class Run:
 
     def _open(self, resume: bool, overwrite: bool, check) -> Run:
         path = self.path
+        staging = path.parent / ".replacing" / path.name
+        if not path.exists() and (staging / "summary.json").exists():
+            hold_lock(staging)  # killed between the swap's two renames: finish the swap
+            os.replace(staging, path)
+            rekey_lock(staging, path)
+            print(f"a finished replacement of {path.name} was moved into place at {path}")
+        if resume and staging.is_dir() and (path / "summary.json").exists():
+            self.home, self.path = path, staging  # continue an interrupted replacement
+            path = staging
+            hold_lock(self.home)
         if path.exists():
             if (path / "summary.json").exists() and not overwrite:  # before any lock: a
                 raise UsageError(  # read-only checkout still says what is there
@@ -426,8 +439,13 @@ class Run:
         if self.finished and self.home is None:
             return
         replacing = self.home is not None
-        if not replacing and any(self.path.glob("checkpoint*.pt")):
-            return  # for --resume
+        if any(self.path.glob("checkpoint*.pt")):  # for --resume
+            if replacing:
+                release_lock(self.home)
+                print(f"the replacement did not finish: the recorded run {self.id} stays at "
+                      f"{self.home}; the replacement, at {self.path}, continues with --resume "
+                      "(or starts over with --overwrite)")  # fmt: skip
+            return
         try:
             aside = set_aside(self.path, ".failed", (self.home or self.path).parent)
         except Exception as err:  # noqa: BLE001 - see the docstring
@@ -528,11 +546,19 @@ class Run:
         """A finished replacement takes the record's place; the old record moves to
         ``.replaced/`` (two renames, both on the same file system)."""
         home, staging = self.home, self.path
-        set_aside(home, ".replaced")
-        os.replace(staging, home)
-        release_lock(staging)
+        aside = set_aside(home, ".replaced")
+        try:
+            os.replace(staging, home)
+        except BaseException:
+            os.replace(aside, home)  # the old record back in its place
+            raise
+        rekey_lock(staging, home)  # the lock moved with its directory: still held
         self.path, self.home = home, None
-        hold_lock(home)
+        for hook in self.on_swap:
+            try:
+                hook()
+            except Exception as err:  # noqa: BLE001 - the record itself is in place
+                print(f"warning: after replacing {home.name}: {err}", file=sys.stderr)
 
 
 def _check_name(path: Path) -> None:
@@ -540,10 +566,12 @@ def _check_name(path: Path) -> None:
     name = path.name
     if name in ("", ".", "..") or "/" in name or "\0" in name:
         raise UsageError(f"'{name}' is not a record name")
-    limit = os.pathconf(path.parent, "PC_NAME_MAX") if path.parent.is_dir() else 255
+    # less the ".<stamp>" (23 bytes) that a set-aside (.failed/, .replaced/) appends
+    limit = (os.pathconf(path.parent, "PC_NAME_MAX") if path.parent.is_dir() else 255) - 24
     if len(os.fsencode(name)) > limit:
-        raise UsageError(f"record name {name[:40]}... is {len(os.fsencode(name))} bytes; "
-                         f"the file system's limit is {limit}")  # fmt: skip
+        raise UsageError(f"record name {name[:40]}... is {len(os.fsencode(name))} bytes; a "
+                         f"record name may have {limit} (the file system's limit, less the "
+                         "stamp a set-aside adds)")  # fmt: skip
 
 
 def _siblings(path: Path) -> str:
