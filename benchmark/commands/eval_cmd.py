@@ -103,6 +103,10 @@ def _read_json(path: Path) -> dict:
                          "with --overwrite") from None  # fmt: skip
 
 
+def _replacing(run) -> str:
+    return f" (replaces {run.home} once finished)" if run.home else ""
+
+
 def stored_config(path: Path) -> config_mod.RunConfig:
     """The run's resolved config, read back (``benchmark/core/records.py``) and rebuilt
     with every field's type checked (``config.from_dict``)."""
@@ -305,7 +309,7 @@ def main(args: argparse.Namespace) -> int:
     if args.skip_recorded and existing.path.exists():
         overwrite = True  # unfinished (nothing to resume) or no longer current
     run = Run.open(cfg, overwrite=overwrite, root=evals, name=name)
-    print(f"eval {path.name} on {task.name} -> {run.path}")
+    print(f"eval {path.name} on {task.name} -> {run.path}{_replacing(run)}")
     try:
         _evaluate(run, cfg, task, spec, ckpt_path, source, changed, progress=not args.no_progress)
     except BaseException as err:
@@ -356,7 +360,7 @@ def evaluate_model(args: argparse.Namespace) -> int:
     own = own_overrides(cfg, args.overrides, eval_config(src, task.name, []))
     name = record_name(model.name, cfg, evaluation.eval_splits(cfg, task), own)
     run = Run.open(cfg, overwrite=args.overwrite, root=results_root() / "model_evals", name=name)
-    print(f"eval model {model} on {task.name} -> {run.path}")
+    print(f"eval model {model} on {task.name} -> {run.path}{_replacing(run)}")
     start = time.perf_counter()
     try:
         episodes = replay.evaluate(model, cfg, controls=cfg.eval.controls,
