@@ -12,25 +12,24 @@ directory holds:
 ``summary.json``    aggregates; written last, so its presence means "finished"
 ``checkpoint.pt``   trainer state for ``--resume`` (git-ignored, like other large files)
 
-Every file is written atomically (temp file + ``os.replace``), so an interrupted run
+Every file is written atomically (``benchmark/core/atomic.py``), so an interrupted run
 never leaves a half-written record. A finished run is never replaced unless the caller
-asks (``overwrite=True``), and even then the old record is moved aside, not deleted.
+asks (``overwrite=True``); the replacement is then written beside it and takes its place
+only once finished (:class:`Run`), and the old record is moved aside, not deleted. The
+run id and a record's provenance are ``benchmark/core/identity.py``'s.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import importlib.metadata
 import io
-import itertools
 import json
 import os
 import platform
 import shutil
 import subprocess
 import sys
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,8 +39,29 @@ import pandas as pd
 
 from benchmark.core import config as config_mod
 from benchmark.core import records
+from benchmark.core.atomic import atomic_write_bytes, atomic_write_json, file_mode
 from benchmark.core.errors import UsageError, reason
+from benchmark.core.identity import (
+    EXECUTION_KEYS,
+    TRAINING_EVAL_KEYS,
+    Provenance,
+    default_init_source,
+    overrides,
+    overrides_tag,
+    profile_config,
+    provenance,
+    run_id,
+)
 from benchmark.core.locks import hold_lock, rekey_lock, release_lock
+
+#: What other modules import from here (run identity and atomic writes live in their own
+#: modules: ``benchmark/core/identity.py``, ``benchmark/core/atomic.py``).
+__all__ = [
+    "EXECUTION_KEYS", "TRAINING_EVAL_KEYS", "Provenance", "Run", "atomic_write_bytes",
+    "atomic_write_json", "default_init_source", "file_mode", "git_commit", "hold_lock",
+    "overrides", "overrides_tag", "paper_root", "profile_config", "provenance",
+    "release_lock", "results_root", "run_id", "set_aside", "source_started",
+]  # fmt: skip
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 # The installed packages a run's results can depend on, recorded in its meta.json. rliable
@@ -71,175 +91,6 @@ def paper_root(root: Path | None = None) -> Path:
     new or empty ``FGBENCH_RESULTS``)."""
     own = (root or results_root()) / "paper"
     return own if own.is_dir() else REPO_ROOT / "results" / "paper"
-
-
-#: ``eval.*`` settings that also act during training (so a resume may not change them).
-TRAINING_EVAL_KEYS = ("eval.undo_class_weighting",)
-
-
-#: Settings that choose where or how fast a run executes, not what it learns or measures
-#: (``il.record_envs``: the episodes and their order do not depend on it): they never make
-#: a run another run.
-EXECUTION_KEYS = ("device", "eval.workers", "il.record_envs", "train.checkpoint_interval")
-
-
-def profile_config(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
-    """The config the profile alone gives ``cfg``'s (task, agent, trainer, profile, seed)."""
-    from benchmark.core.registry import PROFILES
-
-    base = config_mod.RunConfig(task=cfg.task, agent=cfg.agent, trainer=cfg.trainer,
-                                profile=cfg.profile, seed=cfg.seed)  # fmt: skip
-    return config_mod.apply_overrides(base, PROFILES.get(cfg.profile).resolved(cfg.task))
-
-
-def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:
-    """The settings in which ``cfg`` differs from its profile's config (flat keys, JSON
-    values), less :data:`EXECUTION_KEYS`; ``{}``: the profile's own run. A ``ppo-ft`` run's
-    ``ppo.init_from`` naming the profile's imitation run (its default) is no override."""
-    from benchmark.core.registry import PROFILES, load_builtins
-
-    load_builtins()
-    if cfg.profile not in PROFILES.names():
-        return {}
-    base = profile_config(cfg)
-    if cfg.trainer == "ppo-ft" and cfg.ppo.init_from == default_init_source(cfg):
-        base.ppo.init_from = cfg.ppo.init_from
-    now, then = (config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c))))
-                 for c in (cfg, base))  # fmt: skip
-    keys = sorted(k for k in set(now) | set(then)
-                  if now.get(k) != then.get(k) and k not in EXECUTION_KEYS)  # fmt: skip
-    return {k: now.get(k) for k in keys}
-
-
-def default_init_source(cfg: config_mod.RunConfig) -> str:
-    """The run a ``ppo-ft`` run starts from by default: the same agent's run of the
-    profile's imitation trainer, as the profile makes it."""
-    import dataclasses
-
-    from benchmark.core.registry import default_trainer
-
-    source = dataclasses.replace(cfg, trainer=default_trainer(cfg.profile, cfg.task))
-    return run_id(profile_config(source))
-
-
-def overrides_tag(changed: dict[str, Any]) -> str:
-    """``set-`` and 8 hex digits of a stable hash of the overrides ("" for none)."""
-    if not changed:
-        return ""
-    text = json.dumps(changed, sort_keys=True, default=str)
-    return "set-" + hashlib.blake2b(text.encode(), digest_size=4).hexdigest()
-
-
-def run_id(cfg: config_mod.RunConfig) -> str:
-    """``task__agent__trainer__profile__seedN``, and ``__set-<hash>`` when ``--set``
-    overrides make the resolved config differ from the profile's (:func:`overrides`)."""
-    agent = cfg.agent.replace(":", "-")
-    base = f"{cfg.task}__{agent}__{cfg.trainer}__{cfg.profile}__seed{cfg.seed}"
-    tag = overrides_tag(overrides(cfg))
-    return f"{base}__{tag}" if tag else base
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """What a record says of where it came from: whether any of its sessions ran from an
-    uncommitted tree, and the settings it was recorded with beyond its profile's."""
-
-    dirty: bool
-    overrides: dict[str, Any]
-
-
-def provenance(record: Path) -> Provenance:
-    """A run's or evaluation record's :class:`Provenance`, from its ``summary.json``
-    (``overrides``, written since run ids hold them) or, for older records, the ``--set``
-    arguments of its sessions (``meta.json``), less :data:`EXECUTION_KEYS` and, for an
-    evaluation record, ``eval.splits`` (its name holds them)."""
-    try:
-        meta = json.loads((record / "meta.json").read_text())
-        sessions = [s for s in meta.get("sessions", []) if isinstance(s, dict)]
-    except (OSError, ValueError, AttributeError):
-        sessions = []
-    dirty = any(s.get("dirty") for s in sessions)
-    try:
-        summary = json.loads((record / "summary.json").read_text())
-    except (OSError, ValueError):
-        summary = {}
-    changed = summary.get("overrides") if isinstance(summary, dict) else None
-    if not isinstance(changed, dict):
-        changed = _legacy_overrides(record, sessions)
-    return Provenance(dirty, dict(changed))
-
-
-def _legacy_overrides(record: Path, sessions: list[dict]) -> dict[str, Any]:
-    """A record written before summaries named their overrides: the keys its sessions
-    passed with ``--set`` (``--set k=v`` or ``--set=k=v``) whose value in its stored
-    config is not its profile's, less :data:`EXECUTION_KEYS` and, for an evaluation
-    record, ``eval.splits`` (its name holds them)."""
-    skip = {*EXECUTION_KEYS, *(("eval.splits",) if (record / "source.json").exists() else ())}
-    keys: dict[str, str] = {}
-    for session in sessions:
-        argv = [str(a) for a in session.get("argv", [])]
-        pairs = [(a, b) for a, b in itertools.pairwise(argv) if a == "--set"]
-        pairs += [("--set", a.removeprefix("--set=")) for a in argv if a.startswith("--set=")]
-        for _, value in pairs:
-            key, _, raw = value.partition("=")
-            if key not in skip:
-                keys[key] = raw
-    if not keys:
-        return {}
-    try:
-        stored = config_mod.stored_flat(json.loads((record / "config.json").read_text()))
-        cfg = config_mod.from_dict(json.loads((record / "config.json").read_text()))
-        base = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(profile_config(cfg)))))
-    except (OSError, ValueError, KeyError, TypeError, UsageError):
-        return keys  # unreadable: every --set stands
-    return {k: stored.get(k, v) for k, v in keys.items() if stored.get(k, v) != base.get(k)}
-
-
-def file_mode() -> int:
-    """The mode a new file gets under this process's umask (0o666 less the umask): what
-    ``open()`` would give, and what the atomic writer gives its temp file (``mkstemp``
-    makes it 0600 whatever the umask, so others sharing ``results/`` could not read it)."""
-    try:  # Linux 4.7+: read, without setting it (os.umask sets; racy with threads)
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return 0o666 & ~int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temp file and ``os.replace``: a reader sees the
-    old content or the new, never a part. The file gets the umask's mode (:func:`file_mode`);
-    a failed write leaves no temp file, and its error names ``path``."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as err:
-        if err.filename is None:
-            err.filename = str(path)
-        raise
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            os.fchmod(fh.fileno(), file_mode())
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException as err:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(err, OSError) and err.filename in (None, tmp):
-            err.filename = str(path)  # a failed write() names no file: the CLI's line does
-        raise
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(
-        path, (json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n").encode()
-    )
 
 
 def git_commit() -> dict[str, Any]:
