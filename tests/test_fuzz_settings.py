@@ -108,12 +108,10 @@ def _value(cfg: c.RunConfig, key: str) -> typing.Any:
 @pytest.mark.parametrize(("task", "agent"), RUNS)
 def test_generated_settings_are_one_line_or_a_sound_config(task, agent, results_dir):
     from benchmark.core import graphics
-    from benchmark.core.errors import GraphicsUnavailableError
 
-    try:  # every accepted setting then reaches the renderer check: it must pass
-        graphics.require(TASKS.get(task).renderer)
-    except GraphicsUnavailableError as err:
-        pytest.skip(f"{task}'s renderer is not available here: {err}")
+    # every accepted setting then reaches the renderer check: it must pass (the suite's
+    # set-up installs EGL and Vulkan; without them this fails here, naming what is missing)
+    graphics.require(TASKS.get(task).renderer)
 
     @settings(max_examples=fuzz_examples(40), deadline=None,
               suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip

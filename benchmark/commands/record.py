@@ -14,8 +14,8 @@ import base64
 import io
 import json
 import math
-import os
 from pathlib import Path
+from typing import BinaryIO
 
 from benchmark.core.argtypes import at_least, new_file, resolution
 from benchmark.core.errors import UsageError
@@ -91,79 +91,68 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
     The file is written beside ``out`` under a temporary name and renamed when complete, so
     an interrupted recording never leaves a truncated MCAP file at ``out``.
     """
-    import tempfile
+    from benchmark.core.atomic import atomic_file
 
-    from benchmark.core.runs import file_mode
-
-    fd, tmp = tempfile.mkstemp(dir=Path(out).parent, prefix=f".{Path(out).name}.", suffix=".tmp")
-    os.fchmod(fd, file_mode())  # as open() would have made it (mkstemp makes it 0600)
-    try:
-        count = _write(fd, env, agent, episodes, seed, progress)
-        os.replace(tmp, out)
-    except BaseException as err:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(err, OSError) and err.filename in (None, tmp):
-            err.filename = str(out)  # a failed write() names no file: the CLI's line does
-        raise
+    with atomic_file(Path(out)) as f:
+        count = _write(f, env, agent, episodes, seed, progress)
     return count
 
 
-def _write(fd: int, env, agent, episodes: int, seed: int, progress: bool) -> int:
+def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) -> int:
     from mcap.writer import Writer
     from tqdm import tqdm
 
     from benchmark.core.seeding import stable_seed
 
     count = 0
-    with os.fdopen(fd, "wb") as f:
-        writer = Writer(f)
-        writer.start(profile="", library="fgprompt-bench")
-        ids = {n: writer.register_schema(n, "jsonschema", json.dumps(s).encode())
-               for n, s in SCHEMAS.items()}  # fmt: skip
-        channels: dict[str, int] = {}
+    writer = Writer(f)
+    writer.start(profile="", library="fgprompt-bench")
+    ids = {n: writer.register_schema(n, "jsonschema", json.dumps(s).encode())
+           for n, s in SCHEMAS.items()}  # fmt: skip
+    channels: dict[str, int] = {}
 
-        def emit(topic: str, schema: str, msg: dict, t_ns: int) -> None:
-            nonlocal count
-            if topic not in channels:
-                channels[topic] = writer.register_channel(topic, "json", ids[schema])
-            writer.add_message(channels[topic], log_time=t_ns, data=json.dumps(msg).encode(),
-                               publish_time=t_ns)  # fmt: skip
-            count += 1
+    def emit(topic: str, schema: str, msg: dict, t_ns: int) -> None:
+        nonlocal count
+        if topic not in channels:
+            channels[topic] = writer.register_channel(topic, "json", ids[schema])
+        writer.add_message(channels[topic], log_time=t_ns, data=json.dumps(msg).encode(),
+                           publish_time=t_ns)  # fmt: skip
+        count += 1
 
-        t_ns = 0
-        for i in tqdm(range(episodes), desc="record", unit="ep", disable=not progress):
-            ep_seed = stable_seed(seed, "record", i)
-            obs, info = env.reset(seed=ep_seed, options={"episode_index": i % len(env.episodes)})
-            agent.reset(env.unwrapped, ep_seed)
-            emit("/goal/image", "foxglove.CompressedImage", _image(obs["imagegoal"], "goal", t_ns),
-                 t_ns)  # fmt: skip
-            step, done, action, reward = 0, False, -1, 0.0
-            while True:
-                views = obs["rgb"] if obs["rgb"].ndim == 4 else [obs["rgb"]]
-                names = VIEW_NAMES if len(views) == 4 else ("rgb",)
-                for name, view in zip(names, views, strict=True):
-                    msg = _image(view, "agent", t_ns)
-                    emit(f"/camera/{name}", "foxglove.CompressedImage", msg, t_ns)
-                x, z, yaw = info["pose"]
-                quat = {"x": 0.0, "y": math.sin(yaw / 2), "z": 0.0, "w": math.cos(yaw / 2)}
-                pose = {"position": {"x": x, "y": 0.0, "z": z}, "orientation": quat}
-                emit(
-                    "/agent/pose",
-                    "foxglove.PoseInFrame",
-                    {"timestamp": _stamp(t_ns), "frame_id": "world", "pose": pose},
-                    t_ns,
-                )
-                metrics = {k: info[k] for k in _METRICS if k in info}
-                msg = {"episode_id": info["episode_id"], "step": step, "action": action,
-                       "reward": reward, "done": done, "metrics": metrics}  # fmt: skip
-                emit("/step", "fgbench.Step", msg, t_ns)
-                if done:
-                    break
-                action = agent.act(obs, info)
-                obs, reward, terminated, truncated, info = env.step(action)
-                done, step, t_ns = terminated or truncated, step + 1, t_ns + 100_000_000
-            t_ns += 1_000_000_000
-        writer.finish()
+    t_ns = 0
+    for i in tqdm(range(episodes), desc="record", unit="ep", disable=not progress):
+        ep_seed = stable_seed(seed, "record", i)
+        obs, info = env.reset(seed=ep_seed, options={"episode_index": i % len(env.episodes)})
+        agent.reset(env.unwrapped, ep_seed)
+        emit("/goal/image", "foxglove.CompressedImage", _image(obs["imagegoal"], "goal", t_ns),
+             t_ns)  # fmt: skip
+        step, done, action, reward = 0, False, -1, 0.0
+        while True:
+            views = obs["rgb"] if obs["rgb"].ndim == 4 else [obs["rgb"]]
+            names = VIEW_NAMES if len(views) == 4 else ("rgb",)
+            for name, view in zip(names, views, strict=True):
+                msg = _image(view, "agent", t_ns)
+                emit(f"/camera/{name}", "foxglove.CompressedImage", msg, t_ns)
+            x, z, yaw = info["pose"]
+            quat = {"x": 0.0, "y": math.sin(yaw / 2), "z": 0.0, "w": math.cos(yaw / 2)}
+            pose = {"position": {"x": x, "y": 0.0, "z": z}, "orientation": quat}
+            emit(
+                "/agent/pose",
+                "foxglove.PoseInFrame",
+                {"timestamp": _stamp(t_ns), "frame_id": "world", "pose": pose},
+                t_ns,
+            )
+            metrics = {k: info[k] for k in _METRICS if k in info}
+            msg = {"episode_id": info["episode_id"], "step": step, "action": action,
+                   "reward": reward, "done": done, "metrics": metrics}  # fmt: skip
+            emit("/step", "fgbench.Step", msg, t_ns)
+            if done:
+                break
+            action = agent.act(obs, info)
+            obs, reward, terminated, truncated, info = env.step(action)
+            done, step, t_ns = terminated or truncated, step + 1, t_ns + 100_000_000
+        t_ns += 1_000_000_000
+    writer.finish()
     return count
 
 
