@@ -54,8 +54,17 @@ def fuzz(session: nox.Session) -> None:
     generated corruptions of every record file (docs/reliability.md); ~20 min on 2 cores.
     ``nox -s fuzz -- -x`` stops at the first falsifying example."""
     _env(session)
-    session.run(PY, "-m", "pytest", *FUZZ_TESTS, "-p", "no:cacheprovider", *session.posargs,
-                env={"FGBENCH_FUZZ_EXAMPLES": FUZZ_EXAMPLES}, external=True)  # fmt: skip
+    session.run(
+        PY,
+        "-m",
+        "pytest",
+        *FUZZ_TESTS,
+        "-p",
+        "no:cacheprovider",
+        *session.posargs,
+        env={"FGBENCH_FUZZ_EXAMPLES": FUZZ_EXAMPLES},
+        external=True,
+    )
 
 
 @nox.session
@@ -63,10 +72,19 @@ def bench(session: nox.Session) -> None:
     """pytest-benchmark figures (env steps/s, agent forward/backward, matchers, ...)."""
     _env(session)
     session.run(
-        PY, "-m", "pytest", "tests/perf", "--benchmark-only", "-m", "not gpu",
-        "-p", "no:cacheprovider", "--benchmark-columns=mean,stddev,ops,rounds",
-        *session.posargs, external=True,
-    )  # fmt: skip
+        PY,
+        "-m",
+        "pytest",
+        "tests/perf",
+        "--benchmark-only",
+        "-m",
+        "not gpu",
+        "-p",
+        "no:cacheprovider",
+        "--benchmark-columns=mean,stddev,ops,rounds",
+        *session.posargs,
+        external=True,
+    )
 
 
 def _available_runs() -> tuple[list[tuple[str, str]], list[str]]:
@@ -102,8 +120,18 @@ def smoke(session: nox.Session) -> None:
     for line in skipped:
         session.log(f"skip {line}")
     for task, agent in pairs:
-        _bench(session, "run", "--task", task, "--agent", agent, "--profile", "smoke",
-               "--overwrite", "--no-progress")  # fmt: skip
+        _bench(
+            session,
+            "run",
+            "--task",
+            task,
+            "--agent",
+            agent,
+            "--profile",
+            "smoke",
+            "--overwrite",
+            "--no-progress",
+        )
 
 
 #: Shipped models (results/models/) the demo evaluates, and on how many episodes per
@@ -120,8 +148,18 @@ def demo(session: nox.Session) -> None:
     printed beside how many of those episodes are identical to the run's record."""
     _env(session)
     for task, agent in (("rearrange", "ef"), ("imagenav", "oracle")):
-        _bench(session, "run", "--task", task, "--agent", agent, "--profile", "smoke",
-               "--overwrite", *session.posargs)  # fmt: skip
+        _bench(
+            session,
+            "run",
+            "--task",
+            task,
+            "--agent",
+            agent,
+            "--profile",
+            "smoke",
+            "--overwrite",
+            *session.posargs,
+        )
     for name, per_level in DEMO_MODELS:
         model = ROOT / "results" / "models" / name
         if not (model / "config.json").exists():
@@ -129,9 +167,20 @@ def demo(session: nox.Session) -> None:
             continue
         # one worker: the schedule `benchmark export` checked the model under (rearrangement's
         # physics noise depends on what ran before in the same env)
-        _bench(session, "eval", "--model", str(model), "--set",
-               f"eval.episodes_per_difficulty={per_level}", "--set", "eval.controls=",
-               "--set", "eval.workers=1", "--overwrite", *session.posargs)  # fmt: skip
+        _bench(
+            session,
+            "eval",
+            "--model",
+            str(model),
+            "--set",
+            f"eval.episodes_per_difficulty={per_level}",
+            "--set",
+            "eval.controls=",
+            "--set",
+            "eval.workers=1",
+            "--overwrite",
+            *session.posargs,
+        )
 
 
 @nox.session

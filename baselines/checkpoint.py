@@ -37,8 +37,16 @@ def _safe_types() -> list[Any]:
 
     multiarray = np._core.multiarray  # numpy >= 2 (the suite's pin)
     dtypes = [type(np.dtype(t)) for t in ("uint8", "int64", "float32", "float64", "bool")]
-    return [gymnasium.spaces.Box, gymnasium.spaces.Dict, gymnasium.spaces.Discrete,
-            np.ndarray, np.dtype, multiarray._reconstruct, multiarray.scalar, *dtypes]  # fmt: skip
+    return [
+        gymnasium.spaces.Box,
+        gymnasium.spaces.Dict,
+        gymnasium.spaces.Discrete,
+        np.ndarray,
+        np.dtype,
+        multiarray._reconstruct,
+        multiarray.scalar,
+        *dtypes,
+    ]
 
 
 SAFE_TYPES = _safe_types()

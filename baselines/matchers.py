@@ -118,8 +118,11 @@ class _Matcher:
         # Exact distances, not the |a|^2 + |b|^2 - 2ab shortcut: near-identical descriptors
         # (true matches) would otherwise get ratios of rounding noise, whose order depends
         # on the batch's padded size.
-        dist = torch.cdist(f0.descriptors.float(), f1.descriptors.float(),
-                           compute_mode="donot_use_mm_for_euclid_dist")  # fmt: skip
+        dist = torch.cdist(
+            f0.descriptors.float(),
+            f1.descriptors.float(),
+            compute_mode="donot_use_mm_for_euclid_dist",
+        )
         dist = dist.masked_fill(~f1.valid[:, None, :], float("inf"))
         if dist.shape[2] < 2:  # fewer than two candidates: no ratio test possible
             empty = torch.zeros(dist.shape[:2], dtype=torch.bool, device=dist.device)

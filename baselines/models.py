@@ -45,8 +45,12 @@ def spaces_to_json(obs_space: gymnasium.spaces.Dict, action_space: Any) -> dict[
         low, high = np.unique(box.low), np.unique(box.high)
         if not isinstance(box, gymnasium.spaces.Box) or len(low) != 1 or len(high) != 1:
             raise ValueError(f"observation '{key}': only Boxes with one low and high export")
-        out[key] = {"shape": list(box.shape), "dtype": str(box.dtype),
-                    "low": low[0].item(), "high": high[0].item()}  # fmt: skip
+        out[key] = {
+            "shape": list(box.shape),
+            "dtype": str(box.dtype),
+            "low": low[0].item(),
+            "high": high[0].item(),
+        }
     if not isinstance(action_space, gymnasium.spaces.Discrete):
         raise ValueError(f"only Discrete action spaces export, not {action_space}")
     return {"observation": out, "actions": int(action_space.n)}
@@ -54,16 +58,20 @@ def spaces_to_json(obs_space: gymnasium.spaces.Dict, action_space: Any) -> dict[
 
 def spaces_from_json(data: dict[str, Any]) -> tuple[gymnasium.spaces.Dict, Any]:
     """The inverse of :func:`spaces_to_json`."""
-    obs = gymnasium.spaces.Dict({
-        key: gymnasium.spaces.Box(box["low"], box["high"], tuple(box["shape"]),
-                                  np.dtype(box["dtype"]))
-        for key, box in data["observation"].items()
-    })  # fmt: skip
+    obs = gymnasium.spaces.Dict(
+        {
+            key: gymnasium.spaces.Box(
+                box["low"], box["high"], tuple(box["shape"]), np.dtype(box["dtype"])
+            )
+            for key, box in data["observation"].items()
+        }
+    )
     return obs, gymnasium.spaces.Discrete(int(data["actions"]))
 
 
-def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
-           source: dict[str, Any]) -> Path:  # fmt: skip
+def export(
+    payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str, source: dict[str, Any]
+) -> Path:
     """Write ``payload``'s policy (a checkpoint's, ``baselines/checkpoint.py``) to
     ``out_dir`` in ``dtype`` (floating tensors only; integer buffers stay as they are)."""
     from safetensors.torch import save
@@ -78,13 +86,19 @@ def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
     params = {name for name, _ in policy.named_parameters()}
     # parameters in ``dtype``; buffers (running statistics, their sample counts, which
     # overflow float16) stay as trained
-    state = {k: (v.to(DTYPES[dtype]) if k in params and v.is_floating_point() else v).contiguous()
-             for k, v in payload["policy"].items()}  # fmt: skip
+    state = {
+        k: (v.to(DTYPES[dtype]) if k in params and v.is_floating_point() else v).contiguous()
+        for k, v in payload["policy"].items()
+    }
     config = {
         "format": FORMAT,
         "type": f"fgbench-{spec.name}",
-        "agent": cfg["agent"], "family": spec.name, "variant": variant,
-        "task": cfg["task"], "trainer": cfg["trainer"], "profile": cfg["profile"],
+        "agent": cfg["agent"],
+        "family": spec.name,
+        "variant": variant,
+        "task": cfg["task"],
+        "trainer": cfg["trainer"],
+        "profile": cfg["profile"],
         "seed": cfg["seed"],
         "build_kwargs": payload.get("build_kwargs", {}),
         "spaces": spaces_to_json(*payload["spaces"]),
@@ -93,7 +107,7 @@ def export(payload: dict[str, Any], out_dir: Path, *, dtype: str, card: str,
         "parameters": int(sum(p.numel() for p in policy.parameters())),
         "source": source,
         "run_config": cfg,
-    }  # fmt: skip
+    }
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(out_dir / "model.safetensors", save(state, metadata={"format": FORMAT}))
     atomic_write_bytes(out_dir / "README.md", card.encode())
@@ -109,8 +123,9 @@ def _rebuilt(family: str, variant: str, payload: dict[str, Any]):
     from baselines.agents import build
 
     obs_space, action_space = spaces_from_json(spaces_to_json(*payload["spaces"]))
-    policy = build(family, variant, obs_space, action_space, **payload.get("build_kwargs", {}),
-                   device="cpu")  # fmt: skip
+    policy = build(
+        family, variant, obs_space, action_space, **payload.get("build_kwargs", {}), device="cpu"
+    )
     ckpt.load_policy_state(policy, payload["policy"], Path("checkpoint.pt"))
     return policy
 
@@ -119,8 +134,9 @@ def read_config(model_dir: Path) -> dict[str, Any]:
     """A model folder's ``config.json``, checked (one-line errors)."""
     path = Path(model_dir) / "config.json"
     if not path.exists():
-        raise UsageError(f"no model at {model_dir} (no config.json; 'benchmark export --run "
-                         "RUN' writes one)")  # fmt: skip
+        raise UsageError(
+            f"no model at {model_dir} (no config.json; 'benchmark export --run RUN' writes one)"
+        )
     try:
         config = json.loads(path.read_text())
     except (OSError, ValueError) as err:
@@ -144,25 +160,38 @@ def load_policy(model_dir: Path, device: str | None = None):
     try:
         state = load_file(str(weights), device="cpu")
     except (OSError, SafetensorError) as err:
-        raise UsageError(f"model weights {weights} are missing or corrupt "
-                         f"({reason(err)})") from None  # fmt: skip
+        raise UsageError(
+            f"model weights {weights} are missing or corrupt ({reason(err)})"
+        ) from None
     obs_space, action_space = spaces_from_json(config["spaces"])
     where = {"device": device} if device is not None else {}
-    policy = build(config["family"], config["variant"], obs_space, action_space,
-                   **config.get("build_kwargs", {}), **where)  # fmt: skip
+    policy = build(
+        config["family"],
+        config["variant"],
+        obs_space,
+        action_space,
+        **config.get("build_kwargs", {}),
+        **where,
+    )
     own = policy.state_dict()
     state = {k: v.to(own[k].dtype) if k in own else v for k, v in state.items()}
     ckpt.load_policy_state(policy, state, weights)
     return policy.eval(), config
 
 
-def load_agent(model_dir: str | Path, deterministic: bool = True, seed: int = 0,
-               temperature: float = 1.0, undo_class_weighting: bool = False):  # fmt: skip
+def load_agent(
+    model_dir: str | Path,
+    deterministic: bool = True,
+    seed: int = 0,
+    temperature: float = 1.0,
+    undo_class_weighting: bool = False,
+):
     """A model folder's policy behind the evaluator's Agent protocol (a picklable factory
     for evaluation workers, as ``baselines.policy_agent.load_agent`` for a checkpoint)."""
     from baselines.policy_agent import PolicyAgent, class_weight_offset
 
     policy, config = load_policy(Path(model_dir))
     offset = class_weight_offset(config.get("class_weights")) if undo_class_weighting else None
-    return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature,
-                       logit_offset=offset)  # fmt: skip
+    return PolicyAgent(
+        policy, deterministic=deterministic, seed=seed, temperature=temperature, logit_offset=offset
+    )

@@ -36,8 +36,10 @@ def masked_logits(logits: torch.Tensor, mask: np.ndarray | None) -> torch.Tensor
         return logits
     allowed = torch.as_tensor(np.asarray(mask, dtype=bool), device=logits.device)
     if allowed.shape[-1] != logits.shape[-1] or not allowed.any():
-        raise ValueError(f"action_mask of shape {tuple(allowed.shape)} allows nothing or does "
-                         f"not match {logits.shape[-1]} actions")  # fmt: skip
+        raise ValueError(
+            f"action_mask of shape {tuple(allowed.shape)} allows nothing or does "
+            f"not match {logits.shape[-1]} actions"
+        )
     return logits.masked_fill(~allowed, float("-inf"))
 
 
@@ -48,8 +50,15 @@ class BatchPolicyAgent:
     previous action, its goal cache (encoded at the episode's first step) and a sampling
     generator seeded per episode; ``act`` takes the slots that are running."""
 
-    def __init__(self, policy: torch.nn.Module, slots: int, deterministic: bool = True,
-                 seed: int = 0, temperature: float = 1.0, logit_offset=None):  # fmt: skip
+    def __init__(
+        self,
+        policy: torch.nn.Module,
+        slots: int,
+        deterministic: bool = True,
+        seed: int = 0,
+        temperature: float = 1.0,
+        logit_offset=None,
+    ):
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
         self.policy = policy.eval()
@@ -58,8 +67,10 @@ class BatchPolicyAgent:
         if logit_offset is not None:
             self.offset = torch.as_tensor(logit_offset, dtype=torch.float32, device=policy.device)
             if self.offset.shape != (policy.num_actions,):
-                raise ValueError(f"logit_offset has shape {tuple(self.offset.shape)}, the policy "
-                                 f"{policy.num_actions} actions")  # fmt: skip
+                raise ValueError(
+                    f"logit_offset has shape {tuple(self.offset.shape)}, the policy "
+                    f"{policy.num_actions} actions"
+                )
         dev = policy.device
         self._hidden = policy.initial_hidden(slots)
         self._prev = torch.zeros(slots, dtype=torch.long, device=dev)
@@ -76,8 +87,9 @@ class BatchPolicyAgent:
     def act(self, slots: list[int], obs: list[dict], infos: list[dict]) -> list[int]:
         dev = self.policy.device
         idx = torch.as_tensor(slots, dtype=torch.long, device=dev)
-        batch = {k: torch.as_tensor(np.stack([np.asarray(o[k]) for o in obs])).to(dev)
-                 for k in obs[0]}  # fmt: skip
+        batch = {
+            k: torch.as_tensor(np.stack([np.asarray(o[k]) for o in obs])).to(dev) for k in obs[0]
+        }
         goal = None if self._goal is None else tuple(g[idx] for g in self._goal)
         out = self.policy(batch, self._hidden[:, idx], self._prev[idx], self._mask[idx], goal)
         if self._goal is None:  # every slot starts an episode at the first call
@@ -108,8 +120,14 @@ class PolicyAgent(BatchPolicyAgent):
     one episode at a time, exactly as it acts in a rollout (the goal encoded once per
     episode)."""
 
-    def __init__(self, policy: torch.nn.Module, deterministic: bool = True, seed: int = 0,
-                 temperature: float = 1.0, logit_offset=None):  # fmt: skip
+    def __init__(
+        self,
+        policy: torch.nn.Module,
+        deterministic: bool = True,
+        seed: int = 0,
+        temperature: float = 1.0,
+        logit_offset=None,
+    ):
         super().__init__(policy, 1, deterministic, seed, temperature, logit_offset)
 
     def reset(self, env: Any, seed: int) -> None:  # type: ignore[override]
@@ -125,8 +143,11 @@ class PolicyAgent(BatchPolicyAgent):
 
 def decoding(cfg: Any) -> dict[str, Any]:
     """How a run config's learned agent picks actions: :func:`load_agent`'s keywords."""
-    return {"deterministic": cfg.eval.deterministic, "temperature": cfg.eval.temperature,
-            "undo_class_weighting": cfg.eval.undo_class_weighting}  # fmt: skip
+    return {
+        "deterministic": cfg.eval.deterministic,
+        "temperature": cfg.eval.temperature,
+        "undo_class_weighting": cfg.eval.undo_class_weighting,
+    }
 
 
 def class_weight_offset(weights) -> list[float] | None:
@@ -156,5 +177,6 @@ def load_agent(
     policy = build(spec.name, variant, obs_space, action_space, **payload.get("build_kwargs", {}))
     ckpt.load_policy_state(policy, payload["policy"], path)
     offset = class_weight_offset(payload.get("class_weights")) if undo_class_weighting else None
-    return PolicyAgent(policy, deterministic=deterministic, seed=seed, temperature=temperature,
-                       logit_offset=offset)  # fmt: skip
+    return PolicyAgent(
+        policy, deterministic=deterministic, seed=seed, temperature=temperature, logit_offset=offset
+    )

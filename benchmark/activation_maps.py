@@ -50,8 +50,10 @@ def fusion_layer(fusion: nn.Module) -> tuple[nn.Module, str, str]:
         layers = fusion.obs_net.layers
         module = layers[i + 1] if i + 1 < len(layers) else fusion.compression
         return module, "input", f"MF: FiLM-modulated stage {i + 1}"
-    raise UsageError(f"activation maps are drawn for EF (channel or edge) and MF agents; "
-                     f"this policy's fusion block is {type(fusion).__name__}")  # fmt: skip
+    raise UsageError(
+        f"activation maps are drawn for EF (channel or edge) and MF agents; "
+        f"this policy's fusion block is {type(fusion).__name__}"
+    )
 
 
 def activation_maps(policy: Any, rgb: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -77,8 +79,9 @@ def activation_maps(policy: Any, rgb: np.ndarray, goal: np.ndarray) -> np.ndarra
     cam = eigencam(captured[-1])
     if where == "output" and getattr(policy.fusion, "mode", "") == "edge":
         cam = cam[..., : cam.shape[-1] // 2]  # side by side: the observation's half
-    up = F.interpolate(cam[:, None], size=tuple(rgb.shape[1:3]), mode="bilinear",
-                       align_corners=False)[:, 0]  # fmt: skip
+    up = F.interpolate(
+        cam[:, None], size=tuple(rgb.shape[1:3]), mode="bilinear", align_corners=False
+    )[:, 0]
     up = up.clamp(min=0)
     return (up / up.flatten(1).amax(1).clamp(min=1e-12)[:, None, None]).cpu().numpy()
 
@@ -96,8 +99,9 @@ def held_out_frames(cfg: Any, task_spec: Any, count: int) -> list[dict]:
     frames = []
     try:
         for index in picks:
-            obs, info = env.reset(seed=0, options=plan[index].get("reset") or
-                                  {"episode_index": index})  # fmt: skip
+            obs, info = env.reset(
+                seed=0, options=plan[index].get("reset") or {"episode_index": index}
+            )
             oracle = OracleAgent()
             oracle.reset(env.unwrapped, 0)
             path, done = [obs], False
@@ -106,9 +110,14 @@ def held_out_frames(cfg: Any, task_spec: Any, count: int) -> list[dict]:
                 done = terminated or truncated
                 path.append(obs)
             mid = path[len(path) // 2]
-            frames.append({"rgb": mid["rgb"], "goal": mid["imagegoal"],
-                           "episode_id": plan[index]["episode_id"],
-                           "where": f"{dataset}/{split}"})  # fmt: skip
+            frames.append(
+                {
+                    "rgb": mid["rgb"],
+                    "goal": mid["imagegoal"],
+                    "episode_id": plan[index]["episode_id"],
+                    "where": f"{dataset}/{split}",
+                }
+            )
     finally:
         env.close()
     return frames

@@ -41,8 +41,15 @@ from benchmark.stats import bootstrap_ci
 BOOTSTRAP_REPS = 2000
 #: Fields that may differ between the runs of one recipe: its budget, the seed, and how
 #: many processes/envs did the work.
-BUDGET_FIELDS = ("il.demos", "il.dagger_episodes", "seed", "il.record_workers",
-                 "il.record_envs", "eval.workers", "device")  # fmt: skip
+BUDGET_FIELDS = (
+    "il.demos",
+    "il.dagger_episodes",
+    "seed",
+    "il.record_workers",
+    "il.record_envs",
+    "eval.workers",
+    "device",
+)
 
 
 def record(path: Path) -> dict:
@@ -68,12 +75,19 @@ def record(path: Path) -> dict:
         rows["record-demos"] = _demo_frames(path)
     frames = sum(float(f) for f in rows.values())
     if not frames > 0:
-        raise UsageError(f"{path.name}: no labelled frames in its curve (only imitation runs "
-                         "have a budget in oracle-labelled frames)")  # fmt: skip
-    return {"run": str(path), "recipe": {k: v for k, v in cfg.items() if k not in BUDGET_FIELDS},
-            "seed": cfg["seed"], "frames": int(frames), "wall_s": _wall_s(meta),
-            "budget": f"{cfg.get('il.demos')} demos + {cfg.get('il.dagger_episodes')} DAgger",
-            "episodes": episodes}  # fmt: skip
+        raise UsageError(
+            f"{path.name}: no labelled frames in its curve (only imitation runs "
+            "have a budget in oracle-labelled frames)"
+        )
+    return {
+        "run": str(path),
+        "recipe": {k: v for k, v in cfg.items() if k not in BUDGET_FIELDS},
+        "seed": cfg["seed"],
+        "frames": int(frames),
+        "wall_s": _wall_s(meta),
+        "budget": f"{cfg.get('il.demos')} demos + {cfg.get('il.dagger_episodes')} DAgger",
+        "episodes": episodes,
+    }
 
 
 def _demo_frames(path: Path) -> float:
@@ -85,10 +99,12 @@ def _demo_frames(path: Path) -> float:
     key = json.loads(info.read_text()).get("demo_key") if info.exists() else None
     stats = data_root() / "demos" / str(key) / "complete.json"
     if not key or not stats.exists():
-        raise UsageError(f"{path.name}: its demos were recorded by another run and their set "
-                         f"({key or 'no demo_key in imitation.json'}) is not under "
-                         f"{data_root() / 'demos'}; set FGBENCH_DATA to the data root that "
-                         "holds it")  # fmt: skip
+        raise UsageError(
+            f"{path.name}: its demos were recorded by another run and their set "
+            f"({key or 'no demo_key in imitation.json'}) is not under "
+            f"{data_root() / 'demos'}; set FGBENCH_DATA to the data root that "
+            "holds it"
+        )
     return float(json.loads(stats.read_text())["frames"])
 
 
@@ -132,13 +148,18 @@ def extrapolate(a: float, b: float, target: float) -> float:
 def _check_one_recipe(runs: list[dict]) -> None:
     first = runs[0]
     for r in runs[1:]:
-        diff = sorted(k for k in first["recipe"].keys() | r["recipe"].keys()
-                      if first["recipe"].get(k) != r["recipe"].get(k))  # fmt: skip
+        diff = sorted(
+            k
+            for k in first["recipe"].keys() | r["recipe"].keys()
+            if first["recipe"].get(k) != r["recipe"].get(k)
+        )
         if diff:
             k = diff[0]
-            raise UsageError(f"budget: {r['run']} is not the recipe of {first['run']} ({k}: "
-                             f"{r['recipe'].get(k)!r} vs {first['recipe'].get(k)!r}); only "
-                             f"{', '.join(BUDGET_FIELDS)} may differ")  # fmt: skip
+            raise UsageError(
+                f"budget: {r['run']} is not the recipe of {first['run']} ({k}: "
+                f"{r['recipe'].get(k)!r} vs {first['recipe'].get(k)!r}); only "
+                f"{', '.join(BUDGET_FIELDS)} may differ"
+            )
 
 
 def _slope_ci(g: pd.DataFrame, x: np.ndarray, split: str) -> tuple[float, float]:
@@ -164,34 +185,57 @@ def report(paths: list[Path], targets: dict[str, float]) -> tuple[pd.DataFrame, 
     for r in runs:
         for (ds, split), g in r["episodes"].groupby(["dataset", "split"], sort=True):
             sr, lo, hi = bootstrap_ci(g["success"].to_numpy())
-            points.append({"run": r["run"], "seed": r["seed"], "split": f"{ds}/{split}",
-                           "budget": r["budget"], "frames": r["frames"],
-                           "wall_min": round(r["wall_s"] / 60, 1), "episodes": len(g),
-                           "sr": 100 * sr, "sr_lo": 100 * lo, "sr_hi": 100 * hi,
-                           "_success": g["success"].to_numpy()})  # fmt: skip
+            points.append(
+                {
+                    "run": r["run"],
+                    "seed": r["seed"],
+                    "split": f"{ds}/{split}",
+                    "budget": r["budget"],
+                    "frames": r["frames"],
+                    "wall_min": round(r["wall_s"] / 60, 1),
+                    "episodes": len(g),
+                    "sr": 100 * sr,
+                    "sr_lo": 100 * lo,
+                    "sr_hi": 100 * hi,
+                    "_success": g["success"].to_numpy(),
+                }
+            )
     pts = pd.DataFrame(points)
     fits = []
     for split, g in pts.groupby("split", sort=True):
         if g["budget"].nunique() < 2:
-            raise UsageError(f"budget: the runs' {split} episodes come from one budget "
-                             f"({g['budget'].iloc[0]}); give runs of at least two budgets "
-                             "(--set il.demos=N --set il.dagger_episodes=M)")  # fmt: skip
+            raise UsageError(
+                f"budget: the runs' {split} episodes come from one budget "
+                f"({g['budget'].iloc[0]}); give runs of at least two budgets "
+                "(--set il.demos=N --set il.dagger_episodes=M)"
+            )
         x = np.log2(g["frames"].to_numpy(dtype=np.float64))
         a, b = _fit(x, g["sr"].to_numpy())
         lo, hi = _slope_ci(g, x, split)
         target = targets.get(split)
         frames = extrapolate(a, b, target) if target is not None and lo > 0 else math.nan
         seeds = g.groupby("budget")["seed"].nunique()
-        fits.append({"split": split, "runs": len(g), "budgets": len(seeds),
-                     "min_seeds_per_budget": int(seeds.min()), "intercept": a,
-                     "slope_per_doubling": b, "slope_lo": lo, "slope_hi": hi,
-                     "target_sr": target, "frames_at_target": frames,
-                     "x_largest_budget": frames / g["frames"].max()})  # fmt: skip
+        fits.append(
+            {
+                "split": split,
+                "runs": len(g),
+                "budgets": len(seeds),
+                "min_seeds_per_budget": int(seeds.min()),
+                "intercept": a,
+                "slope_per_doubling": b,
+                "slope_lo": lo,
+                "slope_hi": hi,
+                "target_sr": target,
+                "frames_at_target": frames,
+                "x_largest_budget": frames / g["frames"].max(),
+            }
+        )
     return pts.drop(columns="_success"), pd.DataFrame(fits)
 
 
-def figure(points: pd.DataFrame, fits: pd.DataFrame, out: Path, blind: dict[str, float],
-           title: str) -> Path:  # fmt: skip
+def figure(
+    points: pd.DataFrame, fits: pd.DataFrame, out: Path, blind: dict[str, float], title: str
+) -> Path:
     """SR (95% CI) against labelled frames per split, the fit and the blind agent's SR."""
     from benchmark.curves import _pyplot
 
@@ -201,11 +245,21 @@ def figure(points: pd.DataFrame, fits: pd.DataFrame, out: Path, blind: dict[str,
     for ax, split in zip(axes[0], splits, strict=True):
         p = points[points["split"] == split]
         f = fits[fits["split"] == split].iloc[0]
-        ax.errorbar(p["frames"], p["sr"], yerr=[p["sr"] - p["sr_lo"], p["sr_hi"] - p["sr"]],
-                    fmt="o", capsize=3, label="runs (95% CI)")  # fmt: skip
+        ax.errorbar(
+            p["frames"],
+            p["sr"],
+            yerr=[p["sr"] - p["sr_lo"], p["sr_hi"] - p["sr"]],
+            fmt="o",
+            capsize=3,
+            label="runs (95% CI)",
+        )
         xs = np.geomspace(p["frames"].min() / 1.5, p["frames"].max() * 4, 50)
-        ax.plot(xs, f["intercept"] + f["slope_per_doubling"] * np.log2(xs), "--",
-                label=f"fit: {f['slope_per_doubling']:+.1f} pts / doubling")  # fmt: skip
+        ax.plot(
+            xs,
+            f["intercept"] + f["slope_per_doubling"] * np.log2(xs),
+            "--",
+            label=f"fit: {f['slope_per_doubling']:+.1f} pts / doubling",
+        )
         if split in blind:
             ax.axhline(blind[split], color="grey", lw=1, label="blind")
         if f["target_sr"] is not None and not math.isnan(f["target_sr"]):

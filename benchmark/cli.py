@@ -76,12 +76,16 @@ def os_error(err: OSError) -> str | None:
         name = f"{name[:60]}...{name[-40:]} ({len(os.fsencode(name))} bytes)"
     where = f" {name}" if name else ""
     if err.errno == errno.ENAMETOOLONG:
-        return (f"cannot use{where}: a file name (or one of its parts) is longer than the "
-                "file system allows; use a shorter one")  # fmt: skip
+        return (
+            f"cannot use{where}: a file name (or one of its parts) is longer than the "
+            "file system allows; use a shorter one"
+        )
     why = f"{err.strerror or err} (errno {errno.errorcode.get(err.errno, err.errno)})"
     if err.errno in FULL_ERRNOS:
-        return (f"cannot write{where}: {why}; free space or write elsewhere (--out, "
-                "FGBENCH_RESULTS, FGBENCH_DATA)")  # fmt: skip
+        return (
+            f"cannot write{where}: {why}; free space or write elsewhere (--out, "
+            "FGBENCH_RESULTS, FGBENCH_DATA)"
+        )
     if err.errno in ACCESS_ERRNOS:
         return f"permission denied on{where}: {why}; make it accessible or use another path"
     if err.errno in PATH_ERRNOS:

@@ -55,16 +55,27 @@ def _draw_imitation(axes, curve: pd.DataFrame, label: str = "", color=None) -> N
     if not label:
         loss_ax.plot(ep["x"], ep["train_loss"], color="grey", alpha=0.6, label="train")
     if "prior_val_loss" in ep and ep["prior_val_loss"].notna().any():
-        loss_ax.plot(ep["x"], ep["prior_val_loss"], color=color or "black", ls=":", alpha=0.7,
-                     label=f"{label} label prior".strip())  # fmt: skip
+        loss_ax.plot(
+            ep["x"],
+            ep["prior_val_loss"],
+            color=color or "black",
+            ls=":",
+            alpha=0.7,
+            label=f"{label} label prior".strip(),
+        )
     acc_ax.plot(ep["x"], ep["val_acc"], color=color, label=label or "held-out")
     for _, first in ep.groupby("stage", sort=False).head(1).iloc[1:].iterrows():
         for ax in (loss_ax, acc_ax):
             ax.axvline(first["x"], color="grey", ls=":", lw=0.8)
     rec = curve[curve["stage"].astype(str).str.startswith("record-dagger")]
     if len(rec):
-        sr_ax.plot(range(1, len(rec) + 1), rec["success_rate"], marker="o", color=color,
-                   label=label or "rollouts")  # fmt: skip
+        sr_ax.plot(
+            range(1, len(rec) + 1),
+            rec["success_rate"],
+            marker="o",
+            color=color,
+            label=label or "rollouts",
+        )
     loss_ax.set(xlabel="epoch (all stages)", ylabel="cross-entropy")
     acc_ax.set(xlabel="epoch (all stages)", ylabel="held-out accuracy")
     sr_ax.set(xlabel="DAgger round", ylabel="training-rollout SR", ylim=(-0.02, 1.02))
@@ -73,8 +84,11 @@ def _draw_imitation(axes, curve: pd.DataFrame, label: str = "", color=None) -> N
 def _draw_ppo(axes, curve: pd.DataFrame, label: str = "", color=None) -> None:
     sr_ax, spl_ax, loss_ax = axes
     # Columns appear only once an episode has finished / an update has run.
-    for ax, column, name in ((sr_ax, "success_rate", "SR"), (spl_ax, "spl", "SPL"),
-                             (loss_ax, "loss_entropy", "entropy")):  # fmt: skip
+    for ax, column, name in (
+        (sr_ax, "success_rate", "SR"),
+        (spl_ax, "spl", "SPL"),
+        (loss_ax, "loss_entropy", "entropy"),
+    ):
         if column in curve:
             ax.plot(curve["step"], curve[column], color=color, label=label or name)
     sr_ax.set(xlabel="env steps", ylabel="training SR")

@@ -76,9 +76,11 @@ def check_spaces(cfg: RunConfig, task_spec: TaskSpec, spaces: tuple, *, source: 
         env.close()
     for what, trained, here in zip(("observation", "action"), spaces, got, strict=True):
         if trained != here:
-            raise UsageError(f"run {source} was trained on the {what} space {trained}; task "
-                             f"'{task_spec.name}' gives {here}: evaluate it on a task with the "
-                             "same spaces")  # fmt: skip
+            raise UsageError(
+                f"run {source} was trained on the {what} space {trained}; task "
+                f"'{task_spec.name}' gives {here}: evaluate it on a task with the "
+                "same spaces"
+            )
 
 
 def run_episode(
@@ -129,7 +131,7 @@ def shuffled_goals(cfg: RunConfig, task: TaskRef, dataset: str, split: str, plan
             ),
             (i + 1) % n,
         )
-        donors.append(j)  # fmt: skip
+        donors.append(j)
     env = _make_env(cfg, task, dataset, split, plan)
     goals: dict[int, Any] = {}
     try:  # render each donor once, grouped by scene (a scene switch rebuilds the world)
@@ -280,9 +282,15 @@ def evaluate(
     for dataset, split, index, seed, _ in jobs:
         ep, _ = meta[(dataset, split, index)]
         r = by_key[(dataset, split, index)]
-        row = {"task": task_spec.name, "dataset": dataset, "split": split,
-               "difficulty": ep["info"]["difficulty"], "episode_id": ep["episode_id"],
-               "scene_id": ep["scene_id"], "control": control}  # fmt: skip
+        row = {
+            "task": task_spec.name,
+            "dataset": dataset,
+            "split": split,
+            "difficulty": ep["info"]["difficulty"],
+            "episode_id": ep["episode_id"],
+            "scene_id": ep["scene_id"],
+            "control": control,
+        }
         for m in cls.METRICS:
             v = (ep["info"] if m.source == "plan" else r).get(m.name, float("nan"))
             row[m.name] = int(v) if m.kind == "count" else float(v)
@@ -292,14 +300,17 @@ def evaluate(
 
 
 def evaluate_with_controls(
-    cfg: RunConfig, task_spec: TaskSpec, make_agent: Callable[[], Any], *,
-    controls: tuple[str, ...] = (), progress: bool = True,
-) -> pd.DataFrame:  # fmt: skip
+    cfg: RunConfig,
+    task_spec: TaskSpec,
+    make_agent: Callable[[], Any],
+    *,
+    controls: tuple[str, ...] = (),
+    progress: bool = True,
+) -> pd.DataFrame:
     """:func:`evaluate`, then each control (e.g. ``shuffled-goal``) on the same episodes:
     the rows ``benchmark run`` records for a learned agent."""
     import pandas as pd
 
     parts = [evaluate(cfg, task_spec, make_agent, progress=progress)]
-    parts += [evaluate(cfg, task_spec, make_agent, control=c, progress=progress)
-              for c in controls]  # fmt: skip
+    parts += [evaluate(cfg, task_spec, make_agent, control=c, progress=progress) for c in controls]
     return pd.concat(parts, ignore_index=True)

@@ -42,9 +42,13 @@ def _imagenav(episodes: pd.DataFrame, split: str, profile: str | None) -> pd.Dat
     if episodes.empty:  # no records at all (a new FGBENCH_RESULTS): nothing to draw
         return episodes
     source = episodes.get("run_source_task", pd.Series("", index=episodes.index)).fillna("")
-    mask = ((episodes["task"] == "imagenav") & (episodes["run_task"] == "imagenav")
-            & source.isin(["", "imagenav"]) & (episodes["control"].fillna("") == "")
-            & (episodes["dataset"] + "/" + episodes["split"] == split))  # fmt: skip
+    mask = (
+        (episodes["task"] == "imagenav")
+        & (episodes["run_task"] == "imagenav")
+        & source.isin(["", "imagenav"])
+        & (episodes["control"].fillna("") == "")
+        & (episodes["dataset"] + "/" + episodes["split"] == split)
+    )
     if profile is not None and "run_profile" in episodes:
         mask &= episodes["run_profile"] == profile
     elif "run_profile" in episodes:
@@ -77,8 +81,9 @@ def points(episodes: pd.DataFrame, split: str, profile: str | None = None) -> pd
     return pd.DataFrame(rows, columns=["agent", "params", "sr", "lo", "hi", "seeds"])
 
 
-def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
-                 profile: str | None = None) -> Path | None:  # fmt: skip
+def sr_vs_params(
+    episodes: pd.DataFrame, out: Path, split: str, title: str, profile: str | None = None
+) -> Path | None:
     """Draw the figure to ``out``; None when no learned agent has a run on ``split``."""
     pts = points(episodes, split, profile)
     if pts.empty:
@@ -111,13 +116,21 @@ def sr_vs_params(episodes: pd.DataFrame, out: Path, split: str, title: str,
     ax.set_title(title, fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()  # the axes' final size first: label offsets are placed in it
-    labels = [f"{p['agent']}" + (f", {p['seeds']} seeds" if p["seeds"] > 1 else "")
-              for _, p in pts.iterrows()]  # fmt: skip
+    labels = [
+        f"{p['agent']}" + (f", {p['seeds']} seeds" if p["seeds"] > 1 else "")
+        for _, p in pts.iterrows()
+    ]
     offsets = _label_offsets(ax, pts, labels)
     for (_, p), label, dy in zip(pts.iterrows(), labels, offsets, strict=True):
         moved = dict(arrowstyle="-", lw=0.4, color="grey") if dy != _LABEL_DY else None
-        ax.annotate(label, (p["params"] / 1e6, p["sr"] * 100), textcoords="offset points",
-                    xytext=(5, dy), fontsize=7, arrowprops=moved)  # fmt: skip
+        ax.annotate(
+            label,
+            (p["params"] / 1e6, p["sr"] * 100),
+            textcoords="offset points",
+            xytext=(5, dy),
+            fontsize=7,
+            arrowprops=moved,
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120, bbox_inches="tight")  # a long label right of the axes stays in
     plt.close(fig)
@@ -138,8 +151,9 @@ def _label_offsets(ax, pts: pd.DataFrame, labels: list[str]) -> list[float]:
     xy = ax.transData.transform(np.stack([pts["params"] / 1e6, pts["sr"] * 100], axis=1))
     xy = xy * 72.0 / ax.figure.dpi  # pixels -> points, the unit of the offsets
     placed = [(x - 3.5, y - 3.5, x + 3.5, y + 3.5) for x, y in xy]  # the markers
-    candidates = [_LABEL_DY] + [s * (9.0 * k + 3.0) + (1.0 if s > 0 else 0.0)
-                          for k in range(1, 12) for s in (-1, 1)]  # fmt: skip
+    candidates = [_LABEL_DY] + [
+        s * (9.0 * k + 3.0) + (1.0 if s > 0 else 0.0) for k in range(1, 12) for s in (-1, 1)
+    ]
 
     def overlap(box, other) -> float:
         w = min(box[2], other[2]) - max(box[0], other[0])

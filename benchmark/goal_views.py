@@ -40,8 +40,10 @@ def split_distances(dataset_name: str, split: str, per: int, difficulties=()) ->
     from tasks import episodes as E
 
     episodes = E.eval_episodes(dataset_name, split, per, difficulties)
-    rows = [{"episode_id": e["episode_id"], "wall_distance": wall_distance(dataset_name, split, e)}
-            for e in episodes]  # fmt: skip
+    rows = [
+        {"episode_id": e["episode_id"], "wall_distance": wall_distance(dataset_name, split, e)}
+        for e in episodes
+    ]
     return pd.DataFrame(rows)
 
 
@@ -49,13 +51,16 @@ def record_frame(path: Path) -> pd.DataFrame:
     """A run's or evaluation record's episodes with each goal's wall distance."""
     episodes, config = path / "episodes.parquet", path / "config.json"
     if not episodes.exists() or not config.exists():
-        raise UsageError(f"{path} is not a finished run or evaluation record (no "
-                         "episodes.parquet/config.json)")  # fmt: skip
+        raise UsageError(
+            f"{path} is not a finished run or evaluation record (no episodes.parquet/config.json)"
+        )
     cfg = json.loads(config.read_text())
     if cfg["task"] not in TASKS:
-        raise UsageError(f"{path.name}: goal views are measured on the tasks whose goal "
-                         f"camera is the agent's (90-deg HFOV): {', '.join(TASKS)}; not "
-                         f"'{cfg['task']}'")  # fmt: skip
+        raise UsageError(
+            f"{path.name}: goal views are measured on the tasks whose goal "
+            f"camera is the agent's (90-deg HFOV): {', '.join(TASKS)}; not "
+            f"'{cfg['task']}'"
+        )
     df = pd.read_parquet(episodes)
     df["control"] = df["control"].fillna("")
     per = int(cfg["eval"]["episodes_per_difficulty"])
@@ -67,8 +72,10 @@ def record_frame(path: Path) -> pd.DataFrame:
     out = pd.concat(parts, ignore_index=True)
     if out["wall_distance"].isna().any():
         missing = out.loc[out["wall_distance"].isna(), "episode_id"].iloc[0]
-        raise UsageError(f"{path.name}: episode {missing} is not in the evaluation plan its "
-                         "config gives (episodes from another version?)")  # fmt: skip
+        raise UsageError(
+            f"{path.name}: episode {missing} is not in the evaluation plan its "
+            "config gives (episodes from another version?)"
+        )
     out.insert(0, "record", path.name)
     return out
 
@@ -81,13 +88,18 @@ def report(paths: list[Path], near: float = 1.0) -> pd.DataFrame:
         df = record_frame(path)
         for (rec, ds, split, control), g in df.groupby(["record", "dataset", "split", "control"]):
             is_near = g["wall_distance"] < near
-            rows.append({
-                "record": rec, "split": f"{ds}/{split}", "control": control or "-",
-                "episodes": len(g), "near_wall_share": round(100 * float(is_near.mean()), 1),
-                "sr_near_wall": _pct(g.loc[is_near, "success"]),
-                "sr_other": _pct(g.loc[~is_near, "success"]),
-                "median_wall_distance": round(float(g["wall_distance"].median()), 2),
-            })  # fmt: skip
+            rows.append(
+                {
+                    "record": rec,
+                    "split": f"{ds}/{split}",
+                    "control": control or "-",
+                    "episodes": len(g),
+                    "near_wall_share": round(100 * float(is_near.mean()), 1),
+                    "sr_near_wall": _pct(g.loc[is_near, "success"]),
+                    "sr_other": _pct(g.loc[~is_near, "success"]),
+                    "median_wall_distance": round(float(g["wall_distance"].median()), 2),
+                }
+            )
     return pd.DataFrame(rows)
 
 

@@ -43,8 +43,9 @@ def _labels(obs_xz, yaw: float, goal_xz, geodesic: float) -> tuple[int, int, int
     return bearing, min(int(geodesic), 3), int(geodesic < 1.0)
 
 
-def render_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
-                 progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+def render_pairs(
+    dataset: str, split: str, n: int, resolution: int, seed: int, progress: bool = True
+) -> dict[str, np.ndarray]:
     """``n`` (observation, goal, labels) pairs from ``dataset``/``split`` episodes."""
     from tasks import episodes as E
     from tasks.imagenav import ImageNavEnv
@@ -55,8 +56,10 @@ def render_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
     else:
         eps = E.eval_episodes(dataset, split, max(1, goals // 2), progress=progress)
     g = rng("probe-pairs", seed, dataset, split, n)
-    picks = sorted(g.choice(len(eps), size=goals, replace=len(eps) < goals).tolist(),
-                   key=lambda i: (eps[i]["scene_id"], i))  # fmt: skip
+    picks = sorted(
+        g.choice(len(eps), size=goals, replace=len(eps) < goals).tolist(),
+        key=lambda i: (eps[i]["scene_id"], i),
+    )
     env = ImageNavEnv(dataset=dataset, split=split, resolution=resolution, episodes=eps)
     out = {k: [] for k in ("rgb", "goal", *HEADS)}
     bar = Progress(n, f"probe pairs {dataset}/{split}", enabled=progress, unit="pair")
@@ -83,12 +86,15 @@ def render_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
     finally:
         bar.close()
         env.close()
-    return {k: np.asarray(v, dtype=np.uint8 if k in ("rgb", "goal") else np.int64)
-            for k, v in out.items()}  # fmt: skip
+    return {
+        k: np.asarray(v, dtype=np.uint8 if k in ("rgb", "goal") else np.int64)
+        for k, v in out.items()
+    }
 
 
-def cached_pairs(dataset: str, split: str, n: int, resolution: int, seed: int,
-                 progress: bool = True) -> dict[str, np.ndarray]:  # fmt: skip
+def cached_pairs(
+    dataset: str, split: str, n: int, resolution: int, seed: int, progress: bool = True
+) -> dict[str, np.ndarray]:
     from tasks.houses import data_dir
 
     path = Path(data_dir()) / "probe" / f"{dataset}-{split}-{n}-{resolution}px-seed{seed}.npz"
@@ -118,8 +124,17 @@ class ProbeNet(nn.Module):
         return {k: head(x) for k, head in self.heads.items()}
 
 
-def probe(agent: str, train: dict, val: dict, *, epochs: int, seed: int, lr: float = 1e-3,
-          batch: int = 64, progress: bool = True) -> dict[str, float]:  # fmt: skip
+def probe(
+    agent: str,
+    train: dict,
+    val: dict,
+    *,
+    epochs: int,
+    seed: int,
+    lr: float = 1e-3,
+    batch: int = 64,
+    progress: bool = True,
+) -> dict[str, float]:
     """Train the probe of ``agent`` (``name[:variant]``) on ``train``; score it on ``val``."""
     import gymnasium
 
@@ -129,8 +144,9 @@ def probe(agent: str, train: dict, val: dict, *, epochs: int, seed: int, lr: flo
     spec, variant = resolve_agent(agent)
     torch.manual_seed(stable_seed("probe-init", seed, agent))
     res = int(train["rgb"].shape[1])
-    policy = build(spec.name, variant, nav_observation_space(res), gymnasium.spaces.Discrete(4),
-                   device="cpu")  # fmt: skip
+    policy = build(
+        spec.name, variant, nav_observation_space(res), gymnasium.spaces.Discrete(4), device="cpu"
+    )
     net = ProbeNet(policy.fusion)
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     tensors = {k: torch.as_tensor(v) for k, v in train.items()}

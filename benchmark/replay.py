@@ -42,16 +42,22 @@ def make_agent(model_dir: Path, cfg: config_mod.RunConfig):
     return functools.partial(load_agent, str(model_dir), seed=cfg.seed, **decoding(cfg))
 
 
-def evaluate(model_dir: Path, cfg: config_mod.RunConfig, *, controls: tuple[str, ...] = (),
-             progress: bool = True) -> pd.DataFrame:  # fmt: skip
+def evaluate(
+    model_dir: Path,
+    cfg: config_mod.RunConfig,
+    *,
+    controls: tuple[str, ...] = (),
+    progress: bool = True,
+) -> pd.DataFrame:
     """The model's episodes under ``cfg`` (its task, splits and evaluation settings)."""
     from benchmark import evaluation
     from benchmark.core.registry import TASKS
 
     task = TASKS.get(cfg.task)
     TASKS.load(task.name)
-    return evaluation.evaluate_with_controls(cfg, task, make_agent(model_dir, cfg),
-                                             controls=controls, progress=progress)  # fmt: skip
+    return evaluation.evaluate_with_controls(
+        cfg, task, make_agent(model_dir, cfg), controls=controls, progress=progress
+    )
 
 
 #: How far a summary metric that is not a rate may differ for the same outcome (its unit).
@@ -81,8 +87,9 @@ def compare(new: pd.DataFrame, recorded: pd.DataFrame, task: str | None = None) 
     from benchmark.core.registry import TASKS
 
     keys = [k for k in KEY if k in new and k in recorded]
-    rec, new = (f.assign(control=f["control"].fillna("")) if "control" in f else f
-                for f in (recorded, new))  # fmt: skip
+    rec, new = (
+        f.assign(control=f["control"].fillna("")) if "control" in f else f for f in (recorded, new)
+    )
     metrics = [c for c in new.columns if c in rec.columns and c not in (*KEY, "task", "scene_id")]
     merged = new.merge(rec, on=keys, how="inner", suffixes=("", "_rec"))
     same = pd.Series(True, index=merged.index)
@@ -102,11 +109,22 @@ def compare(new: pd.DataFrame, recorded: pd.DataFrame, task: str | None = None) 
     return Match(int(same.sum()), int(outcome.sum()), len(merged), differing)
 
 
-def replay(model_dir: Path, cfg: config_mod.RunConfig, recorded: pd.DataFrame, per_level: int,
-           *, progress: bool = True) -> Match:  # fmt: skip
+def replay(
+    model_dir: Path,
+    cfg: config_mod.RunConfig,
+    recorded: pd.DataFrame,
+    per_level: int,
+    *,
+    progress: bool = True,
+) -> Match:
     """Evaluate the model on the first ``per_level`` episodes per difficulty of ``cfg``'s
     evaluation splits, no controls, and compare them with ``recorded``."""
-    short = dataclasses.replace(cfg, eval=dataclasses.replace(
-        cfg.eval, episodes_per_difficulty=min(per_level, cfg.eval.episodes_per_difficulty),
-        controls=()))  # fmt: skip
+    short = dataclasses.replace(
+        cfg,
+        eval=dataclasses.replace(
+            cfg.eval,
+            episodes_per_difficulty=min(per_level, cfg.eval.episodes_per_difficulty),
+            controls=(),
+        ),
+    )
     return compare(evaluate(model_dir, short, progress=progress), recorded, cfg.task)

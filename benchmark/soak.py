@@ -29,11 +29,14 @@ from benchmark.core.seeding import rng
 
 #: the soak matrix: (task, dataset, split) -- navigation on every dataset, rearrange's layouts
 MATRIX = (
-    ("imagenav", "houses", "val"), ("imagenav", "rooms", "val"),
-    ("imagenav", "houses-large", "val"), ("imagenav", "houses-novel", "val"),
-    ("imagenav-pano", "houses", "val"), ("imagenav-perturbed", "houses", "val"),
+    ("imagenav", "houses", "val"),
+    ("imagenav", "rooms", "val"),
+    ("imagenav", "houses-large", "val"),
+    ("imagenav", "houses-novel", "val"),
+    ("imagenav-pano", "houses", "val"),
+    ("imagenav-perturbed", "houses", "val"),
     ("rearrange", "tabletop", "val"),
-)  # fmt: skip
+)
 
 
 @dataclass
@@ -58,14 +61,20 @@ class SoakResult:
         return self.steps / max(self.seconds, 1e-9)
 
     def row(self) -> dict[str, Any]:
-        return {"task": self.task, "dataset": self.dataset, "steps": self.steps,
-                "episodes": self.episodes, "steps_per_s": round(self.rate, 1),
-                "rss_start_mb": round(self.rss_start_mb), "rss_end_mb": round(self.rss_end_mb),
-                "rss_growth_mb": round(self.rss_end_mb - self.rss_start_mb),
-                "off_component_steps": self.off_component_steps,
-                "off_component_ends": self.off_component_ends,
-                "violations": len(self.violations),
-                "first_violation": self.violations[0] if self.violations else ""}  # fmt: skip
+        return {
+            "task": self.task,
+            "dataset": self.dataset,
+            "steps": self.steps,
+            "episodes": self.episodes,
+            "steps_per_s": round(self.rate, 1),
+            "rss_start_mb": round(self.rss_start_mb),
+            "rss_end_mb": round(self.rss_end_mb),
+            "rss_growth_mb": round(self.rss_end_mb - self.rss_start_mb),
+            "off_component_steps": self.off_component_steps,
+            "off_component_ends": self.off_component_ends,
+            "violations": len(self.violations),
+            "first_violation": self.violations[0] if self.violations else "",
+        }
 
 
 def rss_mb() -> float:
@@ -125,9 +134,17 @@ def _position(env) -> tuple[str | None, bool]:
     return None, not any(grid.navigable[a, b] for a, b in near)
 
 
-def soak(task: str, dataset: str, split: str = "val", steps: int = 100_000, *,
-         resolution: int = 64, seed: int = 0, stop_p: float = 0.01,
-         progress: bool = True) -> SoakResult:  # fmt: skip
+def soak(
+    task: str,
+    dataset: str,
+    split: str = "val",
+    steps: int = 100_000,
+    *,
+    resolution: int = 64,
+    seed: int = 0,
+    stop_p: float = 0.01,
+    progress: bool = True,
+) -> SoakResult:
     """``steps`` random-action steps of ``task`` on ``dataset/split`` in this process."""
     from tqdm import tqdm
 
@@ -139,15 +156,22 @@ def soak(task: str, dataset: str, split: str = "val", steps: int = 100_000, *,
     n_actions = int(env.action_space.n)
     violations: list[str] = []
     episodes, done, total, off_steps, off_ends = 0, True, 0.0, 0, 0
-    bar = tqdm(total=steps, desc=f"soak {task} {dataset}", unit="step", disable=not progress,
-               mininterval=2.0)  # fmt: skip
+    bar = tqdm(
+        total=steps,
+        desc=f"soak {task} {dataset}",
+        unit="step",
+        disable=not progress,
+        mininterval=2.0,
+    )
     rss_start, start = None, time.perf_counter()
     try:
         for t in range(steps):
             if done:
-                env.reset(seed=int(gen.integers(2**31)),
-                          options=plan[episodes % len(plan)].get("reset")
-                          or {"episode_index": episodes % len(plan)})  # fmt: skip
+                env.reset(
+                    seed=int(gen.integers(2**31)),
+                    options=plan[episodes % len(plan)].get("reset")
+                    or {"episode_index": episodes % len(plan)},
+                )
                 if t == 0:
                     rss_start = rss_mb()  # after the first scene is built and rendered
             stop = gen.random() < stop_p
@@ -173,5 +197,15 @@ def soak(task: str, dataset: str, split: str = "val", steps: int = 100_000, *,
         bar.close()
     finally:
         env.close()
-    return SoakResult(task, dataset, steps, episodes, seconds, rss_start or rss_end, rss_end,
-                      violations, off_steps, off_ends)  # fmt: skip
+    return SoakResult(
+        task,
+        dataset,
+        steps,
+        episodes,
+        seconds,
+        rss_start or rss_end,
+        rss_end,
+        violations,
+        off_steps,
+        off_ends,
+    )

@@ -77,8 +77,15 @@ class Sizes:
 
 
 DEFAULT = Sizes()
-QUICK = Sizes(env_steps=300, demo_episodes=10, dagger_episodes=32, bc_steps=2, eval_episodes=24,
-              rearrange_episodes=4, ppo_updates=3)  # fmt: skip
+QUICK = Sizes(
+    env_steps=300,
+    demo_episodes=10,
+    dagger_episodes=32,
+    bc_steps=2,
+    eval_episodes=24,
+    rearrange_episodes=4,
+    ppo_updates=3,
+)
 
 
 @dataclass
@@ -143,16 +150,30 @@ class _Report:
 
         root = self.scratch / f"demos-{self.nav.il.record_workers}-proc"
         if not root.exists():
-            imitation.record(self.nav, root, self.sizes.demo_episodes, tag="demos",
-                             noise=self.nav.il.demo_noise, progress=False)  # fmt: skip
+            imitation.record(
+                self.nav,
+                root,
+                self.sizes.demo_episodes,
+                tag="demos",
+                noise=self.nav.il.demo_noise,
+                progress=False,
+            )
         return demo_io.load(root, f"fgbench/{self.nav.task}-demos")
 
     def fig_env(self) -> None:
         self.env(64)
         self.env(128)
 
-    def record(self, name: str, cfg, episodes: int, limit: float, limit_of: str,
-               unit: str = "frames/s", **record_kwargs: Any) -> None:  # fmt: skip
+    def record(
+        self,
+        name: str,
+        cfg,
+        episodes: int,
+        limit: float,
+        limit_of: str,
+        unit: str = "frames/s",
+        **record_kwargs: Any,
+    ) -> None:
         root = self.scratch / name.replace(" ", "-")
         rate, overhead, per = record_rate(cfg, root, episodes, **record_kwargs)
         self.add(name, rate, unit, limit, limit_of, overhead, f"{per:.1f} {unit[:-2]}/episode")
@@ -162,8 +183,15 @@ class _Report:
         for workers in (2, 1):
             cfg = mini_config(overrides=[f"il.record_workers={workers}"])
             n = max(self.sizes.demo_episodes * workers // 2, 2)
-            self.record(f"demos {workers} proc", cfg, n, workers * env, f"{workers} x env 64px",
-                        tag="demos", noise=cfg.il.demo_noise)  # fmt: skip
+            self.record(
+                f"demos {workers} proc",
+                cfg,
+                n,
+                workers * env,
+                f"{workers} x env 64px",
+                tag="demos",
+                noise=cfg.il.demo_noise,
+            )
 
     def fig_dagger(self) -> None:
         env, s, workers = self.env(64), self.session("il"), self.nav.il.record_workers
@@ -175,16 +203,31 @@ class _Report:
         # mini's recorders step il.record_envs envs in lockstep; 1 env each = the old loop
         for envs in dict.fromkeys((self.nav.il.record_envs, 1)):
             cfg = mini_config(overrides=[f"il.record_envs={envs}"])
-            self.record(f"dagger {workers} proc x {envs} env", cfg, self.sizes.dagger_episodes,
-                        workers * env, f"{workers} x env 64px", tag="dagger1",
-                        logit_offset=never_stop, **learner)  # fmt: skip
+            self.record(
+                f"dagger {workers} proc x {envs} env",
+                cfg,
+                self.sizes.dagger_episodes,
+                workers * env,
+                f"{workers} x env 64px",
+                tag="dagger1",
+                logit_offset=never_stop,
+                **learner,
+            )
 
     def fig_bc(self) -> None:
         from baselines.trainers import imitation
 
         s, il, data = self.session("il"), self.nav.il, self.demos()
-        fit = imitation.fit(s.policy, data, il, seed=self.nav.seed, epochs=1, stage="speed",
-                            progress=False, optimizer=s.optimizer)  # fmt: skip
+        fit = imitation.fit(
+            s.policy,
+            data,
+            il,
+            seed=self.nav.seed,
+            epochs=1,
+            stage="speed",
+            progress=False,
+            optimizer=s.optimizer,
+        )
         limit = bc_step_rate(s.policy, s.spaces[0], il.batch_episodes, il.lr, self.sizes.bc_steps)
         step = f"bc step b{il.batch_episodes}"
         self.add(f"{step} (random frames)", limit, "samples/s", limit_of="(a limit)")
@@ -195,19 +238,40 @@ class _Report:
         make_agent = self.session("eval").finish()  # a checkpoint of the fresh policy
         n = self.sizes.eval_episodes  # the same episodes (and steps) for both
         one, overhead, steps = eval_rate(cfg, make_agent, 1, n)
-        self.add("eval 1 proc", one, "episodes/s", None, "(a limit)", overhead,
-                 f"{steps:.1f} steps/episode")  # fmt: skip
+        self.add(
+            "eval 1 proc",
+            one,
+            "episodes/s",
+            None,
+            "(a limit)",
+            overhead,
+            f"{steps:.1f} steps/episode",
+        )
         two, overhead, steps = eval_rate(cfg, make_agent, 2, n)
-        self.add("eval 2 proc", two, "episodes/s", 2 * one, "2 x eval 1 proc", overhead,
-                 f"{steps:.1f} steps/episode")  # fmt: skip
+        self.add(
+            "eval 2 proc",
+            two,
+            "episodes/s",
+            2 * one,
+            "2 x eval 1 proc",
+            overhead,
+            f"{steps:.1f} steps/episode",
+        )
 
     def fig_rearrange(self) -> None:
         cfg = mini_config("rearrange", overrides=["il.record_workers=1"])
         env = rearrange_env_rate(cfg, self.sizes.rearrange_episodes)
         self.add("rearrange env 128px", env, "decisions/s", limit_of="(a limit)")
-        self.record("rearrange demos 1 proc", cfg, self.sizes.rearrange_episodes, env,
-                    "rearrange env", unit="decisions/s", tag="demos",
-                    noise=cfg.il.demo_noise)  # fmt: skip
+        self.record(
+            "rearrange demos 1 proc",
+            cfg,
+            self.sizes.rearrange_episodes,
+            env,
+            "rearrange env",
+            unit="decisions/s",
+            tag="demos",
+            noise=cfg.il.demo_noise,
+        )
 
     def fig_matchers(self) -> None:
         import torch
@@ -241,8 +305,14 @@ def _env_var(name: str, value: str):
             os.environ[name] = before
 
 
-def measure(figures: Sequence[str] = FIGURES, sizes: Sizes = DEFAULT, *, threads: int = 0,
-            data_dir: str | None = None, progress: bool = True) -> list[Row]:  # fmt: skip
+def measure(
+    figures: Sequence[str] = FIGURES,
+    sizes: Sizes = DEFAULT,
+    *,
+    threads: int = 0,
+    data_dir: str | None = None,
+    progress: bool = True,
+) -> list[Row]:
     """The rows of ``figures`` (names in :data:`FIGURES`), with every limit they are
     compared with. ``threads``: torch threads of this process meanwhile (0: as they are;
     recorders and eval workers use 1 each). ``data_dir``: the ``FGBENCH_DATA`` to use

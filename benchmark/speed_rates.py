@@ -127,8 +127,13 @@ def eval_rate(cfg, make_agent, workers: int, episodes: int) -> tuple[float, floa
 
     per = {"eval.workers": workers, "eval.episodes_per_difficulty": episodes}
     ticks = Ticks()
-    frame = evaluation.evaluate(config_mod.apply_overrides(cfg, per), TASKS.get(cfg.task),
-                                make_agent, progress=False, on_episodes=ticks)  # fmt: skip
+    frame = evaluation.evaluate(
+        config_mod.apply_overrides(cfg, per),
+        TASKS.get(cfg.task),
+        make_agent,
+        progress=False,
+        on_episodes=ticks,
+    )
     return (*ticks.steady(workers), float(frame["num_steps"].mean()))
 
 

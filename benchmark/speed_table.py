@@ -28,10 +28,12 @@ CLAIM = "batched matching trains faster than per-image SIFT"
 
 
 def _paper(root: Path) -> dict[str, tuple[str, str]]:
-    paper = pd.read_csv(paper_root(root) / "supp_matching_speed.csv", dtype=str,
-                        keep_default_na=False)  # fmt: skip
-    return {r["method"]: (r["value"], r["setting"].replace("device=", "")) for _, r in
-            paper.iterrows()}  # fmt: skip
+    paper = pd.read_csv(
+        paper_root(root) / "supp_matching_speed.csv", dtype=str, keep_default_na=False
+    )
+    return {
+        r["method"]: (r["value"], r["setting"].replace("device=", "")) for _, r in paper.iterrows()
+    }
 
 
 def build(root: Path, out_dir: Path) -> list[Path]:
@@ -51,8 +53,9 @@ def build(root: Path, out_dir: Path) -> list[Path]:
     stem = csv.stem
     ours = pd.read_csv(csv) if found else pd.DataFrame(columns=["name", "rate", "note"])
     rates = dict(zip(ours["name"], ours["rate"], strict=True))
-    notes = dict(zip(ours["name"], ours.get("note", pd.Series("", index=ours.index)).fillna(""),
-                     strict=True))  # fmt: skip
+    notes = dict(
+        zip(ours["name"], ours.get("note", pd.Series("", index=ours.index)).fillna(""), strict=True)
+    )
     cpus = f"{int(ours['cpus'].iloc[0])} CPU cores" if "cpus" in ours and len(ours) else ""
     rows = []
     for label, method, name in ROWS:
@@ -81,14 +84,24 @@ def build(root: Path, out_dir: Path) -> list[Path]:
     source = md_in.read_text().splitlines()[2] if md_in.exists() else "no speed record yet"
     out_dir.mkdir(parents=True, exist_ok=True)
     md = out_dir / "supp_matching_speed.md"
-    md.write_text("\n".join([
-        "# Supp. Table 1: matcher speed, frames per second during training", "",
-        frame.to_markdown(index=False, disable_numparse=True), "",
-        "*paper* columns: results/paper/supp_matching_speed.csv (the paper's GPU row is "
-        "SuperPoint + SuperGlue, whose weights cannot be downloaded here; ours is a batched "
-        "SIFT). *ours*: PPO env steps/s of the mini profile's skip-fusion agents, from "
-        f"results/speed/{stem}.csv ({source})", "", verdict, "",
-    ]))  # fmt: skip
+    md.write_text(
+        "\n".join(
+            [
+                "# Supp. Table 1: matcher speed, frames per second during training",
+                "",
+                frame.to_markdown(index=False, disable_numparse=True),
+                "",
+                "*paper* columns: results/paper/supp_matching_speed.csv (the paper's GPU row "
+                "is SuperPoint + SuperGlue, whose weights cannot be downloaded here; ours is a "
+                "batched SIFT). *ours*: PPO env steps/s of the mini profile's skip-fusion "
+                "agents, from "
+                f"results/speed/{stem}.csv ({source})",
+                "",
+                verdict,
+                "",
+            ]
+        )
+    )
     frame.to_csv(out_dir / "supp_matching_speed.csv", index=False)
     (out_dir / "supp_matching_speed.tex").write_text(frame.to_latex(index=False))
     return [md]

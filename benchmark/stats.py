@@ -173,8 +173,11 @@ def hierarchical_ci(
         if x.size == 0:
             return float("nan"), float("nan"), float("nan")
         gen = rng("crossed-bootstrap", seed, *x.shape)
-        seeds = gen.integers(0, len(x), size=(reps, len(x))) if len(x) > 1 else np.zeros(
-            (reps, 1), dtype=int)  # fmt: skip
+        seeds = (
+            gen.integers(0, len(x), size=(reps, len(x)))
+            if len(x) > 1
+            else np.zeros((reps, 1), dtype=int)
+        )
         episodes = gen.integers(0, x.shape[1], size=(reps, 1, x.shape[1]))
         resampled = np.take_along_axis(x[seeds], episodes, axis=2).mean(axis=2)  # (reps, seeds)
         point = iqm(x.mean(axis=1))
@@ -212,8 +215,14 @@ def _p_value(reps: np.ndarray) -> float:
     return float(min(1.0, 2.0 * tail))
 
 
-def _difference(reps: np.ndarray, diff: float, confidence: float, paired: bool,
-                episodes: int, seeds: tuple[int, int]) -> Difference:  # fmt: skip
+def _difference(
+    reps: np.ndarray,
+    diff: float,
+    confidence: float,
+    paired: bool,
+    episodes: int,
+    seeds: tuple[int, int],
+) -> Difference:
     lo, hi = np.percentile(reps, [_tail(confidence), 100.0 - _tail(confidence)])
     # rounded: the mean of 0/1 differences that is 0 must not read as 1e-17 > 0
     lo, hi, diff = (round(float(v), 12) for v in (lo, hi, diff))

@@ -104,18 +104,29 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     if cmd[0] == "run":
         spec, _ = resolve_agent(args["--agent"])
         trainer = default_trainer(profile, args["--task"]) if spec.trainable else "none"
-        cfg = config_mod.RunConfig(task=args["--task"], agent=args["--agent"], trainer=trainer,
-                                   profile=profile, seed=int(args.get("--seed", 0)))  # fmt: skip
+        cfg = config_mod.RunConfig(
+            task=args["--task"],
+            agent=args["--agent"],
+            trainer=trainer,
+            profile=profile,
+            seed=int(args.get("--seed", 0)),
+        )
         pool = "learned" if spec.trainable else "reference"  # blind takes seconds, EF minutes
-        return Step(cmd, root / "runs" / run_id(profile_config(cfg)),
-                    f"run {args['--task']} {args['--agent']}",
-                    f"run {args['--task']} {pool}")  # fmt: skip
+        return Step(
+            cmd,
+            root / "runs" / run_id(profile_config(cfg)),
+            f"run {args['--task']} {args['--agent']}",
+            f"run {args['--task']} {pool}",
+        )
     source = args["--run"]
     src_task = source.split("__")[0]
     task = args.get("--task", src_task)
     sets = args.get("--set", "")
-    splits = (sets.partition("=")[2].split(",") if sets.startswith("eval.splits=")
-              else list(evaluated_splits(profile, src_task, task)))  # fmt: skip
+    splits = (
+        sets.partition("=")[2].split(",")
+        if sets.startswith("eval.splits=")
+        else list(evaluated_splits(profile, src_task, task))
+    )
     cfg = config_mod.RunConfig(task=task, agent="random", trainer="none", profile=profile)
     name = record_name(source, cfg, [tuple(s.split("/", 1)) for s in splits])
     kind = f"eval {source.split('__')[1]} {task} {','.join(splits)}"
@@ -129,8 +140,7 @@ def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None 
     root = root or results_root()
     cmds = table_commands(tables, profile)
     steps = [_step(_with_seed(c, s), profile, root) for c in cmds if c[0] == "run" for s in seeds]
-    steps += [_step(_with_seed(c, s), profile, root) for c in cmds if c[0] == "eval"
-              for s in seeds]  # fmt: skip
+    steps += [_step(_with_seed(c, s), profile, root) for c in cmds if c[0] == "eval" for s in seeds]
     return steps
 
 
@@ -165,13 +175,16 @@ def estimate(steps: list[Step]) -> tuple[float, int]:
 def describe(steps: list[Step]) -> str:
     done = sum(s.recorded for s in steps)
     seconds, unknown = estimate(steps)
-    lines = [f"sweep: {len(steps)} steps ({sum(s.argv[0] == 'run' for s in steps)} runs, "
-             f"{sum(s.argv[0] == 'eval' for s in steps)} evaluations), {done} recorded, "
-             f"{len(steps) - done} to do; estimated {seconds / 60:.0f} min for "
-             f"{len(steps) - done - unknown} of them"
-             + (f" ({unknown} never measured here)" if unknown else "")]  # fmt: skip
-    lines += [f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}{_why(s)}"
-              for s in steps]  # fmt: skip
+    lines = [
+        f"sweep: {len(steps)} steps ({sum(s.argv[0] == 'run' for s in steps)} runs, "
+        f"{sum(s.argv[0] == 'eval' for s in steps)} evaluations), {done} recorded, "
+        f"{len(steps) - done} to do; estimated {seconds / 60:.0f} min for "
+        f"{len(steps) - done - unknown} of them"
+        + (f" ({unknown} never measured here)" if unknown else "")
+    ]
+    lines += [
+        f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}{_why(s)}" for s in steps
+    ]
     return "\n".join(lines)
 
 
@@ -180,8 +193,10 @@ def _why(step: Step) -> str:
     if step.recorded or not (step.record / "summary.json").exists():
         return ""
     if step.unreadable:
-        return (f"  (its summary.json is unreadable: {step.unreadable}; the step stops on it: "
-                "repair it, or run the step with --overwrite)")  # fmt: skip
+        return (
+            f"  (its summary.json is unreadable: {step.unreadable}; the step stops on it: "
+            "repair it, or run the step with --overwrite)"
+        )
     changed = provenance(step.record).overrides
     if changed:
         sets = ", ".join(f"{k}={v}" for k, v in changed.items())
@@ -214,8 +229,18 @@ def run_step(argv: list[str]) -> int:
     return subprocess.call([sys.executable, "-m", "benchmark", *argv])
 
 
-def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_min: int,
-           gpus: int, cpus: int, partition: str | None, echo=print) -> int:  # fmt: skip
+def submit(
+    steps: list[Step],
+    flag: str,
+    *,
+    cluster: str,
+    folder: Path,
+    timeout_min: int,
+    gpus: int,
+    cpus: int,
+    partition: str | None,
+    echo=print,
+) -> int:
     """Submit the unrecorded steps through submitit as two job arrays, runs then
     evaluations (on SLURM the second waits for the first: ``--dependency=afterany``; on
     submitit's local executor, for testing, this waits for the runs). Returns the number of
@@ -236,25 +261,38 @@ def submit(steps: list[Step], flag: str, *, cluster: str, folder: Path, timeout_
         from benchmark.core.errors import UsageError
 
         raise UsageError(f"submission to {cluster} failed: {err}") from None
-    executor.update_parameters(timeout_min=timeout_min, gpus_per_node=gpus, cpus_per_task=cpus,
-                               nodes=1, tasks_per_node=1, name="fgbench-sweep")  # fmt: skip
+    executor.update_parameters(
+        timeout_min=timeout_min,
+        gpus_per_node=gpus,
+        cpus_per_task=cpus,
+        nodes=1,
+        tasks_per_node=1,
+        name="fgbench-sweep",
+    )
     if partition:
         executor.update_parameters(slurm_partition=partition)
     failed, jobs = 0, []
     if runs:
         jobs = _map(executor, runs, cluster)
-        echo(f"submitted {len(jobs)} runs as job array {jobs[0].job_id.split('_')[0]} "
-             f"(logs in {folder})")  # fmt: skip
+        echo(
+            f"submitted {len(jobs)} runs as job array {jobs[0].job_id.split('_')[0]} "
+            f"(logs in {folder})"
+        )
     if evals:
         if jobs and cluster == "slurm":
-            executor.update_parameters(slurm_additional_parameters={
-                "dependency": f"afterany:{jobs[0].job_id.split('_')[0]}"})  # fmt: skip
+            executor.update_parameters(
+                slurm_additional_parameters={
+                    "dependency": f"afterany:{jobs[0].job_id.split('_')[0]}"
+                }
+            )
         elif jobs:
             failed += _failures(jobs)
             jobs = []
         more = _map(executor, evals, cluster)
-        echo(f"submitted {len(more)} evaluations as job array {more[0].job_id.split('_')[0]}"
-             + (" (after the runs)" if cluster == "slurm" and runs else ""))  # fmt: skip
+        echo(
+            f"submitted {len(more)} evaluations as job array {more[0].job_id.split('_')[0]}"
+            + (" (after the runs)" if cluster == "slurm" and runs else "")
+        )
         jobs += more
     if cluster != "slurm":
         failed += _failures(jobs)
@@ -267,8 +305,10 @@ def _map(executor, argvs: list[list[str]], cluster: str) -> list:
     try:
         return executor.map_array(run_step, argvs)
     except FileNotFoundError as err:  # no sbatch here
-        raise UsageError(f"cannot submit to {cluster}: {err.filename or err} not found; "
-                         "--launcher slurm runs on a SLURM login node") from None  # fmt: skip
+        raise UsageError(
+            f"cannot submit to {cluster}: {err.filename or err} not found; "
+            "--launcher slurm runs on a SLURM login node"
+        ) from None
     except Exception as err:  # noqa: BLE001 - submitit's FailedJobError, sbatch's refusals
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         raise UsageError(f"submission to {cluster} failed: {first}") from None

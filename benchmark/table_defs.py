@@ -28,9 +28,13 @@ from benchmark.transfer_tables import (
 
 _SHUFFLED = tuple(
     Row(f"{label} (shuffled goal)", None, "imagenav", agent, control="shuffled-goal")
-    for label, agent in (("Late Fusion", "baseline"), ("FGPrompt-SF", "sf"),
-                         ("FGPrompt-MF", "mf"), ("FGPrompt-EF", "ef"))
-)  # fmt: skip
+    for label, agent in (
+        ("Late Fusion", "baseline"),
+        ("FGPrompt-SF", "sf"),
+        ("FGPrompt-MF", "mf"),
+        ("FGPrompt-EF", "ef"),
+    )
+)
 
 FUSION = TableDef(
     name="fusion",
@@ -267,7 +271,21 @@ SUPP_MEMORY_BASED = TableDef(
 )
 
 
-TABLES = (SOTA_GIBSON, SUPP_MEMORY_BASED, FUSION, REARRANGEMENT, CAMERA_PERTURBED,
-          CROSS_DOMAIN, FILM_MAPPING, MF_DEPTH, EARLY_FUSION, JOINT_MODELING,
-          SUPP_SF_REPRESENTATION, SUPP_FUSION_LAYER, SUPP_MAPPING_METHODS,
-          SUPP_FILM_VS_ATTENTION, INSTANCE_IMAGENAV, SUPP_BACKGROUND_CONTEXT)  # fmt: skip
+TABLES = (
+    SOTA_GIBSON,
+    SUPP_MEMORY_BASED,
+    FUSION,
+    REARRANGEMENT,
+    CAMERA_PERTURBED,
+    CROSS_DOMAIN,
+    FILM_MAPPING,
+    MF_DEPTH,
+    EARLY_FUSION,
+    JOINT_MODELING,
+    SUPP_SF_REPRESENTATION,
+    SUPP_FUSION_LAYER,
+    SUPP_MAPPING_METHODS,
+    SUPP_FILM_VS_ATTENTION,
+    INSTANCE_IMAGENAV,
+    SUPP_BACKGROUND_CONTEXT,
+)

@@ -62,8 +62,10 @@ class Row:
         if not self.split_b:
             return splits
         if not all(s.endswith("/val") for s in splits):
-            raise ValueError(f"split-B row {self.label!r}: split B exists for val splits only, "
-                             f"got {', '.join(splits)}")  # fmt: skip
+            raise ValueError(
+                f"split-B row {self.label!r}: split B exists for val splits only, "
+                f"got {', '.join(splits)}"
+            )
         return tuple(f"{s}-b" for s in splits)
 
 
@@ -118,16 +120,21 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
     else empty)."""
     root = root or results_root()
     frames = []
-    summaries = [*sorted((root / "runs").glob("*/summary.json")),
-                 *sorted((root / "evals").glob("*/summary.json"))]  # fmt: skip
+    summaries = [
+        *sorted((root / "runs").glob("*/summary.json")),
+        *sorted((root / "evals").glob("*/summary.json")),
+    ]
     for summary_path in summaries:
         record = summary_path.parent
         try:
             summary, df = read_record(record)
         except RecordError as err:  # one bad record only: never a number of a table
             kind = "evaluation record" if record.parent.name == "evals" else "run"
-            print(f"warning: skipping {kind} {record.name}: {err.path.name}: {err.why}; rerun it "
-                  "with --overwrite", file=sys.stderr)  # fmt: skip
+            print(
+                f"warning: skipping {kind} {record.name}: {err.path.name}: {err.why}; rerun it "
+                "with --overwrite",
+                file=sys.stderr,
+            )
             continue
         if df is None:
             continue
@@ -135,8 +142,11 @@ def load_runs(root: Path | None = None) -> pd.DataFrame:
         source = source if isinstance(source, dict) else {}
         stale = _stale(source, root / "runs") if source else None
         if stale:
-            print(f"warning: skipping evaluation record {summary_path.parent.name}: {stale}; "
-                  "rerun its benchmark eval with --overwrite", file=sys.stderr)  # fmt: skip
+            print(
+                f"warning: skipping evaluation record {summary_path.parent.name}: {stale}; "
+                "rerun its benchmark eval with --overwrite",
+                file=sys.stderr,
+            )
             continue
         for key in ("agent", "trainer", "profile", "seed"):
             df[f"run_{key}"] = summary[key]
@@ -208,18 +218,21 @@ def build_table(
                 key = f"{paper_metric} {setting}".strip()  # what claims name: "SR MP3D"
                 columns[key] = column
                 scale = table.scale.get(column, 100.0)
-                p = paper[(paper["method"] == row.paper_method) & (paper["metric"] == paper_metric)
-                          & ((settings == setting) if setting else True)
-                          & ((settings == row.paper_setting) if row.paper_setting is not None
-                             else True)]  # fmt: skip
+                p = paper[
+                    (paper["method"] == row.paper_method)
+                    & (paper["metric"] == paper_metric)
+                    & ((settings == setting) if setting else True)
+                    & ((settings == row.paper_setting) if row.paper_setting is not None else True)
+                ]
                 out[f"{key} ({table.paper_label})"] = p["value"].iloc[0] if len(p) else "-"
                 if not row.agent:  # another method's row: the paper's numbers only
                     out[f"{key} (ours)"] = "-"
                 elif len(part) and column in part:
                     mean, lo, hi = _cell(part, column)
                     parts[(row.label, key)] = (part, column, (mean, lo, hi))
-                    out[f"{key} (ours)"] = (stats.format_ci(mean, lo, hi, scale, _digits(scale))
-                                            + _marks(part))  # fmt: skip
+                    out[f"{key} (ours)"] = stats.format_ci(
+                        mean, lo, hi, scale, _digits(scale)
+                    ) + _marks(part)
                 else:
                     out[f"{key} (ours)"] = "not run"
         out["seeds"] = _seeds_cell(per_setting)
@@ -368,8 +381,9 @@ def compare(a: pd.DataFrame, b: pd.DataFrame, column: str, seed: int = 0) -> sta
             # the same trained runs behind both rows (an agent and its control): seeds
             # drawn once for both
             same = list(x.index) == list(y.index)
-            return stats.paired_difference(x[shared].to_numpy(), y[shared].to_numpy(),
-                                           seed=seed, same_runs=same)  # fmt: skip
+            return stats.paired_difference(
+                x[shared].to_numpy(), y[shared].to_numpy(), seed=seed, same_runs=same
+            )
     runs = [[g[column].to_numpy(float) for _, g in part.groupby(_unit(part))] for part in (a, b)]
     return stats.unpaired_difference(*runs, seed=seed)
 
@@ -388,8 +402,9 @@ def verdicts(claims: tuple[Claim, ...], parts: dict, scales: dict[str, float]) -
             d = stats.Difference(-d.diff, -d.hi, -d.lo, d.p, d.paired, d.episodes, d.seeds)
         diffs.append((d, a[2][0], b[2][0]))
     adjusted = stats.holm([x[0].p if x else float("nan") for x in diffs])
-    return [_verdict(c, x, p, scales[c.metric]) for c, x, p in zip(claims, diffs, adjusted,
-                                                                    strict=True)]  # fmt: skip
+    return [
+        _verdict(c, x, p, scales[c.metric]) for c, x, p in zip(claims, diffs, adjusted, strict=True)
+    ]
 
 
 def _p(p: float) -> str:
@@ -407,8 +422,12 @@ def _decide(d: stats.Difference, p: float | None = None) -> str:
     return "equal" if -margin <= d.lo and d.hi <= margin else "inconclusive"
 
 
-_WORDS = {"agrees": "ours agrees", "disagrees": "ours disagrees", "inconclusive": "inconclusive",
-          "equal": f"ours disagrees: equal within +-{stats.EQUIVALENCE_MARGIN}"}  # fmt: skip
+_WORDS = {
+    "agrees": "ours agrees",
+    "disagrees": "ours disagrees",
+    "inconclusive": "inconclusive",
+    "equal": f"ours disagrees: equal within +-{stats.EQUIVALENCE_MARGIN}",
+}
 
 
 def _verdict(claim: Claim, result, p_holm: float, scale: float = 100.0) -> str:
@@ -419,17 +438,25 @@ def _verdict(claim: Claim, result, p_holm: float, scale: float = 100.0) -> str:
     digits = _digits(scale)
     raw, corrected = _decide(d), _decide(d, p_holm)
     seeds = f"{d.seeds[0]} vs {d.seeds[1]} seeds"
-    how = (f"paired over {d.episodes} episodes x {seeds}" if d.paired
-           else f"unpaired: the rows share no episodes; {seeds}")  # fmt: skip
+    how = (
+        f"paired over {d.episodes} episodes x {seeds}"
+        if d.paired
+        else f"unpaired: the rows share no episodes; {seeds}"
+    )
     sign = -1.0 if claim.lower_is_better else 1.0  # printed as better - worse, as measured
     lo, hi = sorted((sign * d.lo * scale, sign * d.hi * scale))
-    nums = (f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f}; difference "
-            f"{sign * d.diff * scale:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}], "
-            f"{_p(d.p)}, {how})")  # fmt: skip
+    nums = (
+        f"({claim.metric} {a * scale:.{digits}f} vs {b * scale:.{digits}f}; difference "
+        f"{sign * d.diff * scale:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}], "
+        f"{_p(d.p)}, {how})"
+    )
     line = f"- {claim.text}: {_WORDS[raw]}"
     if raw == "inconclusive":
-        way = ("equal means" if d.diff == 0 else
-               f"ours points {'the same way' if d.diff > 0 else 'the other way'}")  # fmt: skip
+        way = (
+            "equal means"
+            if d.diff == 0
+            else f"ours points {'the same way' if d.diff > 0 else 'the other way'}"
+        )
         line += f" ({way})"
     holm = f"Holm-corrected over the table's claims: {_WORDS[corrected]} ({_p(p_holm)})"
     return f"{line} {nums}; {holm}"
@@ -466,8 +493,15 @@ def write_table(
         "family-wise 5% (docs/statistics.md)."
     )
     missing = fill_commands(table, frame, profile, root)
-    todo = ["", "Not run yet (the command that fills each row):",
-            *(f"- {label}: `{cmd}`" for label, cmd in missing)] if missing else []  # fmt: skip
+    todo = (
+        [
+            "",
+            "Not run yet (the command that fills each row):",
+            *(f"- {label}: `{cmd}`" for label, cmd in missing),
+        ]
+        if missing
+        else []
+    )
     md = [f"# {table.title}", "", _markdown(frame), "", note, *todo, "", "Claims:", *verdicts, ""]
     atomic_write_bytes(out_dir / f"{table.name}.md", "\n".join(md).encode())
     atomic_write_bytes(out_dir / f"{table.name}.csv", frame.to_csv(index=False).encode())
@@ -513,8 +547,9 @@ def table_commands(tables: tuple[TableDef, ...], profile: str | None) -> list[tu
     return sorted(cmds, key=lambda c: c[0] == "eval")  # stable: runs, then evals
 
 
-def fill_commands(table: TableDef, frame: pd.DataFrame, profile: str | None,
-                  root: Path | None = None) -> list:  # fmt: skip
+def fill_commands(
+    table: TableDef, frame: pd.DataFrame, profile: str | None, root: Path | None = None
+) -> list:
     """``(row label, command)`` for each of our rows with a ``not run`` cell: the record it
     reads (:func:`row_commands`' last), after the run it evaluates when that is missing."""
     runs = (root or results_root()) / "runs"
@@ -562,8 +597,9 @@ def _recorded(runs: Path, cmd: tuple[str, ...], profile: str | None) -> bool:
     return (runs / run / "summary.json").exists()
 
 
-def _missing_evaluations(table: TableDef, row: Row, cells: pd.Series, evaluations: list,
-                         profile: str | None) -> list:  # fmt: skip
+def _missing_evaluations(
+    table: TableDef, row: Row, cells: pd.Series, evaluations: list, profile: str | None
+) -> list:
     """The run is recorded: the evaluations still missing. One for a table of one group;
     in a table of column groups, one per group whose cells read ``not run``."""
     if not table.settings:
@@ -595,8 +631,11 @@ def evaluated_splits(profile: str, task: str, target: str | None = None) -> tupl
     return tuple(splits) if splits else tuple(f"{d}/{s}" for d, s in TASKS.get(target).eval_splits)
 
 
-def admitted(episodes: pd.DataFrame, include: frozenset[str] = frozenset(),
-             echo: Callable[[str], None] = print) -> pd.DataFrame:  # fmt: skip
+def admitted(
+    episodes: pd.DataFrame,
+    include: frozenset[str] = frozenset(),
+    echo: Callable[[str], None] = print,
+) -> pd.DataFrame:
     """The episodes of records a table may print: not those made from an uncommitted tree
     (``"dirty"`` in ``include`` admits them) or with ``--set`` overrides beyond their
     profile's (``"overrides"``); each record left out is named once."""
@@ -605,14 +644,19 @@ def admitted(episodes: pd.DataFrame, include: frozenset[str] = frozenset(),
     keep = pd.Series(True, index=episodes.index)
     for what, mask, flag in (
         ("made from an uncommitted tree", episodes["run_dirty"].astype(bool), "--include-dirty"),
-        ("recorded with --set overrides", episodes["run_overrides"].fillna("") != "",
-         "--include-overrides"),
-    ):  # fmt: skip
+        (
+            "recorded with --set overrides",
+            episodes["run_overrides"].fillna("") != "",
+            "--include-overrides",
+        ),
+    ):
         if flag.removeprefix("--include-") in include or not mask.any():
             continue
         names = sorted({Path(d).name for d in episodes.loc[mask, "run_dir"]})
-        echo(f"note: {len(names)} record(s) {what} left out of the tables ({', '.join(names)});"
-             f" {flag} prints them, marked")  # fmt: skip
+        echo(
+            f"note: {len(names)} record(s) {what} left out of the tables ({', '.join(names)});"
+            f" {flag} prints them, marked"
+        )
         keep &= ~mask
     return episodes[keep]
 

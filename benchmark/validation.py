@@ -106,8 +106,15 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
             if hi == MAX_INT:  # the JSON bound, not a setting's own: name the side broken
                 hi = None if value < lo else hi
                 lo = None if hi is not None else lo
-            rule = (f">= {lo:g}" if hi is None else f"<= {hi} (2**53)" if hi == MAX_INT
-                    else f"<= {hi:g}" if lo is None else f"in [{lo:g}, {hi:g}]")  # fmt: skip
+            rule = (
+                f">= {lo:g}"
+                if hi is None
+                else f"<= {hi} (2**53)"
+                if hi == MAX_INT
+                else f"<= {hi:g}"
+                if lo is None
+                else f"in [{lo:g}, {hi:g}]"
+            )
             flag = "--seed " if key == "seed" else f"--set {key}="
             raise UsageError(f"{flag}{value}: must be {rule}")
     for control in cfg.eval.controls:
@@ -116,11 +123,16 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
     if cfg.il.memory not in MEMORIES:
         raise UnknownNameError("policy memory", cfg.il.memory, MEMORIES, where="in il.memory")
     if cfg.il.class_weighting not in ("none", "inv_sqrt"):
-        raise UnknownNameError("class weighting", cfg.il.class_weighting, ("none", "inv_sqrt"),
-                               where="in il.class_weighting")  # fmt: skip
+        raise UnknownNameError(
+            "class weighting",
+            cfg.il.class_weighting,
+            ("none", "inv_sqrt"),
+            where="in il.class_weighting",
+        )
     if cfg.il.lr_schedule not in LR_SCHEDULES:
-        raise UnknownNameError("learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES,
-                               where="in il.lr_schedule")  # fmt: skip
+        raise UnknownNameError(
+            "learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES, where="in il.lr_schedule"
+        )
     train = getattr(cfg.env, "train_dataset", None)
     if train in DATASETS and cfg.trainer != "none" and training:
         try:
@@ -130,9 +142,11 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
     from tasks.episodes import GOAL_VIEW_TASKS
 
     if getattr(cfg.env, "train_goal_min_wall", 0.0) > 0 and cfg.task not in GOAL_VIEW_TASKS:
-        raise UsageError(f"--set env.train_goal_min_wall: goal images facing a wall are "
-                         f"filtered for the tasks whose goal camera is the agent's "
-                         f"({', '.join(GOAL_VIEW_TASKS)}); not '{cfg.task}'")  # fmt: skip
+        raise UsageError(
+            f"--set env.train_goal_min_wall: goal images facing a wall are "
+            f"filtered for the tasks whose goal camera is the agent's "
+            f"({', '.join(GOAL_VIEW_TASKS)}); not '{cfg.task}'"
+        )
     if train in DATASETS:
         bins = DATASETS[train].difficulties
         for d in cfg.env.train_difficulties:
@@ -154,8 +168,12 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
                     f"--set eval.difficulties={','.join(cfg.eval.difficulties)}: dataset "
                     f"'{name}' has none of these bins (it has: {', '.join(bins) or 'none'})"
                 )
-        every = {b for name, _ in eval_splits(cfg, task) if name in DATASETS
-                 for b in DATASETS[name].difficulties}  # fmt: skip
+        every = {
+            b
+            for name, _ in eval_splits(cfg, task)
+            if name in DATASETS
+            for b in DATASETS[name].difficulties
+        }
         for d in cfg.eval.difficulties:
             if d not in every:
                 raise UnknownNameError("bin", d, every, where="in eval.difficulties")
@@ -173,8 +191,9 @@ def _check_lists(cfg: config_mod.RunConfig, keys: dict) -> None:
         value = _field(cfg, key)
         repeated = sorted({v for v in value if value.count(v) > 1})
         if repeated:
-            raise UsageError(f"--set {key}={','.join(value)}: '{repeated[0]}' is listed more "
-                             "than once")  # fmt: skip
+            raise UsageError(
+                f"--set {key}={','.join(value)}: '{repeated[0]}' is listed more than once"
+            )
 
 
 def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
@@ -184,15 +203,23 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
     spec, _ = resolve_agent(cfg.agent)
     side = cfg.env.resolution
     if spec.trainable and side % SPATIAL_COMPRESS:
-        near = sorted({max(SPATIAL_COMPRESS, side // SPATIAL_COMPRESS * SPATIAL_COMPRESS),
-                       (side // SPATIAL_COMPRESS + 1) * SPATIAL_COMPRESS})  # fmt: skip
-        raise UsageError(f"--set env.resolution={side}: agent '{cfg.agent}' needs a multiple of "
-                         f"{SPATIAL_COMPRESS} (its encoders downsample by {SPATIAL_COMPRESS}); "
-                         f"e.g. {' or '.join(map(str, near))}")  # fmt: skip
+        near = sorted(
+            {
+                max(SPATIAL_COMPRESS, side // SPATIAL_COMPRESS * SPATIAL_COMPRESS),
+                (side // SPATIAL_COMPRESS + 1) * SPATIAL_COMPRESS,
+            }
+        )
+        raise UsageError(
+            f"--set env.resolution={side}: agent '{cfg.agent}' needs a multiple of "
+            f"{SPATIAL_COMPRESS} (its encoders downsample by {SPATIAL_COMPRESS}); "
+            f"e.g. {' or '.join(map(str, near))}"
+        )
     if cfg.trainer in ("ppo", "ddppo", "ppo-ft") and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
-        raise UsageError(f"--set ppo.num_mini_batch={cfg.ppo.num_mini_batch}: PPO splits "
-                         f"ppo.num_envs={cfg.ppo.num_envs} environments into minibatches, so "
-                         "it must be <= ppo.num_envs")  # fmt: skip
+        raise UsageError(
+            f"--set ppo.num_mini_batch={cfg.ppo.num_mini_batch}: PPO splits "
+            f"ppo.num_envs={cfg.ppo.num_envs} environments into minibatches, so "
+            "it must be <= ppo.num_envs"
+        )
 
 
 def check_device(value: str) -> None:
@@ -207,13 +234,16 @@ def check_device(value: str) -> None:
     except (RuntimeError, ValueError):
         raise UsageError(f"--set device={value}: not a device; valid: {valid}") from None
     if device.type not in DEVICE_TYPES:
-        raise UsageError(f"--set device={value}: the suite runs on {valid}, not "
-                         f"'{device.type}'")  # fmt: skip
+        raise UsageError(f"--set device={value}: the suite runs on {valid}, not '{device.type}'")
     if device.type == "cuda":
         count = torch.cuda.device_count() if torch.cuda.is_available() else 0
         if count == 0:
-            raise UsageError(f"--set device={value}: this machine has no CUDA device (torch "
-                             f"{torch.__version__}); use auto or cpu")  # fmt: skip
+            raise UsageError(
+                f"--set device={value}: this machine has no CUDA device (torch "
+                f"{torch.__version__}); use auto or cpu"
+            )
         if device.index is not None and device.index >= count:
-            raise UsageError(f"--set device={value}: this machine has {count} CUDA "
-                             f"device(s), cuda:0 to cuda:{count - 1}")  # fmt: skip
+            raise UsageError(
+                f"--set device={value}: this machine has {count} CUDA "
+                f"device(s), cuda:0 to cuda:{count - 1}"
+            )

@@ -82,8 +82,9 @@ class RearrangeEnvConfig(EnvConfig):
 
         del task
         if dataset != self.train_dataset:
-            raise UnknownNameError("dataset", dataset, (self.train_dataset,),
-                                   where="for task rearrange")  # fmt: skip
+            raise UnknownNameError(
+                "dataset", dataset, (self.train_dataset,), where="for task rearrange"
+            )
         if split not in SPLITS:
             raise UnknownNameError("split", split, SPLITS, where="for task rearrange")
 

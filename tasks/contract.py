@@ -62,8 +62,10 @@ class Metric:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS or self.source not in ("info", "plan"):
-            raise ValueError(f"metric {self.name}: kind must be one of {KINDS} and source "
-                             f"'info' or 'plan', got {self.kind!r}, {self.source!r}")  # fmt: skip
+            raise ValueError(
+                f"metric {self.name}: kind must be one of {KINDS} and source "
+                f"'info' or 'plan', got {self.kind!r}, {self.source!r}"
+            )
 
 
 @runtime_checkable
@@ -98,15 +100,17 @@ class NavigationHooks(Protocol):
 
 def problems(cls: type) -> list[str]:
     """What ``cls`` lacks of the contract (empty when it is a complete task)."""
-    out = [f"no {name}" for name in ("METRICS", "config_kwargs", "eval_plan",
-                                     "dart_action") if not hasattr(cls, name)]  # fmt: skip
+    out = [
+        f"no {name}"
+        for name in ("METRICS", "config_kwargs", "eval_plan", "dart_action")
+        if not hasattr(cls, name)
+    ]
     metrics = getattr(cls, "METRICS", ())
     if not all(isinstance(m, Metric) for m in metrics):
         out.append("METRICS holds something that is not a tasks.contract.Metric")
     elif "success" not in [m.name for m in metrics if m.summary]:
         out.append("no summary metric 'success'")
-    nav = all(hasattr(cls, h) for h in ("agent_pose", "goal_pose", "geodesic_distance",
-                                        "is_free"))  # fmt: skip
+    nav = all(hasattr(cls, h) for h in ("agent_pose", "goal_pose", "geodesic_distance", "is_free"))
     if not (hasattr(cls, "oracle_action") or nav):
         out.append("no expert: neither oracle_action nor the NavigationHooks pose hooks")
     return out

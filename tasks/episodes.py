@@ -160,7 +160,7 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                         ],
                         "info": info,
                     }
-                )  # fmt: skip
+                )
     return out
 
 
@@ -219,8 +219,11 @@ def read_episodes(path: str) -> tuple[int, list[dict]]:
 def _generate_one(job: tuple[str, str, int, int, str, str]) -> int:
     dataset_name, split, index, per, root, kind = job
     generate = _kind(kind)[0]
-    write_episodes(episode_path(dataset_name, split, index, root, kind), generate(
-        dataset_name, split, index, per), per)  # fmt: skip
+    write_episodes(
+        episode_path(dataset_name, split, index, root, kind),
+        generate(dataset_name, split, index, per),
+        per,
+    )
     return 3 * per
 
 
@@ -249,8 +252,9 @@ def ensure_episodes(
     from tqdm import tqdm
 
     label = "episodes" if kind == "imagenav" else f"{kind} episodes"
-    bar = tqdm(total=len(jobs), desc=f"{label} {dataset_name}/{split}", unit="scene",
-               disable=not progress)  # fmt: skip
+    bar = tqdm(
+        total=len(jobs), desc=f"{label} {dataset_name}/{split}", unit="scene", disable=not progress
+    )
     if workers > 1 and len(jobs) > 1:
         # spawn/forkserver, never fork: fork hangs once a process has rendered
         # (docs/reference.md §7).
@@ -293,8 +297,7 @@ def eval_episodes(
     used = scenes[: min(n_scenes, per_difficulty)]
     ensure_episodes(dataset_name, split, need, used, **kw)
     same = {k: kw[k] for k in ("root", "kind") if k in kw}
-    per_scene = {s: load_scene(dataset_name, split, s, need, progress=False, **same)
-                 for s in used}  # fmt: skip
+    per_scene = {s: load_scene(dataset_name, split, s, need, progress=False, **same) for s in used}
     out = []
     bins = dataset(dataset_name).difficulties
     for difficulty in [d for d in bins if not difficulties or d in difficulties]:
@@ -333,8 +336,9 @@ def goal_wall_distance(dataset_name: str, split: str, episode: dict) -> float:
     index = int(episode["episode_id"].split("-")[0])
     goal = episode["goals"][0]
     x, _, z = goal["position"]
-    return view_wall_distance(_walls(source, scene_split, index), (x, z),
-                              quaternion_yaw(goal["rotation"]))  # fmt: skip
+    return view_wall_distance(
+        _walls(source, scene_split, index), (x, z), quaternion_yaw(goal["rotation"])
+    )
 
 
 def train_episodes(
@@ -351,22 +355,32 @@ def train_episodes(
     before a wall (:func:`goal_wall_distance`: goal images of a blank wall dropped)."""
     dataset_name = scene_source(dataset_name)  # another renderer's alias: the same episodes
     if min_goal_wall > 0 and kw.get("kind", "imagenav") != "imagenav":
-        raise UsageError("env.train_goal_min_wall filters ImageNav goal images (the agent's "
-                         f"camera); not episodes of kind '{kw['kind']}'")  # fmt: skip
+        raise UsageError(
+            "env.train_goal_min_wall filters ImageNav goal images (the agent's "
+            f"camera); not episodes of kind '{kw['kind']}'"
+        )
     per = max(1, per_scene // 3)
     n = dataset(dataset_name).splits["train"]
     n = n if scenes is None else min(int(scenes), n)
     keep = set(difficulties) or set(DIFFICULTIES)
-    used = [s for s in _scenes(dataset_name, "train", kw.get("kind", "imagenav"), kw.get("root"))
-            if s < n]  # fmt: skip
+    used = [
+        s
+        for s in _scenes(dataset_name, "train", kw.get("kind", "imagenav"), kw.get("root"))
+        if s < n
+    ]
     ensure_episodes(dataset_name, "train", per, used, **kw)
     same = {k: kw[k] for k in ("root", "kind") if k in kw}
-    out = [e for s in used for e in load_scene(dataset_name, "train", s, per, progress=False,
-                                                **same)
-           if e["info"]["difficulty"] in keep]  # fmt: skip
+    out = [
+        e
+        for s in used
+        for e in load_scene(dataset_name, "train", s, per, progress=False, **same)
+        if e["info"]["difficulty"] in keep
+    ]
     if min_goal_wall > 0:
         out = [e for e in out if goal_wall_distance(dataset_name, "train", e) >= min_goal_wall]
         if not out:
-            raise UsageError(f"env.train_goal_min_wall={min_goal_wall:g} leaves no training "
-                             f"episode of {dataset_name}; use a smaller distance")  # fmt: skip
+            raise UsageError(
+                f"env.train_goal_min_wall={min_goal_wall:g} leaves no training "
+                f"episode of {dataset_name}; use a smaller distance"
+            )
     return out

@@ -168,9 +168,11 @@ class OccupancyGrid:
         inside = np.zeros(len(pts), dtype=bool)
         for r in house.rooms:
             inside |= (
-                (pts[:, 0] > r.min_x) & (pts[:, 0] < r.max_x)
-                & (pts[:, 1] > r.min_z) & (pts[:, 1] < r.max_z)
-            )  # fmt: skip
+                (pts[:, 0] > r.min_x)
+                & (pts[:, 0] < r.max_x)
+                & (pts[:, 1] > r.min_z)
+                & (pts[:, 1] < r.max_z)
+            )
         free = inside.copy()
         free[inside] = (
             clearance(pts[inside], wall_segments(house), obstacle_circles(house)) >= radius

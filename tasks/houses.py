@@ -149,28 +149,60 @@ class DatasetSpec:
 
 DATASETS: dict[str, DatasetSpec] = {
     "rooms": DatasetSpec(
-        "rooms", {"train": 72, "val": 14}, (1, 2), (12.0, 20.0), 2.6, (0.9, 1.2), "base",
+        "rooms",
+        {"train": 72, "val": 14},
+        (1, 2),
+        (12.0, 20.0),
+        2.6,
+        (0.9, 1.2),
+        "base",
         "the small-world rung below `houses`: 1-2 rooms (train 72 / val 14 scenes); "
-        "easy and medium goals only (5-10 m paths do not fit)", ("easy", "medium"),
+        "easy and medium goals only (5-10 m paths do not fit)",
+        ("easy", "medium"),
     ),
     "houses": DatasetSpec(
-        "houses", {"train": 72, "val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "base",
+        "houses",
+        {"train": 72, "val": 14},
+        (3, 8),
+        (10.0, 18.0),
+        2.6,
+        (0.9, 1.2),
+        "base",
         "Gibson analog: 3-8 rooms (train 72 / val 14 scenes, as Gibson's ImageNav split)",
     ),
     "houses-large": DatasetSpec(
-        "houses-large", {"val": 14}, (8, 15), (18.0, 30.0), 3.4, (1.0, 1.4), "base",
+        "houses-large",
+        {"val": 14},
+        (8, 15),
+        (18.0, 30.0),
+        3.4,
+        (1.0, 1.4),
+        "base",
         "MP3D analog: 8-15 larger rooms, longer paths (cross-domain)",
     ),
     "houses-novel": DatasetSpec(
-        "houses-novel", {"val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "novel",
+        "houses-novel",
+        {"val": 14},
+        (3, 8),
+        (10.0, 18.0),
+        2.6,
+        (0.9, 1.2),
+        "novel",
         "HM3D analog: texture/picture/object banks unseen in `houses` (cross-domain)",
     ),
     "houses-pybullet": DatasetSpec(
-        "houses-pybullet", {"val": 14}, (3, 8), (10.0, 18.0), 2.6, (0.9, 1.2), "base",
-        "the `houses` val scenes and episodes rendered by pybullet, not MiniWorld "
-        "(cross-renderer)", renderer="pybullet", scenes_of="houses",
+        "houses-pybullet",
+        {"val": 14},
+        (3, 8),
+        (10.0, 18.0),
+        2.6,
+        (0.9, 1.2),
+        "base",
+        "the `houses` val scenes and episodes rendered by pybullet, not MiniWorld (cross-renderer)",
+        renderer="pybullet",
+        scenes_of="houses",
     ),
-}  # fmt: skip
+}
 
 
 def scene_source(name: str) -> str:
@@ -303,8 +335,11 @@ def _partition(g: np.random.Generator, n: int, width: float, depth: float, min_s
             if hi - lo < 2 * min_side:
                 continue
             cut = round(g.uniform(lo + min_side, hi - min_side), 1)
-            a, b = ((x0, cut, z0, z1), (cut, x1, z0, z1)) if along_x else (
-                (x0, x1, z0, cut), (x0, x1, cut, z1))  # fmt: skip
+            a, b = (
+                ((x0, cut, z0, z1), (cut, x1, z0, z1))
+                if along_x
+                else ((x0, x1, z0, cut), (x0, x1, cut, z1))
+            )
             rects[i : i + 1] = [a, b]
             break
         else:

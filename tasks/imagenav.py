@@ -109,8 +109,10 @@ class ImageNavEnv(gymnasium.Env):
         self._train_difficulties = tuple(train_difficulties)
         self._goal_min_wall = float(goal_min_wall)
         if self._goal_min_wall > 0 and type(self).goal_camera is not ImageNavEnv.goal_camera:
-            raise UsageError("env.train_goal_min_wall filters goal images taken with the "
-                             f"agent's camera; {type(self).__name__}'s differs")  # fmt: skip
+            raise UsageError(
+                "env.train_goal_min_wall filters goal images taken with the "
+                f"agent's camera; {type(self).__name__}'s differs"
+            )
         self._scene_repeat = max(1, int(scene_repeat_episodes))
         self._scene_left, self._scene_pool = 0, []
         self._by_scene: dict[str, list[int]] | None = None
@@ -135,12 +137,18 @@ class ImageNavEnv(gymnasium.Env):
 
     # --- the task contract (tasks/contract.py) ---------------------------------------
     METRICS = (
-        Metric("success", "rate", summary=True), Metric("spl", "rate", summary=True),
-        Metric("soft_spl", "rate", summary=True), Metric("distance_to_goal"),
-        Metric("angle_to_goal"), Metric("angle_success", "rate"), Metric("num_steps", "count"),
-        Metric("collisions", "count"), Metric("return"),
-        Metric("geodesic_distance", source="plan"), Metric("path_length"),
-    )  # fmt: skip
+        Metric("success", "rate", summary=True),
+        Metric("spl", "rate", summary=True),
+        Metric("soft_spl", "rate", summary=True),
+        Metric("distance_to_goal"),
+        Metric("angle_to_goal"),
+        Metric("angle_success", "rate"),
+        Metric("num_steps", "count"),
+        Metric("collisions", "count"),
+        Metric("return"),
+        Metric("geodesic_distance", source="plan"),
+        Metric("path_length"),
+    )
 
     @classmethod
     def config_kwargs(
@@ -150,12 +158,14 @@ class ImageNavEnv(gymnasium.Env):
         :meth:`eval_plan`) becomes the env's episode list."""
         kwargs = {"dataset": dataset, "split": split, "resolution": cfg.env.resolution}
         if training:
-            kwargs.update(max_episode_steps=cfg.env.max_episode_steps,
-                          episodes_per_scene=cfg.env.train_episodes_per_scene,
-                          train_scenes=cfg.env.train_scenes,
-                          train_difficulties=cfg.env.train_difficulties,
-                          scene_repeat_episodes=cfg.env.train_scene_repeat_episodes,
-                          goal_min_wall=cfg.env.train_goal_min_wall)  # fmt: skip
+            kwargs.update(
+                max_episode_steps=cfg.env.max_episode_steps,
+                episodes_per_scene=cfg.env.train_episodes_per_scene,
+                train_scenes=cfg.env.train_scenes,
+                train_difficulties=cfg.env.train_difficulties,
+                scene_repeat_episodes=cfg.env.train_scene_repeat_episodes,
+                goal_min_wall=cfg.env.train_goal_min_wall,
+            )
         else:
             kwargs.update(max_episode_steps=cfg.env.eval_max_episode_steps)
         if plan is not None:
@@ -172,8 +182,9 @@ class ImageNavEnv(gymnasium.Env):
         for d in difficulties:
             if d not in E.DIFFICULTIES:
                 raise UnknownNameError("bin", d, list(E.DIFFICULTIES), where="in eval.difficulties")
-        episodes = E.eval_episodes(dataset, split, per_level, difficulties, progress=True,
-                                   kind=cls.EPISODE_KIND)  # fmt: skip
+        episodes = E.eval_episodes(
+            dataset, split, per_level, difficulties, progress=True, kind=cls.EPISODE_KIND
+        )
         return [{**ep, "reset": {"episode_index": i}} for i, ep in enumerate(episodes)]
 
     @classmethod
@@ -182,9 +193,13 @@ class ImageNavEnv(gymnasium.Env):
         process (with a progress bar), before vectorised workers start and would race."""
         if kwargs.get("split", "val") == "train" and kwargs.get("episodes") is None:
             per_scene = kwargs.get("episodes_per_scene") or TRAIN_EPISODES_PER_SCENE
-            E.train_episodes(kwargs.get("dataset", "houses"), per_scene,
-                             kwargs.get("train_scenes"), workers=workers,
-                             kind=cls.EPISODE_KIND)  # fmt: skip
+            E.train_episodes(
+                kwargs.get("dataset", "houses"),
+                per_scene,
+                kwargs.get("train_scenes"),
+                workers=workers,
+                kind=cls.EPISODE_KIND,
+            )
 
     # --- episodes and scenes --------------------------------------------------------
     @property
@@ -202,8 +217,9 @@ class ImageNavEnv(gymnasium.Env):
                     kind=self.EPISODE_KIND,
                 )
             else:
-                self._episodes = E.eval_episodes(self.dataset, self.split, self._per_difficulty,
-                                                 kind=self.EPISODE_KIND)  # fmt: skip
+                self._episodes = E.eval_episodes(
+                    self.dataset, self.split, self._per_difficulty, kind=self.EPISODE_KIND
+                )
         return self._episodes
 
     def _scene(self, sid: str):

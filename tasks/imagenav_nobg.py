@@ -41,8 +41,10 @@ class ImageNavNoBackgroundEnv(ImageNavEnv):
         """Raise a one-line error unless MiniWorld draws ``dataset`` (it segments the goal)."""
         del split
         if dataset_spec(dataset).renderer != "miniworld":
-            raise UsageError(f"imagenav-nobg segments goals with MiniWorld; dataset {dataset!r} "
-                             "is drawn by another renderer")  # fmt: skip
+            raise UsageError(
+                f"imagenav-nobg segments goals with MiniWorld; dataset {dataset!r} "
+                "is drawn by another renderer"
+            )
 
     def _render_goal(self, episode: dict) -> np.ndarray:
         gx, gz, gyaw = self._goal_view(episode)

@@ -155,22 +155,32 @@ def goal_images(house: HouseSpec, grid: OccupancyGrid, index: int, seed_key: tup
             x, z = (float(v) for v in cand[int(g.integers(len(cand)))])
             hfov = float(g.uniform(60.0, 120.0))
             jitter = float(g.uniform(-0.3, 0.3)) * math.radians(hfov) / 2
-            cams.append(dict(pos=(x, z), direction=heading_to((x, z), (obj.x, obj.z)) + jitter,
-                             height=float(g.uniform(0.8, 1.5)), pitch=float(g.uniform(-5, 5)),
-                             hfov=hfov))  # fmt: skip
+            cams.append(
+                dict(
+                    pos=(x, z),
+                    direction=heading_to((x, z), (obj.x, obj.z)) + jitter,
+                    height=float(g.uniform(0.8, 1.5)),
+                    pitch=float(g.uniform(-5, 5)),
+                    hfov=hfov,
+                )
+            )
         for cam, (_img, mask) in zip(cams, world.instance_views(index, cams), strict=True):
             coverage = float(mask.mean())
             if coverage >= MIN_FRAME_COVERAGE and len(kept) < IMAGES_PER_INSTANCE:
-                (x, z), yaw = cam["pos"], math.atan2(math.sin(cam["direction"]),
-                                                     math.cos(cam["direction"]))  # fmt: skip
-                kept.append({
-                    "position": [round(x, 4), round(cam["height"], 4), round(z, 4)],
-                    "rotation": E.yaw_quaternion(yaw),
-                    "pitch": round(cam["pitch"], 3),
-                    "hfov": round(cam["hfov"], 3),
-                    "image_dimensions": [COVERAGE_SIZE, COVERAGE_SIZE],
-                    "frame_coverage": round(coverage, 4),
-                })  # fmt: skip
+                (x, z), yaw = (
+                    cam["pos"],
+                    math.atan2(math.sin(cam["direction"]), math.cos(cam["direction"])),
+                )
+                kept.append(
+                    {
+                        "position": [round(x, 4), round(cam["height"], 4), round(z, 4)],
+                        "rotation": E.yaw_quaternion(yaw),
+                        "pitch": round(cam["pitch"], 3),
+                        "hfov": round(cam["hfov"], 3),
+                        "image_dimensions": [COVERAGE_SIZE, COVERAGE_SIZE],
+                        "frame_coverage": round(coverage, 4),
+                    }
+                )
         if len(kept) >= IMAGES_PER_INSTANCE:
             break
     return kept
@@ -181,9 +191,14 @@ def _goal(house: HouseSpec, grid: OccupancyGrid, index: int, cells, distractors,
     points = []
     for i, j in cells:
         x, z = grid.center(int(i), int(j))
-        points.append({"agent_state": {"position": [round(x, 4), 0.0, round(z, 4)],
-                                       "rotation": E.yaw_quaternion(heading_to((x, z), (
-                                           obj.x, obj.z)))}})  # fmt: skip
+        points.append(
+            {
+                "agent_state": {
+                    "position": [round(x, 4), 0.0, round(z, 4)],
+                    "rotation": E.yaw_quaternion(heading_to((x, z), (obj.x, obj.z))),
+                }
+            }
+        )
     return {
         "object_id": index,
         "object_category": category(obj),
@@ -219,8 +234,9 @@ def goal_scenes(dataset_name: str, scene_split: str, root: str | None = None) ->
 
 
 def _cell_centres(grid: OccupancyGrid, cells: np.ndarray) -> np.ndarray:
-    return np.stack([grid.x0 + (cells[:, 1] + 0.5) * grid.cell,
-                     grid.z0 + (cells[:, 0] + 0.5) * grid.cell], 1)  # fmt: skip
+    return np.stack(
+        [grid.x0 + (cells[:, 1] + 0.5) * grid.cell, grid.z0 + (cells[:, 0] + 0.5) * grid.cell], 1
+    )
 
 
 def check_dataset(dataset_name: str) -> None:
@@ -228,8 +244,12 @@ def check_dataset(dataset_name: str) -> None:
     distractor in another room needs them; 3 of ``rooms``' 14 val scenes have none)."""
     if dataset_name not in DATASETS:
         dataset(dataset_name)  # unknown: the generic error lists every dataset
-        raise UnknownNameError("dataset", dataset_name, DATASETS,
-                               where="for instance ImageNav (multi-room houses only)")  # fmt: skip
+        raise UnknownNameError(
+            "dataset",
+            dataset_name,
+            DATASETS,
+            where="for instance ImageNav (multi-room houses only)",
+        )
 
 
 def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: int) -> list[dict]:
@@ -237,8 +257,12 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     check_dataset(dataset_name)
     scene_split, sampler = E.resolve_split(dataset_name, split)
     if sampler != "a":
-        raise UnknownNameError("split", split, list(dataset(dataset_name).splits),
-                               where="for instance ImageNav (no split-B sampler)")  # fmt: skip
+        raise UnknownNameError(
+            "split",
+            split,
+            list(dataset(dataset_name).splits),
+            where="for instance ImageNav (no split-B sampler)",
+        )
     house = generate_house(dataset_name, scene_split, index)
     grid = OccupancyGrid.build(house)
     pts = grid.navigable_points()
@@ -263,8 +287,11 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                 if pick not in goals:
                     cells, distractors = cands[pick]
                     images = goal_images(house, grid, pick, (dataset_name, scene_split, index))
-                    goals[pick] = _goal(house, grid, pick, cells, distractors, images) if len(
-                        images) else None  # fmt: skip
+                    goals[pick] = (
+                        _goal(house, grid, pick, cells, distractors, images)
+                        if len(images)
+                        else None
+                    )
                 if goals[pick] is None:
                     continue
                 if pick not in fields:
@@ -283,21 +310,28 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                 j = group * E.GROUP + k
                 if j >= per_difficulty:
                     break
-                out.append({
-                    "episode_id": f"{index:03d}-{difficulty}-{j:05d}",
-                    "scene_id": sid,
-                    "start_position": [round(float(pts[s, 0]), 4), 0.0, round(float(pts[s, 1]), 4)],
-                    "start_rotation": E.yaw_quaternion(float(yaws[k])),
-                    "goal_object_id": f"{sid}_{pick}",
-                    "goal_image_id": int(image_ids[k]),
-                    "object_category": goal["object_category"],
-                    "goals": [goal],
-                    "info": {
-                        "geodesic_distance": round(float(vals[s]), 4),
-                        "euclidean_distance": round(float(np.hypot(
-                            *(views - pts[s]).T).min()), 4),
-                        "difficulty": difficulty,
-                        "sampler": sampler,
-                    },
-                })  # fmt: skip
+                out.append(
+                    {
+                        "episode_id": f"{index:03d}-{difficulty}-{j:05d}",
+                        "scene_id": sid,
+                        "start_position": [
+                            round(float(pts[s, 0]), 4),
+                            0.0,
+                            round(float(pts[s, 1]), 4),
+                        ],
+                        "start_rotation": E.yaw_quaternion(float(yaws[k])),
+                        "goal_object_id": f"{sid}_{pick}",
+                        "goal_image_id": int(image_ids[k]),
+                        "object_category": goal["object_category"],
+                        "goals": [goal],
+                        "info": {
+                            "geodesic_distance": round(float(vals[s]), 4),
+                            "euclidean_distance": round(
+                                float(np.hypot(*(views - pts[s]).T).min()), 4
+                            ),
+                            "difficulty": difficulty,
+                            "sampler": sampler,
+                        },
+                    }
+                )
     return out

@@ -59,16 +59,20 @@ class InstanceImageNavEnv(ImageNavEnv):
         IE.check_dataset(dataset)
         if split.endswith("-b"):
             E.resolve_split(dataset, split)  # unknown splits get the generic error first
-            raise UnknownNameError("split", split, ("train", "val"),
-                                   where="for instance ImageNav (no split-B sampler)")  # fmt: skip
+            raise UnknownNameError(
+                "split", split, ("train", "val"), where="for instance ImageNav (no split-B sampler)"
+            )
 
     def _image_goal(self, episode: dict) -> dict:
         return episode["goals"][0]["image_goals"][int(episode["goal_image_id"])]
 
     def goal_camera(self, episode: dict) -> dict[str, float]:
         ig = self._image_goal(episode)
-        return {"height": float(ig["position"][1]), "pitch": float(ig["pitch"]),
-                "hfov": float(ig["hfov"])}  # fmt: skip
+        return {
+            "height": float(ig["position"][1]),
+            "pitch": float(ig["pitch"]),
+            "hfov": float(ig["hfov"]),
+        }
 
     def _goal_view(self, episode: dict) -> tuple[float, float, float]:
         ig = self._image_goal(episode)

@@ -37,8 +37,14 @@ NEAR, FAR = 0.04, 100.0
 WALL_INSET = 0.004
 """Each room's walls are drawn this far inside the room, so the two sides of a shared wall
 keep their rooms' own textures."""
-LIGHT = dict(lightDirection=[0.3, 1.0, 0.5], lightColor=[1.0, 1.0, 1.0], lightAmbientCoeff=0.55,
-             lightDiffuseCoeff=0.45, lightSpecularCoeff=0.05, shadow=0)  # fmt: skip
+LIGHT = dict(
+    lightDirection=[0.3, 1.0, 0.5],
+    lightColor=[1.0, 1.0, 1.0],
+    lightAmbientCoeff=0.55,
+    lightDiffuseCoeff=0.45,
+    lightSpecularCoeff=0.05,
+    shadow=0,
+)
 """Lighting of every view: a directional light from above (MiniWorld: a point light above
 the house's centre, ambient 0.45)."""
 
@@ -93,28 +99,48 @@ class PybulletHouseWorld:
             self._textures[path] = (tid, w, h)
         return self._textures[path]
 
-    def _mesh_body(self, verts, indices, uvs, normals, pos=(0, 0, 0), yaw=0.0, scale=1.0,
-                   rgba=(1, 1, 1, 1), texture: str | None = None) -> None:  # fmt: skip
+    def _mesh_body(
+        self,
+        verts,
+        indices,
+        uvs,
+        normals,
+        pos=(0, 0, 0),
+        yaw=0.0,
+        scale=1.0,
+        rgba=(1, 1, 1, 1),
+        texture: str | None = None,
+    ) -> None:
         p, c = self._p, self._client
-        shape = p.createVisualShape(p.GEOM_MESH, vertices=[list(map(float, v)) for v in verts],
-                                    indices=[int(i) for i in indices],
-                                    uvs=[list(map(float, u)) for u in uvs],
-                                    normals=[list(map(float, n)) for n in normals],
-                                    meshScale=[scale] * 3, physicsClientId=c)  # fmt: skip
+        shape = p.createVisualShape(
+            p.GEOM_MESH,
+            vertices=[list(map(float, v)) for v in verts],
+            indices=[int(i) for i in indices],
+            uvs=[list(map(float, u)) for u in uvs],
+            normals=[list(map(float, n)) for n in normals],
+            meshScale=[scale] * 3,
+            physicsClientId=c,
+        )
         self._body(shape, pos, yaw, rgba, texture)
 
     def _box(self, size, pos, yaw, rgba, texture: str | None = None) -> None:
         p = self._p
-        shape = p.createVisualShape(p.GEOM_BOX, halfExtents=[s / 2 for s in size],
-                                    physicsClientId=self._client)  # fmt: skip
+        shape = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[s / 2 for s in size], physicsClientId=self._client
+        )
         self._body(shape, pos, yaw, rgba, texture)
 
     def _body(self, shape: int, pos, yaw: float, rgba, texture: str | None) -> None:
         """A static body of visual ``shape`` at ``pos``, turned ``yaw`` about +y."""
         p, c = self._p, self._client
-        body = p.createMultiBody(0, -1, shape, basePosition=list(pos),
-                                 baseOrientation=p.getQuaternionFromEuler([0, yaw, 0]),
-                                 physicsClientId=c)  # fmt: skip
+        body = p.createMultiBody(
+            0,
+            -1,
+            shape,
+            basePosition=list(pos),
+            baseOrientation=p.getQuaternionFromEuler([0, yaw, 0]),
+            physicsClientId=c,
+        )
         kw = {"textureUniqueId": self._texture(texture)[0]} if texture else {}
         p.changeVisualShape(body, -1, rgbaColor=list(rgba), physicsClientId=c, **kw)
 
@@ -126,17 +152,24 @@ class PybulletHouseWorld:
             for y, tex, up in ((0.0, r.floor_tex, 1.0), (h, r.ceil_tex, -1.0)):
                 path = texture_path(tex)
                 _, tw, th = self._texture(path)
-                corners = [(r.min_x, r.min_z), (r.max_x, r.min_z), (r.max_x, r.max_z),
-                           (r.min_x, r.max_z)]  # fmt: skip
+                corners = [
+                    (r.min_x, r.min_z),
+                    (r.max_x, r.min_z),
+                    (r.max_x, r.max_z),
+                    (r.min_x, r.max_z),
+                ]
                 uv = [(x * TEX_DENSITY / tw, z * TEX_DENSITY / th) for x, z in corners]
-                self._mesh_body(*_quad(*[(x, y, z) for x, z in corners], uv, (0, up, 0)),
-                                texture=path)  # fmt: skip
+                self._mesh_body(
+                    *_quad(*[(x, y, z) for x, z in corners], uv, (0, up, 0)), texture=path
+                )
             path = texture_path(r.wall_tex)
             _, tw, th = self._texture(path)
             for axis, value, lo, hi, inward in _room_sides(r):
-                holes = sorted((d.lo, d.hi, d.height) for d in spec.doors
-                               if idx in (d.a, d.b) and d.axis == axis
-                               and abs(d.value - value) < 1e-6)  # fmt: skip
+                holes = sorted(
+                    (d.lo, d.hi, d.height)
+                    for d in spec.doors
+                    if idx in (d.a, d.b) and d.axis == axis and abs(d.value - value) < 1e-6
+                )
                 parts, start = [], lo
                 for h_lo, h_hi, d_h in holes:
                     if h_lo > start:
@@ -149,10 +182,15 @@ class PybulletHouseWorld:
                 for a, b, y0 in parts:
                     if y0 >= h:
                         continue
-                    pts = [(v, y0, a), (v, y0, b), (v, h, b), (v, h, a)] if axis == "x" else [
-                        (a, y0, v), (b, y0, v), (b, h, v), (a, h, v)]  # fmt: skip
-                    uv = [(t * TEX_DENSITY / tw, y * TEX_DENSITY / th)
-                          for t, y in ((a, y0), (b, y0), (b, h), (a, h))]  # fmt: skip
+                    pts = (
+                        [(v, y0, a), (v, y0, b), (v, h, b), (v, h, a)]
+                        if axis == "x"
+                        else [(a, y0, v), (b, y0, v), (b, h, v), (a, h, v)]
+                    )
+                    uv = [
+                        (t * TEX_DENSITY / tw, y * TEX_DENSITY / th)
+                        for t, y in ((a, y0), (b, y0), (b, h), (a, h))
+                    ]
                     n = (inward, 0, 0) if axis == "x" else (0, 0, inward)
                     self._mesh_body(*_quad(*pts, uv, n), texture=path)
         for o in spec.objects:
@@ -176,8 +214,9 @@ class PybulletHouseWorld:
             for verts, uvs, normals, color, tex in chunks:
                 idx = np.arange(len(verts)).reshape(-1, 3)
                 both = np.concatenate([idx, idx[:, ::-1]]).ravel()
-                self._mesh_body(verts, both, uvs, normals, (o.x, 0.0, o.z), o.dir, scale,
-                                (*color, 1.0), tex)  # fmt: skip
+                self._mesh_body(
+                    verts, both, uvs, normals, (o.x, 0.0, o.z), o.dir, scale, (*color, 1.0), tex
+                )
 
     def _picture(self, pic) -> None:
         from tasks.world import texture_path
@@ -195,8 +234,14 @@ class PybulletHouseWorld:
         def at(side: float, y: float):
             return (fx + side * lz[0], pic.y + y, fz + side * lz[1])
 
-        quad = _quad(at(-1, h / 2), at(1, h / 2), at(1, -h / 2), at(-1, -h / 2),
-                     [(1, 1), (0, 1), (0, 0), (1, 0)], (c, 0, -s))  # fmt: skip
+        quad = _quad(
+            at(-1, h / 2),
+            at(1, h / 2),
+            at(1, -h / 2),
+            at(-1, -h / 2),
+            [(1, 1), (0, 1), (0, 0), (1, 0)],
+            (c, 0, -s),
+        )
         self._mesh_body(*quad, texture=path)
 
     # --- views ------------------------------------------------------------------------
@@ -221,9 +266,14 @@ class PybulletHouseWorld:
         view, proj = self._camera(pos, direction, height, pitch, hfov)
         r = self.resolution
         _, _, rgb, depth, _ = self._p.getCameraImage(
-            r, r, view, proj, renderer=self._p.ER_TINY_RENDERER, physicsClientId=self._client,
+            r,
+            r,
+            view,
+            proj,
+            renderer=self._p.ER_TINY_RENDERER,
+            physicsClientId=self._client,
             **LIGHT,
-        )  # fmt: skip
+        )
         return np.asarray(rgb, dtype=np.uint8).reshape(r, r, 4), np.asarray(depth).reshape(r, r)
 
     def render_view(self, pos=None, direction=None, *, height=None, pitch=0.0, hfov=None):

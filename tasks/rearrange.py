@@ -100,18 +100,25 @@ class RearrangeEnv(gymnasium.Env):
         if not 1 <= num_objects <= len(PALETTE):
             raise UsageError(f"num_objects must be in 1..{len(PALETTE)}, got {num_objects}")
         if resolution < 16 or max_decisions < 1:
-            raise UsageError(f"need resolution >= 16 and max_decisions >= 1, got "
-                             f"{resolution} and {max_decisions}")  # fmt: skip
+            raise UsageError(
+                f"need resolution >= 16 and max_decisions >= 1, got "
+                f"{resolution} and {max_decisions}"
+            )
         self._check_split(split)
         if dataset != "tabletop":
             raise UnknownNameError("dataset", dataset, ("tabletop",), where="for task rearrange")
         require_vulkan()
         self.split, self.max_decisions, self.num_objects = split, max_decisions, num_objects
         self.ms = FGBenchRearrangeEnv(
-            resolution=resolution, num_objects=num_objects, obs_mode="none",
-            reward_mode="none", control_mode="pd_joint_pos", sim_backend="physx_cpu",
-            render_backend=render_backend, num_envs=1,
-        )  # fmt: skip
+            resolution=resolution,
+            num_objects=num_objects,
+            obs_mode="none",
+            reward_mode="none",
+            control_mode="pd_joint_pos",
+            sim_backend="physx_cpu",
+            render_backend=render_backend,
+            num_envs=1,
+        )
         self.controller = CartesianController(self.ms)
         # Drive the arm to HOME_TCP once and start every episode from the joint angles
         # reached there, so that a decision that ends at home leaves the arm as at reset.
@@ -127,12 +134,16 @@ class RearrangeEnv(gymnasium.Env):
 
     # --- the task contract (tasks/contract.py) -------------------------------------
     METRICS = (
-        Metric("success", "rate", summary=True), Metric("fixed_strict", "rate", summary=True),
-        Metric("energy_remaining", "ratio", summary=True), Metric("energy_start"),
-        Metric("energy_end"), Metric("num_decisions", "count"),
-        Metric("num_misplaced_start", "count"), Metric("num_physics_steps", "count"),
+        Metric("success", "rate", summary=True),
+        Metric("fixed_strict", "rate", summary=True),
+        Metric("energy_remaining", "ratio", summary=True),
+        Metric("energy_start"),
+        Metric("energy_end"),
+        Metric("num_decisions", "count"),
+        Metric("num_misplaced_start", "count"),
+        Metric("num_physics_steps", "count"),
         Metric("return"),
-    )  # fmt: skip
+    )
 
     @classmethod
     def config_kwargs(
@@ -140,8 +151,12 @@ class RearrangeEnv(gymnasium.Env):
     ) -> dict:
         """Constructor arguments for a run config (``tasks.configs.RearrangeEnvConfig``)."""
         del training, plan
-        return {"resolution": cfg.env.resolution, "max_decisions": cfg.env.max_decisions,
-                "split": split, "dataset": dataset}  # fmt: skip
+        return {
+            "resolution": cfg.env.resolution,
+            "max_decisions": cfg.env.max_decisions,
+            "split": split,
+            "dataset": dataset,
+        }
 
     @classmethod
     def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict[str, Any]]:
@@ -155,10 +170,14 @@ class RearrangeEnv(gymnasium.Env):
             moved = len(sample_layout(split, index, 0)["misplaced"])
             if counts.get(moved, 0) < per_level:
                 counts[moved] = counts.get(moved, 0) + 1
-                plan.append({"episode_id": f"{split}-{index:05d}", "scene_id": "tabletop",
-                             "info": {"difficulty": f"{moved} moved"},
-                             "reset": {"episode_index": index, "split": split,
-                                       "layout_seed": 0}})  # fmt: skip
+                plan.append(
+                    {
+                        "episode_id": f"{split}-{index:05d}",
+                        "scene_id": "tabletop",
+                        "info": {"difficulty": f"{moved} moved"},
+                        "reset": {"episode_index": index, "split": split, "layout_seed": 0},
+                    }
+                )
             index += 1
         return sorted(plan, key=lambda e: (e["info"]["difficulty"], e["episode_id"]))
 
@@ -209,9 +228,13 @@ class RearrangeEnv(gymnasium.Env):
         self.energy_start = self.ms.energies()
         self._energy = float(sum(self.energy_start))
         self.num_decisions, self._steps0, self._live = 0, self.controller.control_steps, True
-        info = {"split": split, "episode_index": int(index), "seed": layout_seed,
-                "num_misplaced_start": len(self.layout["misplaced"]),
-                "action_mask": self.action_mask()}  # fmt: skip
+        info = {
+            "split": split,
+            "episode_index": int(index),
+            "seed": layout_seed,
+            "num_misplaced_start": len(self.layout["misplaced"]),
+            "action_mask": self.action_mask(),
+        }
         return self._obs(), info
 
     def _obs(self) -> dict[str, np.ndarray]:
@@ -252,8 +275,12 @@ class RearrangeEnv(gymnasium.Env):
         self.num_decisions += 1
         terminated = kind == "done"
         truncated = not terminated and self.num_decisions >= self.max_decisions
-        info: dict[str, Any] = {"decision": kind, "cell": cell, "holding": self.held is not None,
-                                "action_mask": self.action_mask()}  # fmt: skip
+        info: dict[str, Any] = {
+            "decision": kind,
+            "cell": cell,
+            "holding": self.held is not None,
+            "action_mask": self.action_mask(),
+        }
         if terminated or truncated:
             self._live = False
             info.update(metrics.episode_metrics(self.energy_start, self.ms.energies()))

@@ -49,9 +49,15 @@ SHAPES = {
 }
 """Half extents in the object frame; cylinders lie along their x axis and are stood up."""
 PALETTE = (
-    (0.85, 0.10, 0.10), (0.10, 0.65, 0.15), (0.10, 0.25, 0.85), (0.95, 0.80, 0.10),
-    (0.80, 0.15, 0.75), (0.10, 0.75, 0.80), (0.95, 0.95, 0.95), (0.12, 0.12, 0.12),
-)  # fmt: skip
+    (0.85, 0.10, 0.10),
+    (0.10, 0.65, 0.15),
+    (0.10, 0.25, 0.85),
+    (0.95, 0.80, 0.10),
+    (0.80, 0.15, 0.75),
+    (0.10, 0.75, 0.80),
+    (0.95, 0.95, 0.95),
+    (0.12, 0.12, 0.12),
+)
 HOME_TCP = (-0.27, 0.0, 0.18)
 """Where decisions end: behind the grid, so neither arm nor held object hides a cell (the
 camera looks from the far side), yet the held object is in view."""
@@ -95,9 +101,13 @@ def sample_layout(split: str, index: int, seed: int, num_objects: int = 5) -> di
         (CELLS[c] + (jitter[k] if k in moved else 0.0)).tolist() for k, c in enumerate(start_cells)
     ]
     return dict(
-        shapes=shapes, colours=colours, goal_cells=goal_cells, start_cells=start_cells,
-        start_xy=start_xy, misplaced=[int(k) for k in moved],
-    )  # fmt: skip
+        shapes=shapes,
+        colours=colours,
+        goal_cells=goal_cells,
+        start_cells=start_cells,
+        start_xy=start_xy,
+        misplaced=[int(k) for k in moved],
+    )
 
 
 @register_env("FGBench-Rearrange-v0", max_episode_steps=5000)
@@ -160,8 +170,11 @@ class FGBenchRearrangeEnv(BaseEnv):
         self.pool: dict[tuple[str, int], Any] = {}
         for shape, half in SHAPES.items():
             for c, rgb in enumerate(PALETTE):
-                common = dict(color=[*rgb, 1.0], name=f"{shape}_{c}",
-                              initial_pose=self._park_pose(len(self.pool)))  # fmt: skip
+                common = dict(
+                    color=[*rgb, 1.0],
+                    name=f"{shape}_{c}",
+                    initial_pose=self._park_pose(len(self.pool)),
+                )
                 self.pool[(shape, c)] = (
                     actors.build_cylinder(self.scene, half[1], half[0], **common)
                     if shape == "cylinder"

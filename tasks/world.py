@@ -66,8 +66,17 @@ def _fast_texture_load(cls, tex_path: str):
     gl.glEnable(tex.target)
     gl.glBindTexture(tex.target, tex.id)
     buf = (gl.GLubyte * len(data)).from_buffer_copy(data)
-    gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGB, img.width, img.height, 0, gl.GL_RGBA,
-                    gl.GL_UNSIGNED_BYTE, buf)  # fmt: skip
+    gl.glTexImage2D(
+        gl.GL_TEXTURE_2D,
+        0,
+        gl.GL_RGB,
+        img.width,
+        img.height,
+        0,
+        gl.GL_RGBA,
+        gl.GL_UNSIGNED_BYTE,
+        buf,
+    )
     gl.glHint(gl.GL_GENERATE_MIPMAP_HINT, gl.GL_NICEST)
     gl.glGenerateMipmap(gl.GL_TEXTURE_2D)
     gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MAG_FILTER, gl.GL_LINEAR)
@@ -231,9 +240,13 @@ def make_world(resolution: int):
             printed = io.StringIO()
             with contextlib.redirect_stdout(printed):
                 super().__init__(
-                    max_episode_steps=10**9, obs_width=resolution, obs_height=resolution,
-                    window_width=64, window_height=64, params=self._params,
-                )  # fmt: skip
+                    max_episode_steps=10**9,
+                    obs_width=resolution,
+                    obs_height=resolution,
+                    window_width=64,
+                    window_height=64,
+                    params=self._params,
+                )
             for line in printed.getvalue().splitlines():
                 if not line.startswith("Falling back to num_samples="):
                     print(line, file=sys.stderr)
@@ -311,8 +324,11 @@ def make_world(resolution: int):
                 for r in spec.rooms
             ]
             for d in spec.doors:
-                span = {"min_z": d.lo, "max_z": d.hi} if d.axis == "x" else {
-                    "min_x": d.lo, "max_x": d.hi}  # fmt: skip
+                span = (
+                    {"min_z": d.lo, "max_z": d.hi}
+                    if d.axis == "x"
+                    else {"min_x": d.lo, "max_x": d.hi}
+                )
                 self.connect_rooms(rooms[d.a], rooms[d.b], max_y=d.height, **span)
             self._object_ents = []
             for o in spec.objects:

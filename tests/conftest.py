@@ -14,8 +14,9 @@ def results_dir(tmp_path, monkeypatch):
     # records made in-process stand for a committed tree, as in CI's clean clone, so that
     # the tables admit them while this checkout has uncommitted edits (tests of dirty
     # records write their meta.json themselves)
-    monkeypatch.setattr("benchmark.core.runs.git_commit",
-                        lambda: {"commit": "0" * 40, "dirty": False})  # fmt: skip
+    monkeypatch.setattr(
+        "benchmark.core.runs.git_commit", lambda: {"commit": "0" * 40, "dirty": False}
+    )
     return root
 
 
@@ -48,8 +49,16 @@ def toy_task():
 
 
 #: The toy EF run that tests of trained runs share (``toy_ef_run``).
-TOY_TRAINED = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
-               "--set", "eval.episodes_per_difficulty=3")  # fmt: skip
+TOY_TRAINED = (
+    "--profile",
+    "smoke",
+    "--set",
+    "il.demos=4",
+    "--set",
+    "env.resolution=32",
+    "--set",
+    "eval.episodes_per_difficulty=3",
+)
 
 
 @pytest.fixture(scope="session")

@@ -28,11 +28,15 @@ def main(out: Path) -> None:
     cfg = c.apply_overrides(
         c.RunConfig(task="toy", agent="ef", trainer="ddppo", profile="smoke"),
         {
-            "env.resolution": 64, "env.max_episode_steps": 8, "ppo.num_envs": 2,
-            "ppo.num_steps": 8, "ppo.num_mini_batch": 2, "train.total_steps": 64,
+            "env.resolution": 64,
+            "env.max_episode_steps": 8,
+            "ppo.num_envs": 2,
+            "ppo.num_steps": 8,
+            "ppo.num_mini_batch": 2,
+            "train.total_steps": 64,
             "device": "cpu",
         },
-    )  # fmt: skip
+    )
     ctx = init_from_env()
     policy = ppo.train_policy(cfg, None, progress=False, dist_ctx=ctx)
     state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}

@@ -24,11 +24,13 @@ def main(run_dir: str, workers: str, out_dir: str) -> int:
     cfg = c.from_dict(json.loads((Path(run_dir) / "config.json").read_text()))
     cfg.eval.workers = int(workers)
     task = TASKS.get(cfg.task)
-    make_agent = functools.partial(load_agent, str(Path(run_dir) / "checkpoint.pt"),
-                                   seed=cfg.seed, **decoding(cfg))  # fmt: skip
+    make_agent = functools.partial(
+        load_agent, str(Path(run_dir) / "checkpoint.pt"), seed=cfg.seed, **decoding(cfg)
+    )
     controls = cfg.eval.controls
-    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
-                                                 progress=False)  # fmt: skip
+    episodes = evaluation.evaluate_with_controls(
+        cfg, task, make_agent, controls=controls, progress=False
+    )
     Run(Path(out_dir), cfg).write_episodes(episodes)
     return 0
 

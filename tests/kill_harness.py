@@ -55,16 +55,23 @@ class Kill:
 
 def all_kills() -> list[Kill]:
     """Every kill point: each call of each stage of each kind of run."""
-    return [Kill(kind, stage, nth) for kind, stages in STAGES.items()
-            for stage, calls in stages.items() for nth in range(1, calls + 1)]  # fmt: skip
+    return [
+        Kill(kind, stage, nth)
+        for kind, stages in STAGES.items()
+        for stage, calls in stages.items()
+        for nth in range(1, calls + 1)
+    ]
 
 
 def random_kills(count: int, seed: int = 0) -> list[Kill]:
     """``count`` distinct kill points (seeded): first one random call of every stage of
     every kind of run, then more drawn from the rest of :func:`all_kills`."""
     gen = rng("kill-harness", seed)
-    first = [Kill(kind, stage, int(gen.integers(1, calls + 1)))
-             for kind, stages in STAGES.items() for stage, calls in stages.items()]  # fmt: skip
+    first = [
+        Kill(kind, stage, int(gen.integers(1, calls + 1)))
+        for kind, stages in STAGES.items()
+        for stage, calls in stages.items()
+    ]
     rest = [k for k in all_kills() if k not in first]
     more = [rest[i] for i in gen.permutation(len(rest))[: max(count - len(first), 0)]]
     return sorted([*first, *more][:count], key=all_kills().index)
@@ -88,8 +95,11 @@ def run(args: list[str], ws: Path) -> None:
 
 def run_dir(ws: Path, kind: str) -> Path:
     trainer = "none" if kind == "eval" else KINDS[kind][3]
-    (path,) = [p for p in (ws / "results" / "runs").iterdir()
-               if p.name.startswith(f"toy__{KINDS[kind][1]}__{trainer}__")]  # fmt: skip
+    (path,) = [
+        p
+        for p in (ws / "results" / "runs").iterdir()
+        if p.name.startswith(f"toy__{KINDS[kind][1]}__{trainer}__")
+    ]
     return path
 
 

@@ -27,15 +27,20 @@ def _policy(name: str, variant: str = "default"):
 
     img = spaces.Box(0, 255, (64, 64, 3), np.uint8)
     obs = spaces.Dict({"rgb": img, "imagegoal": img})
-    return build(name, variant, obs, spaces.Discrete(4), memory="none", prev_action=False,
-                 device="cpu")  # fmt: skip
+    return build(
+        name, variant, obs, spaces.Discrete(4), memory="none", prev_action=False, device="cpu"
+    )
 
 
-@pytest.mark.parametrize(("name", "variant", "layer"),
-                         [("ef", "default", "EF: first ResNet stage"),
-                          ("ef", "edge", "EF: first ResNet stage"),
-                          ("mf", "default", "MF: FiLM-modulated stage 1"),
-                          ("mf", "layer2", "MF: FiLM-modulated stage 2")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "variant", "layer"),
+    [
+        ("ef", "default", "EF: first ResNet stage"),
+        ("ef", "edge", "EF: first ResNet stage"),
+        ("mf", "default", "MF: FiLM-modulated stage 1"),
+        ("mf", "layer2", "MF: FiLM-modulated stage 2"),
+    ],
+)
 def test_maps_of_ef_and_mf_are_image_sized_and_leave_no_hook(name, variant, layer):
     policy = _policy(name, variant)
     module, _, where = fusion_layer(policy.fusion)
@@ -60,8 +65,16 @@ def test_the_command_draws_a_png_for_a_trained_run_and_refuses_others(
     toy_task, cli, results_dir, tmp_path, monkeypatch
 ):
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    toy = ("--profile", "smoke", "--set", "il.demos=4", "--set", "env.resolution=32",
-           "--set", "eval.episodes_per_difficulty=2")  # fmt: skip
+    toy = (
+        "--profile",
+        "smoke",
+        "--set",
+        "il.demos=4",
+        "--set",
+        "env.resolution=32",
+        "--set",
+        "eval.episodes_per_difficulty=2",
+    )
     for agent in ("ef", "oracle"):
         trainer = ("--trainer", "bc") if agent == "ef" else ()
         code, _, err = cli("run", "--task", "toy", "--agent", agent, *trainer, *toy)
@@ -69,10 +82,11 @@ def test_the_command_draws_a_png_for_a_trained_run_and_refuses_others(
     out = tmp_path / "maps.png"
     from tests.workspace import run_id_of
 
-    ef, oracle = (run_id_of("--task", "toy", "--agent", a, *t, *toy)
-                  for a, t in (("ef", ("--trainer", "bc")), ("oracle", ())))  # fmt: skip
-    code, stdout, err = cli("activation-maps", "--run", ef,
-                            "--episodes", "2", "--out", str(out))  # fmt: skip
+    ef, oracle = (
+        run_id_of("--task", "toy", "--agent", a, *t, *toy)
+        for a, t in (("ef", ("--trainer", "bc")), ("oracle", ()))
+    )
+    code, stdout, err = cli("activation-maps", "--run", ef, "--episodes", "2", "--out", str(out))
     assert code == 0 and out.stat().st_size > 1000 and f"wrote {out}" in stdout, err
     code, _, err = cli("activation-maps", "--run", oracle)
     assert code == 2 and "has no checkpoint.pt to draw" in err

@@ -45,8 +45,11 @@ def test_bad_input(case, golden):
     new = sorted(set(after) - set(before))
     allowed = ("runs/.failed/", "tables/")  # a failed attempt set aside; tables rebuilt
     if case.code in (130, 143):  # a stopped run keeps its own new record if it checkpointed
-        allowed += tuple(f"runs/{p.name}/" for p in (ws / "results" / "runs").iterdir()
-                         if p.name not in {k.split("/")[1] for k in before})  # fmt: skip
+        allowed += tuple(
+            f"runs/{p.name}/"
+            for p in (ws / "results" / "runs").iterdir()
+            if p.name not in {k.split("/")[1] for k in before}
+        )
     assert [k for k in new if not k.startswith(allowed)] == []
     assert not list(ws.glob("*.mcap")) and not list(ws.glob(".*.tmp"))  # no output written
     shutil.rmtree(ws, ignore_errors=True)

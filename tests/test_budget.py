@@ -17,8 +17,14 @@ def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
     """A minimal finished imitation run record: demos + one DAgger round of ``frames``."""
     path = root / name
     path.mkdir(parents=True)
-    cfg = {"task": "imagenav", "agent": agent, "trainer": "dagger", "profile": "mini",
-           "seed": seed, "il": {"demos": int(frames)}}  # fmt: skip
+    cfg = {
+        "task": "imagenav",
+        "agent": agent,
+        "trainer": "dagger",
+        "profile": "mini",
+        "seed": seed,
+        "il": {"demos": int(frames)},
+    }
     (path / "config.json").write_text(json.dumps(cfg))
     (path / "meta.json").write_text(
         json.dumps(
@@ -26,8 +32,10 @@ def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
         )
     )
     rows = [{"stage": "record-demos", "frames": frames * 0.8}] if demos_row else []
-    rows += [{"stage": "bc", "frames": 999_999},  # a fit's frames are not the budget
-             {"stage": "record-dagger1", "frames": frames * 0.2}]  # fmt: skip
+    rows += [
+        {"stage": "bc", "frames": 999_999},  # a fit's frames are not the budget
+        {"stage": "record-dagger1", "frames": frames * 0.2},
+    ]
     pd.DataFrame(rows).to_csv(path / "curve.csv", index=False)
     rows = []
     for ds, sr in successes.items():
@@ -35,15 +43,19 @@ def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
         wins = np.zeros(n)
         wins[: round(sr * n)] = 1
         rows += [{"dataset": ds, "split": "val", "control": "", "success": w} for w in wins]
-        rows += [{"dataset": ds, "split": "val", "control": "shuffled-goal", "success": 1.0}
-                 for _ in range(n)]  # fmt: skip
+        rows += [
+            {"dataset": ds, "split": "val", "control": "shuffled-goal", "success": 1.0}
+            for _ in range(n)
+        ]
     pd.DataFrame(rows).to_parquet(path / "episodes.parquet")
     return path
 
 
 def test_slope_per_doubling_and_the_budget_it_extrapolates_to(tmp_path):
-    runs = [_record(tmp_path, f"r{k}", 10_000 * 2**k, {"rooms": 0.1 + 0.05 * k, "houses": 0.2})
-            for k in range(3)]  # fmt: skip
+    runs = [
+        _record(tmp_path, f"r{k}", 10_000 * 2**k, {"rooms": 0.1 + 0.05 * k, "houses": 0.2})
+        for k in range(3)
+    ]
     points, fits = budget.report(runs, {"rooms/val": 40.0})
     assert len(points) == 6 and set(points["frames"]) == {10_000, 20_000, 40_000}
     # controls are not the agent's SR (every shuffled-goal episode above succeeds)
@@ -63,8 +75,9 @@ def test_slope_per_doubling_and_the_budget_it_extrapolates_to(tmp_path):
 def test_seeds_widen_the_slope_interval_and_shared_demos_are_counted(tmp_path, monkeypatch):
     # two seeds per budget that disagree: the interval must cover the seeds' spread
     one = [_record(tmp_path, f"a{k}", 10_000 * 4**k, {"rooms": 0.1 + 0.3 * k}) for k in (0, 1)]
-    two = one + [_record(tmp_path, f"b{k}", 10_000 * 4**k, {"rooms": 0.4 - 0.3 * k}, seed=1)
-                 for k in (0, 1)]  # fmt: skip
+    two = one + [
+        _record(tmp_path, f"b{k}", 10_000 * 4**k, {"rooms": 0.4 - 0.3 * k}, seed=1) for k in (0, 1)
+    ]
     _, fit_one = budget.report(one, {})
     _, fit_two = budget.report(two, {})
     assert fit_two["min_seeds_per_budget"].iloc[0] == 2
@@ -77,7 +90,8 @@ def test_seeds_widen_the_slope_interval_and_shared_demos_are_counted(tmp_path, m
         budget.record(shared)
     (tmp_path / "data" / "imitation" / "demos" / "k").mkdir(parents=True)
     (tmp_path / "data" / "imitation" / "demos" / "k" / "complete.json").write_text(
-        '{"frames": 8000}')  # fmt: skip
+        '{"frames": 8000}'
+    )
     assert budget.record(shared)["frames"] == 10_000
 
 
@@ -88,11 +102,11 @@ def test_the_figure_and_the_command(tmp_path, monkeypatch, capsys):
     blind = _record(tmp_path, "blind", 1, {"rooms": 0.07})
     out = tmp_path / "out"
     argv = [a for r in runs for a in ("--run", str(r))]
-    code = main(["budget", *argv, "--target", "rooms/val=40", "--blind", str(blind),
-                 "--out", str(out)])  # fmt: skip
+    code = main(
+        ["budget", *argv, "--target", "rooms/val=40", "--blind", str(blind), "--out", str(out)]
+    )
     assert code == 0
-    assert {p.name for p in out.iterdir()} == {"budget.md", "budget.png", "points.csv",
-                                               "fits.csv"}  # fmt: skip
+    assert {p.name for p in out.iterdir()} == {"budget.md", "budget.png", "points.csv", "fits.csv"}
     assert (out / "budget.png").stat().st_size > 10_000
     assert "pts / doubling" not in (out / "budget.md").read_text()  # the figure's legend only
     assert "slope_per_doubling" in capsys.readouterr().out
@@ -120,6 +134,20 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
         main(["budget", "--run", str(same[0]), "--target", "rooms/val=140"])
     assert exit_.value.code == 2
     other = _record(tmp_path, "o", 20_000, {"rooms": 0.2})
-    assert main(["budget", "--run", str(same[0]), "--run", str(other), "--target",
-                 "houses/val=25", "--out", str(tmp_path / "o2")]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "budget",
+                "--run",
+                str(same[0]),
+                "--run",
+                str(other),
+                "--target",
+                "houses/val=25",
+                "--out",
+                str(tmp_path / "o2"),
+            ]
+        )
+        == 2
+    )
     assert not (tmp_path / "o2").exists()  # nothing written on a bad target

@@ -19,12 +19,20 @@ def base():
 REFERENCE = Path(__file__).resolve().parents[1] / "docs" / "reference.md"
 # docs/reference.md §1, "**PPO**:" list: each item's label -> the config key it sets.
 PPO_ITEMS = {
-    "lr": "ppo.lr", "eps": "ppo.eps", "clip": "ppo.clip_param", "ppo_epoch": "ppo.ppo_epoch",
-    "num_mini_batch": "ppo.num_mini_batch", "num_steps": "ppo.num_steps",
-    "value coefficient": "ppo.value_loss_coef", "entropy": "ppo.entropy_coef",
-    "max_grad_norm": "ppo.max_grad_norm", "gamma": "ppo.gamma", "GAE tau": "ppo.tau",
-    "DD-PPO sync_frac": "ppo.sync_frac", "learning-rate decay": "ppo.use_linear_lr_decay",
-}  # fmt: skip
+    "lr": "ppo.lr",
+    "eps": "ppo.eps",
+    "clip": "ppo.clip_param",
+    "ppo_epoch": "ppo.ppo_epoch",
+    "num_mini_batch": "ppo.num_mini_batch",
+    "num_steps": "ppo.num_steps",
+    "value coefficient": "ppo.value_loss_coef",
+    "entropy": "ppo.entropy_coef",
+    "max_grad_norm": "ppo.max_grad_norm",
+    "gamma": "ppo.gamma",
+    "GAE tau": "ppo.tau",
+    "DD-PPO sync_frac": "ppo.sync_frac",
+    "learning-rate decay": "ppo.use_linear_lr_decay",
+}
 # Items where the suite departs from the released config on purpose: label -> (key, the
 # released value as §1 prints it, the suite's default). total steps: the paper's text
 # trains 500M steps for the main table (README, benchmark/profiles.py), its config 1e9.
@@ -76,8 +84,9 @@ def test_paper_defaults_match_reference():
     load_builtins()
     paper = PROFILES.get("paper")
     assert paper.resolved("imagenav") == {} and not paper.trainers  # overrides nothing
-    ns = argparse.Namespace(task="imagenav", agent="ef", trainer=None, profile="paper", seed=0,
-                            overrides=[])  # fmt: skip
+    ns = argparse.Namespace(
+        task="imagenav", agent="ef", trainer=None, profile="paper", seed=0, overrides=[]
+    )
     cfg = resolve_config(ns)
     assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ppo", profile="paper")
     have = c.flatten(c.to_dict(cfg))
@@ -174,8 +183,9 @@ def test_profile_trainer_defaults():
     from benchmark.commands.run import resolve_config
 
     def resolve(task, profile, trainer=None):
-        ns = argparse.Namespace(task=task, agent="ef", trainer=trainer, profile=profile, seed=0,
-                                overrides=[])  # fmt: skip
+        ns = argparse.Namespace(
+            task=task, agent="ef", trainer=trainer, profile=profile, seed=0, overrides=[]
+        )
         return resolve_config(ns)
 
     assert resolve("imagenav", "paper").trainer == "ppo"

@@ -44,8 +44,10 @@ def test_problems_names_what_is_missing():
 
 def test_each_task_has_its_own_env_section():
     load_builtins()
-    nav, rearrange = c.RunConfig(task="imagenav", agent="ef"), c.RunConfig(task="rearrange",
-                                                                          agent="ef")  # fmt: skip
+    nav, rearrange = (
+        c.RunConfig(task="imagenav", agent="ef"),
+        c.RunConfig(task="rearrange", agent="ef"),
+    )
     assert type(nav.env).__name__ == "NavEnvConfig" and nav.env.train_step_cap == 1000
     assert type(rearrange.env).__name__ == "RearrangeEnvConfig"
     assert rearrange.env.train_step_cap == 12 and rearrange.env.train_dataset == "tabletop"
@@ -72,8 +74,9 @@ def test_profiles_are_checked_against_every_task_they_reach():
     load_builtins()
     for profile in PROFILES:
         check_profile(profile)  # the built-in ones are valid
-    bad = ProfileSpec("bad", "nav key for every task",
-                      overrides=MappingProxyType({"env.max_episode_steps": 40}))  # fmt: skip
+    bad = ProfileSpec(
+        "bad", "nav key for every task", overrides=MappingProxyType({"env.max_episode_steps": 40})
+    )
     with pytest.raises(ValueError, match=r"profile 'bad', task 'rearrange'.*max_episode_steps"):
         PROFILES.register(bad)
     assert "bad" not in PROFILES

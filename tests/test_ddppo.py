@@ -13,10 +13,16 @@ WORKER = Path(__file__).with_name("ddppo_worker.py")
 
 def test_two_ranks_keep_identical_parameters(tmp_path):
     cmd = [
-        sys.executable, "-m", "torch.distributed.run", "--nproc_per_node=2",
-        "--master_port=29731", "--rdzv_backend=c10d", "--rdzv_endpoint=127.0.0.1:29731",
-        str(WORKER), str(tmp_path),
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nproc_per_node=2",
+        "--master_port=29731",
+        "--rdzv_backend=c10d",
+        "--rdzv_endpoint=127.0.0.1:29731",
+        str(WORKER),
+        str(tmp_path),
+    ]
     proc = subprocess.run(
         cmd, capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL
     )

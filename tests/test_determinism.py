@@ -17,9 +17,13 @@ from tests.workspace import REPO, env_for
 
 def _evaluate_again(run_dir, workers: int, out) -> bytes:
     out.mkdir()
-    subprocess.run([sys.executable, "-m", "tests.eval_checkpoint", str(run_dir), str(workers),
-                    str(out)], cwd=REPO, check=True, stdin=subprocess.DEVNULL,
-                   env=env_for(run_dir.parents[2]))  # fmt: skip
+    subprocess.run(
+        [sys.executable, "-m", "tests.eval_checkpoint", str(run_dir), str(workers), str(out)],
+        cwd=REPO,
+        check=True,
+        stdin=subprocess.DEVNULL,
+        env=env_for(run_dir.parents[2]),
+    )
     return (out / "episodes.parquet").read_bytes()
 
 

@@ -33,8 +33,16 @@ def _toy_run(agent: str, *trainer: str) -> str:
 
 def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir):
     before = {p: p.read_bytes() for p in trained.iterdir() if p.is_file()}
-    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test",
-                         "--set", "eval.episodes_per_difficulty=5", "--no-progress")  # fmt: skip
+    code, _, err = cli(
+        "eval",
+        "--run",
+        trained.name,
+        "--set",
+        "eval.splits=toy/test",
+        "--set",
+        "eval.episodes_per_difficulty=5",
+        "--no-progress",
+    )
     assert code == 0, err
     # its eval.episodes_per_difficulty is not the run's: an evaluation of its own name
     (record,) = (results_dir / "evals").glob(f"{trained.name}__on__toy__toy-test__set-*")
@@ -53,12 +61,20 @@ def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir)
     evals = rows[rows["split"] == "test"]
     assert len(evals) == 5 and set(evals["run_source"]) == {trained.name}
     # a second time: refused without --overwrite, the record kept
-    code, _, err = cli("eval", "--run", str(trained), "--set", "eval.splits=toy/test",
-                       "--set", "eval.episodes_per_difficulty=5")  # fmt: skip
+    code, _, err = cli(
+        "eval",
+        "--run",
+        str(trained),
+        "--set",
+        "eval.splits=toy/test",
+        "--set",
+        "eval.episodes_per_difficulty=5",
+    )
     assert code == 2 and "already recorded" in err and (record / "summary.json").exists()
     # the run's own evaluation settings on toy/test: another record, the tables' one
-    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/test",
-                       "--no-progress")  # fmt: skip
+    code, _, err = cli(
+        "eval", "--run", trained.name, "--set", "eval.splits=toy/test", "--no-progress"
+    )
     plain = results_dir / "evals" / f"{trained.name}__on__toy__toy-test"
     assert code == 0 and (plain / "summary.json").exists(), err
     # another record over the same split would be counted twice by the tables: refused
@@ -73,34 +89,46 @@ def test_same_record_twice_with_overwrite_gives_the_same_rows(trained, cli, resu
     record = results_dir / "evals" / f"{trained.name}__on__toy__toy-other"
     rows = []
     for extra in ((), ("--overwrite",)):
-        code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
-                           "--no-progress", *extra)  # fmt: skip
+        code, _, err = cli(
+            "eval", "--run", trained.name, "--set", "eval.splits=toy/other", "--no-progress", *extra
+        )
         assert code == 0, err
         rows.append(pd.read_parquet(record / "episodes.parquet"))
     pd.testing.assert_frame_equal(rows[0], rows[1])
     assert len(list((results_dir / "evals" / ".replaced").iterdir())) == 1  # the old record
     kept = (record / "episodes.parquet").read_bytes()
-    code, out, _ = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
-                       "--skip-recorded")  # fmt: skip
+    code, out, _ = cli(
+        "eval", "--run", trained.name, "--set", "eval.splits=toy/other", "--skip-recorded"
+    )
     assert code == 0 and "already recorded; not rerun" in out
     assert (record / "episodes.parquet").read_bytes() == kept
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
-    [(("--run", "nope"), "no run 'nope'"),
-     (("--set", "il.lr=1"), "benchmark eval changes eval.* settings (and the device) only"),
-     (("--set", "eval.nope=1"), "unknown --set key 'eval.nope'"),
-     ((), "already has toy episodes on toy/val (its own record"),
-     (("--task", "nope"), "unknown task 'nope'"),
-     (("--task", "toy-wide", "--set", "eval.splits=toy/val"), "action space Discrete(4)")],
-)  # fmt: skip
+    [
+        (("--run", "nope"), "no run 'nope'"),
+        (("--set", "il.lr=1"), "benchmark eval changes eval.* settings (and the device) only"),
+        (("--set", "eval.nope=1"), "unknown --set key 'eval.nope'"),
+        ((), "already has toy episodes on toy/val (its own record"),
+        (("--task", "nope"), "unknown task 'nope'"),
+        (("--task", "toy-wide", "--set", "eval.splits=toy/val"), "action space Discrete(4)"),
+    ],
+)
 def test_bad_inputs_are_one_line_and_write_nothing(trained, cli, results_dir, args, message):
     if "toy-wide" in args:
         gymnasium.register("fgbench-test/ToyWide-v0", entry_point="tests.test_eval_cmd:WideToyEnv")
-        TASKS.register(TaskSpec("toy-wide", "tests.test_eval_cmd:WideToyEnv", "test",
-                                "fgbench-test/ToyWide-v0", "none", eval_splits=(("toy", "val"),),
-                                env_config="tests.toy_tasks:ToyEnvConfig"))  # fmt: skip
+        TASKS.register(
+            TaskSpec(
+                "toy-wide",
+                "tests.test_eval_cmd:WideToyEnv",
+                "test",
+                "fgbench-test/ToyWide-v0",
+                "none",
+                eval_splits=(("toy", "val"),),
+                env_config="tests.toy_tasks:ToyEnvConfig",
+            )
+        )
     try:
         run = [] if args[:1] == ("--run",) else ["--run", trained.name]
         code, _, err = cli("eval", *run, *args)
@@ -138,8 +166,9 @@ def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir, m
     # tables read (test_tables.py); here the rows' trained_on rule is under test
     monkeypatch.setattr(tables, "_profile_trainer", lambda profile, task: None)
 
-    code, _, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
-                       "--no-progress")  # fmt: skip
+    code, _, err = cli(
+        "eval", "--run", trained.name, "--set", "eval.splits=toy/other", "--no-progress"
+    )
     assert code == 0, err
     rows = load_runs()
     assert len(_select(rows, Row("e", None, "toy", "ef", "", "toy"), ("toy/other",), None)) == 3
@@ -149,8 +178,15 @@ def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir, m
     (trained / "meta.json").write_text(json.dumps({**meta, "started": "2030-01-01T00:00:00"}))
     stale = load_runs()
     assert not (stale["split"] == "other").any()
-    code, out, err = cli("eval", "--run", trained.name, "--set", "eval.splits=toy/other",
-                         "--skip-recorded", "--no-progress")  # fmt: skip
+    code, out, err = cli(
+        "eval",
+        "--run",
+        trained.name,
+        "--set",
+        "eval.splits=toy/other",
+        "--skip-recorded",
+        "--no-progress",
+    )
     assert code == 0 and "is redone: its run was retrained since" in out, err
     assert (load_runs()["split"] == "other").sum() == 3
 

@@ -12,10 +12,26 @@ from benchmark.evaluation import evaluate
 
 #: Navigation's rows, in the order every recorded episodes.parquet has them.
 COLUMNS = (
-    "task", "dataset", "split", "difficulty", "episode_id", "scene_id", "control", "success", "spl",
-    "soft_spl", "distance_to_goal", "angle_to_goal", "angle_success", "num_steps",
-    "collisions", "return", "geodesic_distance", "path_length", "seed",
-)  # fmt: skip
+    "task",
+    "dataset",
+    "split",
+    "difficulty",
+    "episode_id",
+    "scene_id",
+    "control",
+    "success",
+    "spl",
+    "soft_spl",
+    "distance_to_goal",
+    "angle_to_goal",
+    "angle_success",
+    "num_steps",
+    "collisions",
+    "return",
+    "geodesic_distance",
+    "path_length",
+    "seed",
+)
 
 
 def _cfg(agent: str) -> RunConfig:
@@ -127,8 +143,17 @@ def test_shuffled_goal_control_same_episodes_other_goal():
 
 
 def test_unknown_control_and_difficulty_filter_errors(cli):
-    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke",
-                       "--set", "eval.controls=bogus")  # fmt: skip
+    code, _, err = cli(
+        "run",
+        "--task",
+        "imagenav",
+        "--agent",
+        "ef",
+        "--profile",
+        "smoke",
+        "--set",
+        "eval.controls=bogus",
+    )
     assert code == 2 and "unknown control 'bogus'" in err and "shuffled-goal" in err
     load_builtins()
     cfg = _cfg("oracle")
@@ -154,8 +179,15 @@ def _fresh_ef_agent():
     from baselines.policy_agent import PolicyAgent
 
     torch.manual_seed(0)
-    policy = build("ef", "default", nav_observation_space(32), gymnasium.spaces.Discrete(4),
-                   device="cpu", memory="none", prev_action=False)  # fmt: skip
+    policy = build(
+        "ef",
+        "default",
+        nav_observation_space(32),
+        gymnasium.spaces.Discrete(4),
+        device="cpu",
+        memory="none",
+        prev_action=False,
+    )
     return PolicyAgent(policy, deterministic=False, seed=0)
 
 
@@ -177,8 +209,10 @@ def test_schedule_covers_every_job_once_and_keeps_scenes_together():
     from benchmark.evaluation import schedule
 
     # 3 scenes x 7 episodes, listed out of order
-    jobs = [("d", "val", i, 0, None) for i in (20, 3, 14, 0, 7, *range(1, 3), *range(4, 7),
-                                               *range(8, 14), *range(15, 20))]  # fmt: skip
+    jobs = [
+        ("d", "val", i, 0, None)
+        for i in (20, 3, 14, 0, 7, *range(1, 3), *range(4, 7), *range(8, 14), *range(15, 20))
+    ]
     scene = {j: f"s{j[2] // 7}" for j in jobs}
     one = schedule(jobs, scene.get, 1)
     assert [j[2] for b in one for j in b] == list(range(21))  # sorted by scene, then index

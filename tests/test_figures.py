@@ -13,9 +13,18 @@ def _episodes():
     for agent, seeds, sr in (("ef", (0,), 0.5), ("mf", (0, 1, 2), 0.25), ("blind", (0,), 0.1)):
         for seed in seeds:
             for k in range(20):
-                rows.append(dict(task="imagenav", run_task="imagenav", control="", dataset="rooms",
-                                 split="val", run_agent=agent, run_seed=seed,
-                                 success=float(k < 20 * sr)))  # fmt: skip
+                rows.append(
+                    dict(
+                        task="imagenav",
+                        run_task="imagenav",
+                        control="",
+                        dataset="rooms",
+                        split="val",
+                        run_agent=agent,
+                        run_seed=seed,
+                        success=float(k < 20 * sr),
+                    )
+                )
     rows.append(
         dict(
             task="imagenav",
@@ -86,8 +95,11 @@ def test_a_single_point_still_gets_numbered_x_ticks(tmp_path, monkeypatch, param
         fig.canvas.draw()
         ax = fig.axes[0]
         lo, hi = ax.get_xlim()
-        seen.extend(t.get_text() for t in ax.get_xticklabels()
-                    if t.get_text() and lo <= t.get_position()[0] <= hi)  # fmt: skip
+        seen.extend(
+            t.get_text()
+            for t in ax.get_xticklabels()
+            if t.get_text() and lo <= t.get_position()[0] <= hi
+        )
         return original(fig, *args, **kwargs)
 
     monkeypatch.setattr(plt.Figure, "savefig", grab)

@@ -36,9 +36,16 @@ def _cli(ws: Path, *argv: str, limit: int = 0) -> tuple[int, str, str]:
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write then fails with EFBIG
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    proc = subprocess.run([sys.executable, "-m", "tests.toy_cli", *argv], cwd=W.REPO,
-                          env=W.env_for(ws), stdin=subprocess.DEVNULL, capture_output=True,
-                          text=True, preexec_fn=child, timeout=600)  # fmt: skip
+    proc = subprocess.run(
+        [sys.executable, "-m", "tests.toy_cli", *argv],
+        cwd=W.REPO,
+        env=W.env_for(ws),
+        stdin=subprocess.DEVNULL,
+        capture_output=True,
+        text=True,
+        preexec_fn=child,
+        timeout=600,
+    )
     return proc.returncode, proc.stdout, proc.stderr
 
 
@@ -52,8 +59,11 @@ def _one_line(err: str, *needles: str) -> str:
 
 
 def _debris(folder: Path) -> list[str]:
-    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*")
-                  if p.name.endswith(".tmp") or p.name.endswith(".partial"))  # fmt: skip
+    return sorted(
+        str(p.relative_to(folder))
+        for p in folder.rglob("*")
+        if p.name.endswith(".tmp") or p.name.endswith(".partial")
+    )
 
 
 @pytest.fixture
@@ -113,8 +123,20 @@ def test_a_replacement_stopped_by_ctrl_c_keeps_the_record(ws):
 
 def test_demos_on_a_full_disk_leave_no_partial_dataset(ws):
     out = ws / "demos-out"
-    argv = ("demos", "--task", "toy", "--episodes", "2", "--profile", "smoke", "--set",
-            "env.resolution=32", "--out", str(out), "--no-progress")  # fmt: skip
+    argv = (
+        "demos",
+        "--task",
+        "toy",
+        "--episodes",
+        "2",
+        "--profile",
+        "smoke",
+        "--set",
+        "env.resolution=32",
+        "--out",
+        str(out),
+        "--no-progress",
+    )
     code, _, err = _cli(ws, *argv, limit=4000)
     assert code == 2
     _one_line(err, str(ws))
@@ -125,17 +147,41 @@ def test_demos_on_a_full_disk_leave_no_partial_dataset(ws):
 
 @pytest.mark.slow
 def test_episodes_and_record_on_a_full_disk(ws):
-    episodes = ("episodes", "--dataset", "rooms", "--split", "val", "--scenes", "1",
-                "--workers", "1")  # fmt: skip
+    episodes = (
+        "episodes",
+        "--dataset",
+        "rooms",
+        "--split",
+        "val",
+        "--scenes",
+        "1",
+        "--workers",
+        "1",
+    )
     code, _, err = _cli(ws, *episodes, "--no-progress", limit=2000)
     assert code == 2
     _one_line(err, str(ws / "data"), ".json.gz")
     assert not _debris(ws)
     assert _cli(ws, *episodes, "--no-progress")[0] == 0
     mcap = ws / "x.mcap"
-    record = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1",
-              "--dataset", "rooms", "--resolution", "32", "--max-steps", "30",
-              "--out", str(mcap), "--no-progress")  # fmt: skip
+    record = (
+        "record",
+        "--task",
+        "imagenav",
+        "--agent",
+        "oracle",
+        "--episodes",
+        "1",
+        "--dataset",
+        "rooms",
+        "--resolution",
+        "32",
+        "--max-steps",
+        "30",
+        "--out",
+        str(mcap),
+        "--no-progress",
+    )
     code, _, err = _cli(ws, *record, limit=20_000)
     assert code == 2
     _one_line(err, str(mcap))

@@ -41,11 +41,22 @@ from benchmark.core.runs import Run, profile_config
 from tests import workspace as W
 
 REPO = Path(__file__).resolve().parents[1]
-EF, BLIND, MF = ("imagenav__ef__dagger__mini__seed0", "imagenav__blind__none__mini__seed0",
-                 "imagenav__mf__dagger__mini__seed0")  # fmt: skip
-TARGETS = [(EF, "summary.json"), (EF, "config.json"), (EF, "meta.json"),
-           (EF, "episodes.parquet"), (BLIND, "summary.json"), (BLIND, "episodes.parquet"),
-           (MF, "config.json"), (MF, "meta.json"), (MF, "curve.csv")]  # fmt: skip
+EF, BLIND, MF = (
+    "imagenav__ef__dagger__mini__seed0",
+    "imagenav__blind__none__mini__seed0",
+    "imagenav__mf__dagger__mini__seed0",
+)
+TARGETS = [
+    (EF, "summary.json"),
+    (EF, "config.json"),
+    (EF, "meta.json"),
+    (EF, "episodes.parquet"),
+    (BLIND, "summary.json"),
+    (BLIND, "episodes.parquet"),
+    (MF, "config.json"),
+    (MF, "meta.json"),
+    (MF, "curve.csv"),
+]
 JSON = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=6),
     lambda inner: (
@@ -56,17 +67,29 @@ JSON = st.recursive(
 
 
 def _cfg(agent: str, trainer: str) -> c.RunConfig:
-    return profile_config(c.RunConfig(task="imagenav", agent=agent, profile="mini",
-                                      trainer=trainer))  # fmt: skip
+    return profile_config(
+        c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer=trainer)
+    )
 
 
 def _finished(agent: str, trainer: str, successes: list[float]) -> None:
     n = len(successes)
-    episodes = W.complete_episodes(pd.DataFrame({
-        "task": "imagenav", "dataset": "rooms", "split": "val", "difficulty": "easy",
-        "episode_id": [str(i) for i in range(n)], "control": "", "success": successes,
-        "spl": [s * 0.5 for s in successes], "soft_spl": 0.5, "num_steps": 10,
-    }))  # fmt: skip
+    episodes = W.complete_episodes(
+        pd.DataFrame(
+            {
+                "task": "imagenav",
+                "dataset": "rooms",
+                "split": "val",
+                "difficulty": "easy",
+                "episode_id": [str(i) for i in range(n)],
+                "control": "",
+                "success": successes,
+                "spl": [s * 0.5 for s in successes],
+                "soft_spl": 0.5,
+                "num_steps": 10,
+            }
+        )
+    )
     reporting.record_evaluation(Run.open(_cfg(agent, trainer)), episodes, wall_seconds=0.1)
 
 
@@ -75,8 +98,10 @@ def golden(tmp_path_factory):
     """The intact workspace, and what the tables print for it and without each record."""
     root = tmp_path_factory.mktemp("fuzz-records")
     results = root / "golden"
-    with _env(results), mock.patch("benchmark.core.runs.git_commit",
-                                   lambda: {"commit": "0" * 40, "dirty": False}):  # fmt: skip
+    with (
+        _env(results),
+        mock.patch("benchmark.core.runs.git_commit", lambda: {"commit": "0" * 40, "dirty": False}),
+    ):
         _finished("ef", "dagger", [1.0, 1.0, 0.0, 1.0, 0.0, 1.0])
         _finished("blind", "none", [0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
         unfinished = Run.open(_cfg("mf", "dagger"))
@@ -135,10 +160,27 @@ def corruptions(draw) -> tuple[str, str, str, object]:
     elif kind == "json":
         arg = draw(JSON)
     elif kind == "field":
-        arg = (draw(st.sampled_from(["task", "agent", "seed", "episodes", "metrics",
-                                     "aggregates", "sessions", "wall_seconds", "env", "ppo",
-                                     "profile", "overrides"])),
-               draw(st.one_of(st.just("<drop>"), JSON)))  # fmt: skip
+        arg = (
+            draw(
+                st.sampled_from(
+                    [
+                        "task",
+                        "agent",
+                        "seed",
+                        "episodes",
+                        "metrics",
+                        "aggregates",
+                        "sessions",
+                        "wall_seconds",
+                        "env",
+                        "ppo",
+                        "profile",
+                        "overrides",
+                    ]
+                )
+            ),
+            draw(st.one_of(st.just("<drop>"), JSON)),
+        )
     elif kind == "schema":
         arg = draw(st.sampled_from(["drop", "rename", "strings", "empty", "other"]))
     else:
@@ -167,11 +209,13 @@ def corrupt(path: Path, kind: str, arg) -> None:
         path.write_text(json.dumps(obj))
     elif kind == "schema":
         frame = pd.read_parquet(path)
-        frame = {"drop": lambda f: f.drop(columns=["success"]),
-                 "rename": lambda f: f.rename(columns={"episode_id": "id"}),
-                 "strings": lambda f: f.astype(str),
-                 "empty": lambda f: f.iloc[:0],
-                 "other": lambda f: pd.DataFrame({"x": [1, 2]})}[arg](frame)  # fmt: skip
+        frame = {
+            "drop": lambda f: f.drop(columns=["success"]),
+            "rename": lambda f: f.rename(columns={"episode_id": "id"}),
+            "strings": lambda f: f.astype(str),
+            "empty": lambda f: f.iloc[:0],
+            "other": lambda f: pd.DataFrame({"x": [1, 2]}),
+        }[arg](frame)
         frame.to_parquet(path)
     else:
         column, value = arg
@@ -185,8 +229,11 @@ def _files(results: Path) -> dict[str, str]:
     return {k: v for k, v in W.fingerprint(results).items() if not k.startswith("tables/")}
 
 
-@settings(max_examples=W.fuzz_examples(25), deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+@settings(
+    max_examples=W.fuzz_examples(25),
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(case=corruptions())
 def test_a_corrupt_record_is_skipped_or_refused_in_one_line(case, golden, tmp_path_factory):
     source, printed = golden
@@ -204,9 +251,21 @@ def test_a_corrupt_record_is_skipped_or_refused_in_one_line(case, golden, tmp_pa
         assert record in warnings[0]
 
     agent = record.split("__")[1]
-    commands = [("run", "--task", "imagenav", "--agent", agent, "--profile", "mini",
-                 "--skip-recorded", "--dry-run"), ("runs",),
-                ("sweep", "--only", "fusion", "--profile", "mini", "--dry-run")]  # fmt: skip
+    commands = [
+        (
+            "run",
+            "--task",
+            "imagenav",
+            "--agent",
+            agent,
+            "--profile",
+            "mini",
+            "--skip-recorded",
+            "--dry-run",
+        ),
+        ("runs",),
+        ("sweep", "--only", "fusion", "--profile", "mini", "--dry-run"),
+    ]
     if record != BLIND:  # (the blind run is a reference agent's: eval would evaluate it)
         commands.append(("eval", "--run", record, "--task", "imagenav-perturbed"))
     for argv in commands:

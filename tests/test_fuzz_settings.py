@@ -32,9 +32,33 @@ from tests.workspace import fuzz_examples
 load_builtins()
 #: (task, agent): a learned agent (the cross-field rules) and a reference agent.
 RUNS = (("imagenav", "ef"), ("rearrange", "ef"), ("instance-imagenav", "oracle"))
-NAMES = ["easy", "medium", "hard", "hrad", "rooms/val", "houses/val", "houses/test",
-         "shuffled-goal", "shuffled", "gru", "none", "lstm", "cosine", "inv_sqrt", "cpu",
-         "cuda", "cuda:0", "auto", "rooms", "houses", "", " ", "é", "\x00", "a,b"]  # fmt: skip
+NAMES = [
+    "easy",
+    "medium",
+    "hard",
+    "hrad",
+    "rooms/val",
+    "houses/val",
+    "houses/test",
+    "shuffled-goal",
+    "shuffled",
+    "gru",
+    "none",
+    "lstm",
+    "cosine",
+    "inv_sqrt",
+    "cpu",
+    "cuda",
+    "cuda:0",
+    "auto",
+    "rooms",
+    "houses",
+    "",
+    " ",
+    "é",
+    "\x00",
+    "a,b",
+]
 
 
 def _keys(task: str) -> dict[str, typing.Any]:
@@ -45,16 +69,33 @@ def values(hint: typing.Any) -> st.SearchStrategy[str]:
     """Raw ``--set`` values aimed at a field of type ``hint``, and at its neighbours."""
     junk = st.one_of(st.text(max_size=8), st.sampled_from(NAMES))
     floats = st.floats(allow_nan=True, allow_infinity=True).map(repr)
-    words = st.sampled_from(["nan", "NaN", "inf", "-inf", "1e400", "-1e400", "1e-400", "-0.0",
-                             "0", "1", "-1", "1.5", "1e3", "1_000", "9" * 40, "0x10"])  # fmt: skip
+    words = st.sampled_from(
+        [
+            "nan",
+            "NaN",
+            "inf",
+            "-inf",
+            "1e400",
+            "-1e400",
+            "1e-400",
+            "-0.0",
+            "0",
+            "1",
+            "-1",
+            "1.5",
+            "1e3",
+            "1_000",
+            "9" * 40,
+            "0x10",
+        ]
+    )
     ints = st.integers(min_value=-(2**70), max_value=2**70).map(str)
     if hint is float:
         return st.one_of(floats, words, ints, junk)
     if hint is int:
         return st.one_of(ints, words, floats, junk)
     if hint is bool:
-        return st.one_of(st.sampled_from(["true", "false", "yes", "0", "maybe", "TRUE", "2"]),
-                         junk)  # fmt: skip
+        return st.one_of(st.sampled_from(["true", "false", "yes", "0", "maybe", "TRUE", "2"]), junk)
     if typing.get_origin(hint) is tuple:
         items = st.lists(st.sampled_from(NAMES), max_size=4)
         return st.one_of(items.map(",".join), junk)
@@ -70,8 +111,18 @@ def settings_of(draw, task: str) -> tuple[str, str]:
 
 def _dry_run(task: str, agent: str, key: str, raw: str) -> tuple[int, str, str]:
     out, err = io.StringIO(), io.StringIO()
-    argv = ["run", "--task", task, "--agent", agent, "--profile", "smoke", "--set",
-            f"{key}={raw}", "--dry-run"]  # fmt: skip
+    argv = [
+        "run",
+        "--task",
+        task,
+        "--agent",
+        agent,
+        "--profile",
+        "smoke",
+        "--set",
+        f"{key}={raw}",
+        "--dry-run",
+    ]
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = cli.main(argv)
     return code, out.getvalue(), err.getvalue()
@@ -83,9 +134,17 @@ def _check_accepted(task: str, agent: str, key: str, raw: str) -> None:
     from benchmark.commands.run import resolve_config
     from benchmark.core.registry import resolve_agent
 
-    args = argparse.Namespace(task=task, agent=agent, trainer=None, profile="smoke", seed=0,
-                              overrides=[f"{key}={raw}"], resume=False, overwrite=False,
-                              skip_recorded=False)  # fmt: skip
+    args = argparse.Namespace(
+        task=task,
+        agent=agent,
+        trainer=None,
+        profile="smoke",
+        seed=0,
+        overrides=[f"{key}={raw}"],
+        resume=False,
+        overwrite=False,
+        skip_recorded=False,
+    )
     cfg = resolve_config(args)
     text = json.dumps(c.to_dict(cfg), allow_nan=False)  # standard JSON: no NaN, no inf
     assert c.from_dict(json.loads(text)) == cfg  # reads back as the same run (resumable)
@@ -113,8 +172,11 @@ def test_generated_settings_are_one_line_or_a_sound_config(task, agent, results_
     # set-up installs EGL and Vulkan; without them this fails here, naming what is missing)
     graphics.require(TASKS.get(task).renderer)
 
-    @settings(max_examples=fuzz_examples(40), deadline=None,
-              suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+    @settings(
+        max_examples=fuzz_examples(40),
+        deadline=None,
+        suppress_health_check=[HealthCheck.function_scoped_fixture],
+    )
     @given(setting=settings_of(task))
     def check(setting):
         key, raw = setting

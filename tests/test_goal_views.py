@@ -16,8 +16,16 @@ def test_ray_wall_distance_in_a_room_with_a_doorway():
     from tasks.geometry import ray_wall_distance
 
     # a 2 x 2 m room; its east wall (x = 2) has a doorway for z in (0.8, 1.2)
-    segs = np.array([[(0, 0), (2, 0)], [(0, 2), (2, 2)], [(0, 0), (0, 2)],
-                     [(2, 0), (2, 0.8)], [(2, 1.2), (2, 2)]], dtype=float)  # fmt: skip
+    segs = np.array(
+        [
+            [(0, 0), (2, 0)],
+            [(0, 2), (2, 2)],
+            [(0, 0), (0, 2)],
+            [(2, 0), (2, 0.8)],
+            [(2, 1.2), (2, 2)],
+        ],
+        dtype=float,
+    )
     assert ray_wall_distance(segs, (0.5, 1.5), 0.0) == pytest.approx(1.5)  # +x, below the door
     assert ray_wall_distance(segs, (0.5, 1.5), math.pi) == pytest.approx(0.5)  # -x
     # MiniWorld's heading pi/2 looks along -z (dir_vec = (cos, 0, -sin))
@@ -35,8 +43,9 @@ def test_wall_distance_of_generated_goals_matches_the_house():
 
     eps = E.eval_episodes("rooms", "val", 7, ("easy",))
     ep = min(eps, key=lambda e: e["goals"][0]["position"][0])  # the most western goal
-    west, east = (dict(ep, goals=[dict(ep["goals"][0], rotation=E.yaw_quaternion(y))])
-                  for y in (math.pi, 0.0))  # fmt: skip
+    west, east = (
+        dict(ep, goals=[dict(ep["goals"][0], rotation=E.yaw_quaternion(y))]) for y in (math.pi, 0.0)
+    )
     assert wall_distance("rooms", "val", west) < wall_distance("rooms", "val", east)
 
 
@@ -70,12 +79,20 @@ def test_report_splits_success_by_wall_distance(tmp_path, monkeypatch):
     rec.mkdir()
     cfg = {"task": "imagenav", "eval": {"episodes_per_difficulty": 2, "difficulties": ["easy"]}}
     (rec / "config.json").write_text(json.dumps(cfg))
-    pd.DataFrame({
-        "dataset": ["rooms"] * 4, "split": ["val"] * 4, "episode_id": ["a", "b", "a", "b"],
-        "control": [None, None, "shuffled-goal", "shuffled-goal"], "success": [1.0, 0.0, 0.0, 0.0],
-    }).to_parquet(rec / "episodes.parquet")  # fmt: skip
-    monkeypatch.setattr(goal_views, "split_distances", lambda *a, **k: pd.DataFrame(
-        {"episode_id": ["a", "b"], "wall_distance": [3.0, 0.4]}))  # fmt: skip
+    pd.DataFrame(
+        {
+            "dataset": ["rooms"] * 4,
+            "split": ["val"] * 4,
+            "episode_id": ["a", "b", "a", "b"],
+            "control": [None, None, "shuffled-goal", "shuffled-goal"],
+            "success": [1.0, 0.0, 0.0, 0.0],
+        }
+    ).to_parquet(rec / "episodes.parquet")
+    monkeypatch.setattr(
+        goal_views,
+        "split_distances",
+        lambda *a, **k: pd.DataFrame({"episode_id": ["a", "b"], "wall_distance": [3.0, 0.4]}),
+    )
     table = goal_views.report([rec], near=1.0)
     own = table[table.control == "-"].iloc[0]
     assert (own.episodes, own.near_wall_share, own.sr_near_wall, own.sr_other) == (

@@ -24,10 +24,17 @@ def toy(toy_task, monkeypatch, tmp_path):
 def toy_cfg(trainer="bc", **over):
     cfg = c.RunConfig(task="toy", agent="ef", trainer=trainer, profile="smoke")
     base = {
-        "env.resolution": 64, "env.max_episode_steps": 8, "il.demos": 12, "il.epochs": 2,
-        "il.batch_episodes": 4, "il.bptt": 4, "il.dagger_iterations": 1,
-        "il.dagger_episodes": 4, "il.dagger_beta0": 0.0, "device": "cpu",
-    }  # fmt: skip
+        "env.resolution": 64,
+        "env.max_episode_steps": 8,
+        "il.demos": 12,
+        "il.epochs": 2,
+        "il.batch_episodes": 4,
+        "il.bptt": 4,
+        "il.dagger_iterations": 1,
+        "il.dagger_episodes": 4,
+        "il.dagger_beta0": 0.0,
+        "device": "cpu",
+    }
     return c.apply_overrides(cfg, {**base, **over})
 
 
@@ -205,19 +212,32 @@ def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkey
 
     load_builtins()
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    base = {"env.resolution": 32, "env.max_episode_steps": 12, "env.train_dataset": "rooms",
-            "env.train_scenes": 3, "env.train_episodes_per_scene": 6,
-            "env.train_scene_repeat_episodes": 2, "env.train_difficulties": "easy"}  # fmt: skip
-    cfgs = [c.apply_overrides(c.RunConfig(task="imagenav", agent="ef", trainer="dagger",
-                                          profile="smoke"), {**base, "il.record_envs": k})
-            for k in (1, 3)]  # fmt: skip
+    base = {
+        "env.resolution": 32,
+        "env.max_episode_steps": 12,
+        "env.train_dataset": "rooms",
+        "env.train_scenes": 3,
+        "env.train_episodes_per_scene": 6,
+        "env.train_scene_repeat_episodes": 2,
+        "env.train_difficulties": "easy",
+    }
+    cfgs = [
+        c.apply_overrides(
+            c.RunConfig(task="imagenav", agent="ef", trainer="dagger", profile="smoke"),
+            {**base, "il.record_envs": k},
+        )
+        for k in (1, 3)
+    ]
     env = make_env(TASKS.get("imagenav"), cfgs[0])
     spaces = (env.observation_space, env.action_space)
     env.close()
     kwargs = {"memory": "none", "prev_action": False}
     torch.manual_seed(0)
-    learner = {"policy": build("ef", "default", *spaces, **kwargs, device="cpu"),
-               "build": (spaces, kwargs), "beta": 0.3}  # fmt: skip
+    learner = {
+        "policy": build("ef", "default", *spaces, **kwargs, device="cpu"),
+        "build": (spaces, kwargs),
+        "beta": 0.3,
+    }
     got = []
     for k, cfg in enumerate([*cfgs, cfgs[1]]):
         if k == 2:  # no room to hold finished episodes: idle envs wait for the writer
@@ -263,13 +283,21 @@ def test_parallel_recording_writes_shards_lerobot_reads(tmp_path, monkeypatch):
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
     cfg = c.apply_overrides(
         c.RunConfig(task="imagenav", agent="ef", trainer="bc", profile="smoke"),
-        {"env.resolution": 32, "env.max_episode_steps": 12, "env.train_dataset": "rooms",
-         "env.train_scenes": 2, "env.train_episodes_per_scene": 6,
-         "env.train_difficulties": "easy", "il.record_workers": 2},
-    )  # fmt: skip
+        {
+            "env.resolution": 32,
+            "env.max_episode_steps": 12,
+            "env.train_dataset": "rooms",
+            "env.train_scenes": 2,
+            "env.train_episodes_per_scene": 6,
+            "env.train_difficulties": "easy",
+            "il.record_workers": 2,
+        },
+    )
     stats = imitation.record(cfg, tmp_path / "d", 4, tag="demos", noise=0.25, progress=False)
     assert stats["workers"] == 2 and sorted(p.name for p in (tmp_path / "d").iterdir()) == [
-        "shard-0", "shard-1"]  # fmt: skip
+        "shard-0",
+        "shard-1",
+    ]
     data = demos.load(tmp_path / "d", "fgbench/imagenav-demos")
     assert len(data.starts) == 4 and int(data.lengths.sum()) == stats["frames"]
     # shard k holds episodes k, k+2, ...: each replays exactly in a fresh env of its own
@@ -353,8 +381,9 @@ def test_shared_demos_wait_for_the_process_recording_them(toy, tmp_path, capsys)
     out: list = []
     with open(root.parent / ".key.lock", "a+") as held:
         fcntl.flock(held, fcntl.LOCK_EX)
-        worker = threading.Thread(target=lambda: out.append(recorded(cfg, root, 3, "demos",
-                                                                     progress=False)))  # fmt: skip
+        worker = threading.Thread(
+            target=lambda: out.append(recorded(cfg, root, 3, "demos", progress=False))
+        )
         worker.start()
         worker.join(timeout=2.0)
         assert worker.is_alive() and not root.exists()  # waiting, nothing written yet
@@ -398,8 +427,14 @@ def test_panoramic_demos_load_as_the_environments_views(tmp_path, name):
     with torch.no_grad():
         seq, _, _ = policy.sequence_forward(
             {"rgb": data.rgb[None], "imagegoal": data.goal[None]},
-            hidden, torch.zeros(1, 3, dtype=torch.long), masks,
-        )  # fmt: skip
-        step = policy({"rgb": torch.from_numpy(rgb), "imagegoal": torch.from_numpy(goal)},
-                      hidden, torch.zeros(3, dtype=torch.long), masks[0])  # fmt: skip
+            hidden,
+            torch.zeros(1, 3, dtype=torch.long),
+            masks,
+        )
+        step = policy(
+            {"rgb": torch.from_numpy(rgb), "imagegoal": torch.from_numpy(goal)},
+            hidden,
+            torch.zeros(3, dtype=torch.long),
+            masks[0],
+        )
     torch.testing.assert_close(seq[0], step.logits)

@@ -53,8 +53,10 @@ def test_no_upward_import(path):
 
 def test_the_check_sees_upward_imports(tmp_path):
     probe = tmp_path / "probe.py"
-    probe.write_text("import numpy\nfrom baselines.agents import build\n\n\n"
-                     "def f():\n    from benchmark import evaluation\n")  # fmt: skip
+    probe.write_text(
+        "import numpy\nfrom baselines.agents import build\n\n\n"
+        "def f():\n    from benchmark import evaluation\n"
+    )
     found = imports(probe)
     assert found == [(2, "baselines.agents"), (6, "benchmark")]
     assert [layer(m) > layer("tasks.probe") for _, m in found] == [True, True]

@@ -33,17 +33,38 @@ def _chunks_data(n_frames: int, res: int, seed: int) -> demo_io.DemoTensors:
     rgb = torch.randint(0, 256, (n_frames, res, res, 3), generator=g, dtype=torch.uint8)
     goal = torch.randint(0, 256, (n_frames, res, res, 3), generator=g, dtype=torch.uint8)
     action = torch.randint(0, 4, (n_frames,), generator=g)
-    return demo_io.DemoTensors(rgb, goal, action, action.clone(), torch.arange(n_frames),
-                               torch.ones(n_frames, dtype=torch.long))  # fmt: skip
+    return demo_io.DemoTensors(
+        rgb,
+        goal,
+        action,
+        action.clone(),
+        torch.arange(n_frames),
+        torch.ones(n_frames, dtype=torch.long),
+    )
 
 
-@pytest.mark.parametrize(("name", "memory"), [("baseline", "none"), ("tied", "none"),
-                                              ("ef", "none"), ("mf", "none"), ("sf", "none"),
-                                              ("ef", "gru")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "memory"),
+    [
+        ("baseline", "none"),
+        ("tied", "none"),
+        ("ef", "none"),
+        ("mf", "none"),
+        ("sf", "none"),
+        ("ef", "gru"),
+    ],
+)
 def test_every_family_overfits_a_few_chunks(name, memory):
     torch.manual_seed(0)
-    policy = build(name, "default", nav_observation_space(64), gymnasium.spaces.Discrete(4),
-                   prev_action=False, memory=memory, device="cpu")  # fmt: skip
+    policy = build(
+        name,
+        "default",
+        nav_observation_space(64),
+        gymnasium.spaces.Discrete(4),
+        prev_action=False,
+        memory=memory,
+        device="cpu",
+    )
     data = _chunks_data(16, 64, seed=1)
     opt = torch.optim.Adam(policy.parameters(), lr=2e-3)
     chunks = imitation._chunks(data, np.arange(16), 1)
@@ -73,9 +94,13 @@ def _memory_data(episodes: int, length: int, seed: int) -> demo_io.DemoTensors:
     goal = torch.randint(0, 256, (episodes, 1, 32, 32, 3), generator=g, dtype=torch.uint8)
     action = labels.repeat_interleave(length)
     return demo_io.DemoTensors(
-        rgb.reshape(n, 32, 32, 3), goal.expand(-1, length, -1, -1, -1).reshape(n, 32, 32, 3),
-        action, action.clone(), torch.arange(0, n, length), torch.full((episodes,), length),
-    )  # fmt: skip
+        rgb.reshape(n, 32, 32, 3),
+        goal.expand(-1, length, -1, -1, -1).reshape(n, 32, 32, 3),
+        action,
+        action.clone(),
+        torch.arange(0, n, length),
+        torch.full((episodes,), length),
+    )
 
 
 class _PooledFusion(Fusion):
@@ -102,8 +127,9 @@ def test_recurrent_path_learns_what_needs_memory(memory):
     torch.manual_seed(0)
     policy = Policy(_PooledFusion(), 4, prev_action=False, memory=memory)
     data = _memory_data(96, 6, seed=2)
-    out = imitation.fit(policy, data, _il(bptt=6, batch_episodes=16, lr=2e-3), seed=0,
-                        epochs=30, progress=False)  # fmt: skip
+    out = imitation.fit(
+        policy, data, _il(bptt=6, batch_episodes=16, lr=2e-3), seed=0, epochs=30, progress=False
+    )
     if memory == "gru":  # the label must be carried for 5 steps through chunks and masks
         assert out["best_val_acc"] > 0.95, out
     else:  # frames 2..6 are identical: a memoryless policy is at chance on them
@@ -150,5 +176,11 @@ def test_class_weights_favour_rare_labels():
 
 def test_policy_memory_is_checked():
     with pytest.raises(KeyError, match="valid policy memorys: gru, none"):
-        build("ef", "default", nav_observation_space(64), gymnasium.spaces.Discrete(4),
-              memory="lstm", device="cpu")  # fmt: skip
+        build(
+            "ef",
+            "default",
+            nav_observation_space(64),
+            gymnasium.spaces.Discrete(4),
+            memory="lstm",
+            device="cpu",
+        )

@@ -14,8 +14,7 @@ MODELS = Path(__file__).resolve().parent.parent / "results" / "models"
 
 
 def test_export_then_eval_model_reproduces_the_recorded_episodes(trained, cli, results_dir):
-    code, out, err = cli("export", "--run", trained.name, "--check-episodes", "2",
-                         "--no-progress")  # fmt: skip
+    code, out, err = cli("export", "--run", trained.name, "--check-episodes", "2", "--no-progress")
     assert code == 0, err
     model = results_dir / "models" / trained.name
     assert {p.name for p in model.iterdir()} == {"config.json", "model.safetensors", "README.md"}

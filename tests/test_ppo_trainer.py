@@ -118,11 +118,13 @@ def test_collect_rollout_shapes_carry_and_early_stop(toy):
     cfg = toy_cfg()
     envs = make_vector_env(TASKS.get("toy"), cfg, split="train", num_envs=2)
     try:
-        policy = build("ef", "default", envs.single_observation_space, envs.single_action_space,
-                       device="cpu")  # fmt: skip
+        policy = build(
+            "ef", "default", envs.single_observation_space, envs.single_action_space, device="cpu"
+        )
         obs, _ = envs.reset(seed=0)
-        carry = Carry(obs, policy.initial_hidden(2), torch.zeros(2, dtype=torch.long),
-                      torch.zeros(2))  # fmt: skip
+        carry = Carry(
+            obs, policy.initial_hidden(2), torch.zeros(2, dtype=torch.long), torch.zeros(2)
+        )
         recent: deque = deque(maxlen=100)
         roll = collect_rollout(policy, envs, carry, 12, recent)
         assert roll.obs["rgb"].shape == (12, 2, 64, 64, 3) and roll.seq["r"].shape == (12, 2)
@@ -148,8 +150,13 @@ def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
     from baselines.trainers import bc, ppo
 
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
-    il_over = {"il.demos": "6", "il.epochs": "1", "il.batch_episodes": "4", "il.bptt": "1",
-               "il.memory": "none"}  # fmt: skip
+    il_over = {
+        "il.demos": "6",
+        "il.epochs": "1",
+        "il.batch_episodes": "4",
+        "il.bptt": "1",
+        "il.memory": "none",
+    }
     src_cfg = c.apply_overrides(
         c.RunConfig(task="toy", agent="ef", trainer="bc", profile="smoke"),
         {"env.resolution": 64, "env.max_episode_steps": 8, "device": "cpu", **il_over},
@@ -159,8 +166,13 @@ def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
     source = ckpt.load(src_run.path / "checkpoint.pt")["policy"]
 
     def fine_tune(total, warmup):
-        cfg = toy_cfg(total=total, **{"ppo.init_from": str(src_run.path / "checkpoint.pt"),
-                                      "ppo.critic_warmup_updates": warmup})  # fmt: skip
+        cfg = toy_cfg(
+            total=total,
+            **{
+                "ppo.init_from": str(src_run.path / "checkpoint.pt"),
+                "ppo.critic_warmup_updates": warmup,
+            },
+        )
         cfg = c.RunConfig(**{**vars(cfg), "trainer": "ppo-ft", "seed": warmup})
         run = Run.open(cfg)
         make_agent = ppo.train(cfg, run, progress=False)

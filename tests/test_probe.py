@@ -12,9 +12,15 @@ from benchmark.probe import _labels
 
 @pytest.mark.parametrize(
     ("goal", "yaw", "bearing"),
-    [((1.0, 0.0), 0.0, 0), ((0.0, -1.0), 0.0, 2), ((-1.0, 0.0), 0.0, 4), ((0.0, 1.0), 0.0, 6),
-     ((0.0, -1.0), math.pi / 2, 0), ((1.0, -1.0), 0.0, 1)],
-)  # fmt: skip
+    [
+        ((1.0, 0.0), 0.0, 0),
+        ((0.0, -1.0), 0.0, 2),
+        ((-1.0, 0.0), 0.0, 4),
+        ((0.0, 1.0), 0.0, 6),
+        ((0.0, -1.0), math.pi / 2, 0),
+        ((1.0, -1.0), 0.0, 1),
+    ],
+)
 def test_bearing_bins_follow_miniworld_heading(goal, yaw, bearing):
     # MiniWorld: at yaw 0 a step moves +x; at yaw pi/2 it moves -z (left turns add yaw)
     assert _labels((0.0, 0.0), yaw, goal, 2.5) == (bearing, 2, 0)

@@ -27,22 +27,25 @@ def test_every_range_names_a_settable_key():
 
 @pytest.mark.parametrize(
     ("profile", "setting", "message"),
-    [("smoke", "env.resolution=0", "env.resolution=0: must be in [32, 1024]"),
-     ("smoke", "il.lr=0", "il.lr=0.0: must be >= 1e-12"),
-     ("smoke", "ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
-     ("smoke", "eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
-     ("smoke", "il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]"),
-     ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
-     ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
-     ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
-     ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
-     ("mini", "il.record_workers=0", "il.record_workers=0: must be in [1, 1024]"),
-     ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
-     ("mini", "eval.difficulties=hard", "dataset 'rooms' has none of these bins")],
-)  # fmt: skip
+    [
+        ("smoke", "env.resolution=0", "env.resolution=0: must be in [32, 1024]"),
+        ("smoke", "il.lr=0", "il.lr=0.0: must be >= 1e-12"),
+        ("smoke", "ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
+        ("smoke", "eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
+        ("smoke", "il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]"),
+        ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
+        ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
+        ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
+        ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
+        ("mini", "il.record_workers=0", "il.record_workers=0: must be in [1, 1024]"),
+        ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),
+        ("mini", "eval.difficulties=hard", "dataset 'rooms' has none of these bins"),
+    ],
+)
 def test_bad_values_fail_before_a_run_exists(cli, results_dir, profile, setting, message):
-    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", profile,
-                       "--set", setting)  # fmt: skip
+    code, _, err = cli(
+        "run", "--task", "imagenav", "--agent", "ef", "--profile", profile, "--set", setting
+    )
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not any((results_dir / "runs").iterdir())
 
@@ -53,12 +56,17 @@ def _cfg() -> c.RunConfig:
 
 def test_a_live_run_is_locked_and_a_dead_one_is_not(results_dir):
     holder = subprocess.Popen(
-        [sys.executable, "-c",
-         "import time; from benchmark.core import config as c; from benchmark.core.runs import Run;"
-         "Run.open(c.RunConfig(task='imagenav', agent='oracle', trainer='none', "
-         "profile='smoke')); print('ready', flush=True); time.sleep(60)"],
-        stdout=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-c",
+            "import time; from benchmark.core import config as c; "
+            "from benchmark.core.runs import Run;"
+            "Run.open(c.RunConfig(task='imagenav', agent='oracle', trainer='none', "
+            "profile='smoke')); print('ready', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "ready"
         for kwargs in ({"resume": True}, {"overwrite": True}, {}):
@@ -106,16 +114,20 @@ def test_tables_skip_a_corrupt_record(results_dir, cli, capsys):
     code, out, err = cli("tables", "--profile", "mini")
     assert code == 0 and "50.0 [" in out  # EF's table is still built
     assert f"skipping run {bad.name}: summary.json: not JSON" in err
-    json.loads((results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "summary.json")
-               .read_text())  # fmt: skip
+    json.loads(
+        (results_dir / "runs" / "imagenav__ef__dagger__mini__seed0" / "summary.json").read_text()
+    )
 
 
 def _locked_elsewhere(lock_file) -> bool:
-    code = ("import fcntl, sys; f = open(sys.argv[1], 'a+')\n"
-            "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB); print('free')\n"
-            "except BlockingIOError:\n    print('held')")  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", code, str(lock_file)], capture_output=True,
-                         text=True, check=True)  # fmt: skip
+    code = (
+        "import fcntl, sys; f = open(sys.argv[1], 'a+')\n"
+        "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB); print('free')\n"
+        "except BlockingIOError:\n    print('held')"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(lock_file)], capture_output=True, text=True, check=True
+    )
     return out.stdout.strip() == "held"
 
 
@@ -151,8 +163,18 @@ def test_a_checkpoint_that_would_run_code_is_refused_before_any_of_it_runs(tmp_p
 
 @pytest.mark.skipif(__import__("torch").cuda.is_available(), reason="this machine has CUDA")
 def test_cuda_on_a_machine_without_it_is_one_line(cli, results_dir):
-    code, _, err = cli("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke",
-                       "--set", "device=cuda", "--dry-run")  # fmt: skip
+    code, _, err = cli(
+        "run",
+        "--task",
+        "imagenav",
+        "--agent",
+        "ef",
+        "--profile",
+        "smoke",
+        "--set",
+        "device=cuda",
+        "--dry-run",
+    )
     assert code == 2 and "no CUDA device" in err and len(err.strip().splitlines()) == 1
     assert not (results_dir / "runs").exists() or not any((results_dir / "runs").iterdir())
 

@@ -62,8 +62,12 @@ def test_run_id_holds_the_overrides_that_change_the_config():
     assert overrides(both) == {"ppo.lr": 0.0001, "train.total_steps": 256}
     same = cfg(**{"train.total_steps": str(cfg().train.total_steps)})
     assert run_id(same) == plain and overrides(same) == {}
-    for key, value in (("eval.workers", "2"), ("device", "cpu"), ("il.record_envs", "4"),
-                       ("train.checkpoint_interval", "7")):  # fmt: skip
+    for key, value in (
+        ("eval.workers", "2"),
+        ("device", "cpu"),
+        ("il.record_envs", "4"),
+        ("train.checkpoint_interval", "7"),
+    ):
         assert run_id(cfg(**{key: value})) == plain, key
 
 
@@ -71,13 +75,22 @@ def test_a_run_id_hash_is_the_same_in_every_process():
     import subprocess
     import sys
 
-    code = ("from benchmark.core.runs import run_id, profile_config; from benchmark.core import "
-            "config as c; print(run_id(c.apply_overrides(profile_config(c.RunConfig("
-            "task='imagenav', agent='ef', profile='mini', trainer='dagger')), "
-            "{'il.demos': '10'})))")  # fmt: skip
-    outs = {subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           check=True, env={"PYTHONHASHSEED": s, "PATH": ""}).stdout.strip()
-            for s in ("1", "2")}  # fmt: skip
+    code = (
+        "from benchmark.core.runs import run_id, profile_config; from benchmark.core import "
+        "config as c; print(run_id(c.apply_overrides(profile_config(c.RunConfig("
+        "task='imagenav', agent='ef', profile='mini', trainer='dagger')), "
+        "{'il.demos': '10'})))"
+    )
+    outs = {
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={"PYTHONHASHSEED": s, "PATH": ""},
+        ).stdout.strip()
+        for s in ("1", "2")
+    }
     assert len(outs) == 1 and "__set-" in outs.pop()
 
 
@@ -98,8 +111,15 @@ def test_the_summary_names_the_overrides_and_provenance_reads_old_records(result
     old.write_json("summary.json", summary)
     meta = old.read_json("meta.json")
     lr = cfg().ppo.lr  # the profile's own value: no override
-    meta["sessions"][0]["argv"] = ["x", "run", "--set", "train.total_steps=256", "--set",
-                                   "eval.workers=2", f"--set=ppo.lr={lr}"]  # fmt: skip
+    meta["sessions"][0]["argv"] = [
+        "x",
+        "run",
+        "--set",
+        "train.total_steps=256",
+        "--set",
+        "eval.workers=2",
+        f"--set=ppo.lr={lr}",
+    ]
     meta["sessions"][0]["dirty"] = True
     old.write_json("meta.json", meta)
     assert provenance(old.path).overrides == {"train.total_steps": 256}
@@ -185,8 +205,11 @@ def test_unfinished_run_needs_resume_and_same_config(results_dir):
     assert len(resumed.read_json("meta.json")["sessions"]) == 2
     # a --set that changes the config is another run: nothing of it to resume, and the
     # error names the run that exists
-    with pytest.raises(UsageError, match=r"nothing to resume.*recorded as "
-                       r"imagenav__ef-edge__ppo__smoke__seed0: --set values"):  # fmt: skip
+    with pytest.raises(
+        UsageError,
+        match=r"nothing to resume.*recorded as "
+        r"imagenav__ef-edge__ppo__smoke__seed0: --set values",
+    ):
         Run.open(cfg(**{"ppo.lr": "0.1"}), resume=True)
     # the record's config moved away from the profile's since (its defaults changed)
     _edit_stored(resumed, "ppo", lr=0.1)
@@ -238,8 +261,9 @@ def test_repo_root_is_the_repository():
 def test_resume_tolerates_the_old_shared_env_section_but_not_training_eval_keys(results_dir):
     import json
 
-    rearrange = profile_config(c.RunConfig(task="rearrange", agent="ef", trainer="dagger",
-                                           profile="smoke"))  # fmt: skip
+    rearrange = profile_config(
+        c.RunConfig(task="rearrange", agent="ef", trainer="dagger", profile="smoke")
+    )
     run = Run.open(rearrange)
     stored = json.loads((run.path / "config.json").read_text())
     stored["env"].update(max_episode_steps=40, train_dataset="houses", train_difficulties=[])

@@ -97,8 +97,9 @@ from hypothesis.extra.numpy import arrays  # noqa: E402
 
 _binary_runs = st.lists(
     arrays(np.float64, st.integers(1, 40), elements=st.sampled_from([0.0, 1.0])),
-    min_size=1, max_size=4,
-)  # fmt: skip
+    min_size=1,
+    max_size=4,
+)
 
 
 @settings(max_examples=40, deadline=None)
@@ -128,8 +129,11 @@ def test_seeds_that_ran_the_same_episodes_share_one_episode_draw():
 def test_hierarchical_ci_holds_seed_and_episode_variance():
     """One seed: the episode bootstrap's width. Seeds that disagree widen it past what
     pooling their episodes gives; it is never just the seeds' range."""
-    runs = [np.r_[np.ones(10), np.zeros(90)], np.r_[np.ones(40), np.zeros(60)],
-            np.r_[np.ones(25), np.zeros(75)]]  # fmt: skip
+    runs = [
+        np.r_[np.ones(10), np.zeros(90)],
+        np.r_[np.ones(40), np.zeros(60)],
+        np.r_[np.ones(25), np.zeros(75)],
+    ]
     _, lo, hi = stats.hierarchical_ci(runs)
     _, plo, phi = stats.bootstrap_ci(np.concatenate(runs))
     assert hi - lo > phi - plo

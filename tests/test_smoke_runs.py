@@ -52,13 +52,33 @@ def test_headline_rearrange_ef(cli, isolated):
 
 def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
     env = {**os.environ, "FGBENCH_RESULTS": str(isolated), "FGBENCH_DATA": str(tmp_path / "d")}
-    sets = ["train.total_steps=320", "train.checkpoint_interval=32", "eval.splits=houses/val",
-            "eval.episodes_per_difficulty=1"]  # fmt: skip
-    args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "ef",
-            *SMOKE, *[a for s in sets for a in ("--set", s)]]  # fmt: skip
+    sets = [
+        "train.total_steps=320",
+        "train.checkpoint_interval=32",
+        "eval.splits=houses/val",
+        "eval.episodes_per_difficulty=1",
+    ]
+    args = [
+        sys.executable,
+        "-m",
+        "benchmark",
+        "run",
+        "--task",
+        "imagenav",
+        "--agent",
+        "ef",
+        *SMOKE,
+        *[a for s in sets for a in ("--set", s)],
+    ]
     run = isolated / "runs" / run_id_of(*args[args.index("run") + 1 :])
-    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+    proc = subprocess.Popen(
+        args,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     deadline = time.monotonic() + 240
     while not (run / "checkpoint.pt").exists() and time.monotonic() < deadline:
         assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
@@ -71,8 +91,14 @@ def test_ppo_killed_mid_training_resumes(isolated, tmp_path):
     again = subprocess.run(args, env=env, capture_output=True, text=True, stdin=subprocess.DEVNULL)
     assert again.returncode == 2 and "--resume" in again.stderr  # unfinished: not restarted
 
-    done = subprocess.run([*args, "--resume"], env=env, capture_output=True, text=True,
-                          stdin=subprocess.DEVNULL, timeout=600)  # fmt: skip
+    done = subprocess.run(
+        [*args, "--resume"],
+        env=env,
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     curve = pd.read_csv(run / "curve.csv")
     assert curve["step"].max() == 320 and curve["step"].is_monotonic_increasing
@@ -114,11 +140,32 @@ def _group(pgid: int) -> dict[int, int]:
 
 def test_sigterm_stops_the_evaluation_workers_too(isolated, tmp_path):
     env = {**os.environ, "FGBENCH_RESULTS": str(isolated), "FGBENCH_DATA": str(tmp_path / "d")}
-    args = [sys.executable, "-m", "benchmark", "run", "--task", "imagenav", "--agent", "blind",
-            "--profile", "smoke", "--set", "eval.workers=2", "--set", "eval.splits=houses/val",
-            "--set", "eval.episodes_per_difficulty=40"]  # fmt: skip
-    proc = subprocess.Popen(args, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
+    args = [
+        sys.executable,
+        "-m",
+        "benchmark",
+        "run",
+        "--task",
+        "imagenav",
+        "--agent",
+        "blind",
+        "--profile",
+        "smoke",
+        "--set",
+        "eval.workers=2",
+        "--set",
+        "eval.splits=houses/val",
+        "--set",
+        "eval.episodes_per_difficulty=40",
+    ]
+    proc = subprocess.Popen(
+        args,
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     try:
         # Evaluating: the progress bar counts a first batch of the 120 episodes done by the
         # two pool workers (which start in ~10-20 s on a busy 2-core machine).

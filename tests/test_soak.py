@@ -21,9 +21,18 @@ def test_a_short_soak_keeps_every_invariant():
 def test_metric_ranges_are_checked_by_kind():
     from tasks.imagenav import ImageNavEnv
 
-    good = {"success": 1.0, "spl": 0.5, "soft_spl": 0.5, "distance_to_goal": 0.3,
-            "angle_to_goal": 0.1, "angle_success": 1.0, "num_steps": 9, "collisions": 0,
-            "return": 9.0, "path_length": 2.0}  # fmt: skip
+    good = {
+        "success": 1.0,
+        "spl": 0.5,
+        "soft_spl": 0.5,
+        "distance_to_goal": 0.3,
+        "angle_to_goal": 0.1,
+        "angle_success": 1.0,
+        "num_steps": 9,
+        "collisions": 0,
+        "return": 9.0,
+        "path_length": 2.0,
+    }
     assert S.metric_problems(ImageNavEnv, good, cap=500) == []
     bad = {**good, "spl": 1.5, "collisions": -1, "return": math.nan, "num_steps": 501}
     assert S.metric_problems(ImageNavEnv, bad, cap=500) == [

@@ -24,8 +24,16 @@ def test_speed_env_only_prints_and_writes_the_table(cli, results_dir, monkeypatc
     assert "CPUs" in out and "torch threads" in out
     assert not (results_dir / "speed" / "speed.csv").exists()  # a part never replaces it
     data = pd.read_csv(results_dir / "speed" / "speed-env.csv")
-    assert list(data.columns[:8]) == ["name", "rate", "unit", "limit", "limit_of", "ratio",
-                                      "overhead_s", "note"]  # fmt: skip
+    assert list(data.columns[:8]) == [
+        "name",
+        "rate",
+        "unit",
+        "limit",
+        "limit_of",
+        "ratio",
+        "overhead_s",
+        "note",
+    ]
     assert {"cpus", "torch_threads"} <= set(data.columns)
     assert list(data["name"]) == ["env 64px", "env 128px"]
     assert (data["rate"] > 0).all() and (data["unit"] == "steps/s").all()
@@ -64,8 +72,9 @@ def test_the_matcher_table_reads_the_speed_record(tmp_path):
     text = (tmp_path / "tables" / "supp_matching_speed.md").read_text()
     assert "not run" in text and "untested" in text
     (tmp_path / "speed").mkdir()
-    pd.DataFrame({"name": ["ppo sf", "ppo sf:torch"], "rate": [10.0, 30.0], "cpus": [2, 2]}
-                 ).to_csv(tmp_path / "speed" / "speed-matchers.csv", index=False)  # fmt: skip
+    pd.DataFrame({"name": ["ppo sf", "ppo sf:torch"], "rate": [10.0, 30.0], "cpus": [2, 2]}).to_csv(
+        tmp_path / "speed" / "speed-matchers.csv", index=False
+    )
     speed_table.build(tmp_path, tmp_path / "tables")
     text = (tmp_path / "tables" / "supp_matching_speed.md").read_text()
     assert (

@@ -22,8 +22,10 @@ def test_plan_has_every_seed_runs_first_and_knows_what_is_recorded(results_dir):
     ef = [s for s in steps if s.argv[:5] == ("run", "--task", "imagenav", "--agent", "ef")]
     assert [s.recorded for s in ef] == [True, False] and ef[1].argv[-2:] == ("--seed", "2")
     evals = [s for s in steps if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2]]
-    assert [s.argv[2] for s in evals] == ["imagenav__ef__dagger__mini__seed0",
-                                          "imagenav__ef__dagger__mini__seed2"]  # fmt: skip
+    assert [s.argv[2] for s in evals] == [
+        "imagenav__ef__dagger__mini__seed0",
+        "imagenav__ef__dagger__mini__seed2",
+    ]
     assert all(s.record.parent.name == "evals" for s in evals)
     seconds, unknown = sweep.estimate(steps)
     # the other learned imagenav runs borrow the recorded run's 0.1 s; the blind agent's
@@ -55,9 +57,11 @@ def test_the_command_prints_the_plan_and_checks_its_arguments(cli, results_dir):
     steps = sweep.plan(TABLES, "mini", seeds=(0, 1))
     assert code == 0 and out.startswith(f"sweep: {len(steps)} steps")
     assert not any((results_dir / "runs").iterdir())  # a dry run writes nothing
-    for bad, message in ((("--only", "nope"), "unknown table 'nope'"),
-                         (("--seeds", "-1"), "expected seeds >= 0"),
-                         (("--profile", "nope"), "unknown profile 'nope'")):  # fmt: skip
+    for bad, message in (
+        (("--only", "nope"), "unknown table 'nope'"),
+        (("--seeds", "-1"), "expected seeds >= 0"),
+        (("--profile", "nope"), "unknown profile 'nope'"),
+    ):
         code, _, err = cli("sweep", "--dry-run", *bad)
         assert code == 2 and message in err and len(err.strip().splitlines()) == 1
 
@@ -72,16 +76,26 @@ def test_recorded_wall_times_give_the_estimate(results_dir):
 
 
 def _steps(tmp_path):
-    return [sweep.Step(("run", "--help"), tmp_path / "a", "k", "f"),
-            sweep.Step(("eval", "--run", "nope"), tmp_path / "b", "k", "f")]  # fmt: skip
+    return [
+        sweep.Step(("run", "--help"), tmp_path / "a", "k", "f"),
+        sweep.Step(("eval", "--run", "nope"), tmp_path / "b", "k", "f"),
+    ]
 
 
 def test_submitit_local_runs_the_runs_then_the_evaluations(results_dir, tmp_path):
     pytest.importorskip("submitit")
     lines = []
-    failed = sweep.submit(_steps(tmp_path), "", cluster="local", folder=tmp_path / "jobs",
-                          timeout_min=5, gpus=0, cpus=1, partition=None,
-                          echo=lines.append)  # fmt: skip
+    failed = sweep.submit(
+        _steps(tmp_path),
+        "",
+        cluster="local",
+        folder=tmp_path / "jobs",
+        timeout_min=5,
+        gpus=0,
+        cpus=1,
+        partition=None,
+        echo=lines.append,
+    )
     assert failed == 1  # the evaluation of a run that does not exist: exit 2
     assert lines[0].startswith("submitted 1 runs as job array")
     assert lines[1].startswith("submitted 1 evaluations as job array")
@@ -92,17 +106,27 @@ def test_slurm_submission_scripts_are_job_arrays_with_the_dependency(tmp_path, m
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     sbatch = bin_dir / "sbatch"
-    sbatch.write_text('#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
-                      'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n')  # fmt: skip
+    sbatch.write_text(
+        '#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
+        'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n'
+    )
     sbatch.chmod(0o755)
     (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")  # submitit looks for it
     (bin_dir / "srun").chmod(0o755)
     monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
     steps = [*_steps(tmp_path), sweep.Step(("run", "--task", "x"), tmp_path / "c", "k", "f")]
     lines = []
-    failed = sweep.submit(steps, "--skip-recorded", cluster="slurm", folder=tmp_path / "jobs",
-                          timeout_min=90, gpus=1, cpus=8, partition="gpu",
-                          echo=lines.append)  # fmt: skip
+    failed = sweep.submit(
+        steps,
+        "--skip-recorded",
+        cluster="slurm",
+        folder=tmp_path / "jobs",
+        timeout_min=90,
+        gpus=1,
+        cpus=8,
+        partition="gpu",
+        echo=lines.append,
+    )
     assert failed == 0  # not waited for
     scripts = sorted((tmp_path / "jobs").glob("*submission.sh"))
     assert len(scripts) == 2 and len((bin_dir / "calls").read_text().splitlines()) == 2
@@ -119,9 +143,17 @@ def test_no_slurm_here_is_one_line(tmp_path, monkeypatch):
 
     monkeypatch.setenv("PATH", str(tmp_path))  # neither srun nor sbatch
     with pytest.raises(UsageError, match=r"submission to slurm failed|not found"):
-        sweep.submit(_steps(tmp_path), "", cluster="slurm", folder=tmp_path / "jobs",
-                     timeout_min=5, gpus=0, cpus=1, partition=None,
-                     echo=lambda _: None)  # fmt: skip
+        sweep.submit(
+            _steps(tmp_path),
+            "",
+            cluster="slurm",
+            folder=tmp_path / "jobs",
+            timeout_min=5,
+            gpus=0,
+            cpus=1,
+            partition=None,
+            echo=lambda _: None,
+        )
 
 
 def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
@@ -129,9 +161,17 @@ def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
     steps = sweep.plan((CAMERA_PERTURBED,), "mini")
     step = next(s for s in steps if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2])
     step.record.mkdir(parents=True)
-    summary = {"task": "imagenav-perturbed", "agent": "ef", "trainer": "dagger",
-               "profile": "mini", "seed": 0, "episodes": 0, "wall_seconds": 1.0,
-               "metrics": [], "aggregates": []}  # fmt: skip
+    summary = {
+        "task": "imagenav-perturbed",
+        "agent": "ef",
+        "trainer": "dagger",
+        "profile": "mini",
+        "seed": 0,
+        "episodes": 0,
+        "wall_seconds": 1.0,
+        "metrics": [],
+        "aggregates": [],
+    }
     (step.record / "summary.json").write_text(json.dumps(summary))
     run_dir = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0"
     started = json.loads((run_dir / "meta.json").read_text())["started"]
@@ -147,18 +187,27 @@ def test_an_evaluation_covered_by_a_record_of_several_splits_is_recorded(results
     from benchmark.table_defs import CROSS_DOMAIN
 
     fake_run("ef", [1.0])
-    steps = [s for s in sweep.plan((CROSS_DOMAIN,), "mini")
-             if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2]]  # fmt: skip
-    assert sorted(s.splits for s in steps) == [("houses-large/val",), ("houses-novel/val",),
-                                               ("houses-pybullet/val",)]  # fmt: skip
+    steps = [
+        s
+        for s in sweep.plan((CROSS_DOMAIN,), "mini")
+        if s.argv[0] == "eval" and "imagenav__ef__" in s.argv[2]
+    ]
+    assert sorted(s.splits for s in steps) == [
+        ("houses-large/val",),
+        ("houses-novel/val",),
+        ("houses-pybullet/val",),
+    ]
     assert not any(s.recorded for s in steps)
     both = results_dir / "evals" / "imagenav__ef__dagger__mini__seed0__on__imagenav__two"
     both.mkdir(parents=True)
     aggs = [{"dataset": d, "split": "val"} for d in ("houses-large", "houses-novel")]
     (both / "summary.json").write_text(json.dumps({"aggregates": aggs}))
     done = {s.splits[0]: s.recorded for s in steps}
-    assert done == {"houses-large/val": True, "houses-novel/val": True,
-                    "houses-pybullet/val": False}  # fmt: skip
+    assert done == {
+        "houses-large/val": True,
+        "houses-novel/val": True,
+        "houses-pybullet/val": False,
+    }
 
 
 def test_a_record_made_with_overrides_under_the_plain_id_is_not_counted(results_dir):

@@ -112,16 +112,26 @@ def test_setting_columns_read_each_setting_s_split_and_paper_only_rows(results_d
     paper's only."""
 
     shutil.copytree(PAPER, results_dir / "paper")
-    runs = (("mf", [1.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
-            ("baseline", [0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]))  # fmt: skip
+    runs = (
+        ("mf", [1.0, 1.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
+        ("baseline", [0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]),
+    )
     for agent, large, novel in runs:
         cfg = c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer="dagger")
         n = len(large) + len(novel)
-        episodes = pd.DataFrame({
-            "task": "imagenav", "dataset": ["houses-large"] * 4 + ["houses-novel"] * 4,
-            "split": "val", "difficulty": "easy", "episode_id": [str(i) for i in range(n)],
-            "control": "", "success": large + novel, "spl": [0.0] * n, "soft_spl": [0.0] * n,
-        })  # fmt: skip
+        episodes = pd.DataFrame(
+            {
+                "task": "imagenav",
+                "dataset": ["houses-large"] * 4 + ["houses-novel"] * 4,
+                "split": "val",
+                "difficulty": "easy",
+                "episode_id": [str(i) for i in range(n)],
+                "control": "",
+                "success": large + novel,
+                "spl": [0.0] * n,
+                "soft_spl": [0.0] * n,
+            }
+        )
         record_eval(results_dir, cfg, episodes, f"imagenav__{agent}__dagger__mini__seed0__on__x")
     frame = cross_domain_frame(results_dir)
     mf = frame.loc["FGPrompt-MF (mid fusion)"]
@@ -141,17 +151,29 @@ def test_column_groups_read_from_different_seeds_say_which(results_dir):
     behind each cell: the seeds column names them per group (and a lone seed other than
     0 by its number)."""
     shutil.copytree(PAPER, results_dir / "paper")
-    records = [("mf", 0, "houses-large"), ("mf", 1, "houses-novel"),  # groups differ
-               ("ef", 0, "houses-large"), ("ef", 0, "houses-novel"),  # seed 0 in both
-               ("baseline", 1, "houses-large"), ("baseline", 1, "houses-novel")]  # fmt: skip
+    records = [
+        ("mf", 0, "houses-large"),
+        ("mf", 1, "houses-novel"),  # groups differ
+        ("ef", 0, "houses-large"),
+        ("ef", 0, "houses-novel"),  # seed 0 in both
+        ("baseline", 1, "houses-large"),
+        ("baseline", 1, "houses-novel"),
+    ]
     for agent, seed, dataset in records:
-        cfg = c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer="dagger",
-                          seed=seed)  # fmt: skip
-        episodes = pd.DataFrame({
-            "task": "imagenav", "dataset": dataset, "split": "val", "difficulty": "easy",
-            "episode_id": [str(i) for i in range(4)], "control": "",
-            "success": [1.0, 0.0, 0.0, 0.0], "spl": 0.0, "soft_spl": 0.0,
-        })  # fmt: skip
+        cfg = c.RunConfig(task="imagenav", agent=agent, profile="mini", trainer="dagger", seed=seed)
+        episodes = pd.DataFrame(
+            {
+                "task": "imagenav",
+                "dataset": dataset,
+                "split": "val",
+                "difficulty": "easy",
+                "episode_id": [str(i) for i in range(4)],
+                "control": "",
+                "success": [1.0, 0.0, 0.0, 0.0],
+                "spl": 0.0,
+                "soft_spl": 0.0,
+            }
+        )
         name = f"imagenav__{agent}__dagger__mini__seed{seed}__on__imagenav__{dataset}"
         record_eval(results_dir, cfg, episodes, name)
     frame = cross_domain_frame(results_dir)
@@ -179,11 +201,19 @@ def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
     )
     cfg = c.RunConfig(task="imagenav", agent="ef", profile="mini", trainer="dagger")
     for split, success in (("val", 1.0), ("val-b", 0.0)):
-        episodes = pd.DataFrame({
-            "task": "imagenav", "dataset": "houses-large", "split": split, "difficulty": "easy",
-            "episode_id": [str(i) for i in range(4)], "control": "", "success": success,
-            "spl": 0.0, "soft_spl": 0.0,
-        })  # fmt: skip
+        episodes = pd.DataFrame(
+            {
+                "task": "imagenav",
+                "dataset": "houses-large",
+                "split": split,
+                "difficulty": "easy",
+                "episode_id": [str(i) for i in range(4)],
+                "control": "",
+                "success": success,
+                "spl": 0.0,
+                "soft_spl": 0.0,
+            }
+        )
         record_eval(results_dir, cfg, episodes, f"imagenav__ef__dagger__mini__seed0__on__{split}")
     frame, _ = build_table(table, load_runs(results_dir), results_dir / "paper", "mini")
     frame = frame.set_index("method")
@@ -212,19 +242,25 @@ def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
     # before it can be evaluated: the command says so.
     build_all((CAMERA_PERTURBED,), root=results_dir, profile="mini", echo=lambda _: None)
     perturbed = (results_dir / "tables" / "mini" / "camera_perturbed.md").read_text()
-    assert "- FGPrompt-EF (early fusion): `python -m benchmark run --task imagenav --agent ef " \
-           "--profile mini --overwrite && python -m benchmark eval --run " \
-           "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed  # fmt: skip
+    assert (
+        "- FGPrompt-EF (early fusion): `python -m benchmark run --task imagenav --agent ef "
+        "--profile mini --overwrite && python -m benchmark eval --run "
+        "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed
+    )
     run_dir = results_dir / "runs" / "imagenav__ef__dagger__mini__seed0"
     (run_dir / "checkpoint.pt").write_bytes(b"weights")
     build_all((FUSION, CAMERA_PERTURBED), root=results_dir, profile="mini", echo=lambda _: None)
     fusion = (results_dir / "tables" / "mini" / "fusion.md").read_text()
-    assert "- FGPrompt-MF (mid fusion): `python -m benchmark run --task imagenav --agent mf " \
-           "--profile mini`" in fusion  # fmt: skip
+    assert (
+        "- FGPrompt-MF (mid fusion): `python -m benchmark run --task imagenav --agent mf "
+        "--profile mini`" in fusion
+    )
     assert "FGPrompt-EF (early fusion): `" not in fusion  # recorded: no command
     perturbed = (results_dir / "tables" / "mini" / "camera_perturbed.md").read_text()
-    assert "- FGPrompt-EF (early fusion): `python -m benchmark eval --run " \
-           "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed  # fmt: skip
+    assert (
+        "- FGPrompt-EF (early fusion): `python -m benchmark eval --run "
+        "imagenav__ef__dagger__mini__seed0 --task imagenav-perturbed`" in perturbed
+    )
     assert "(shuffled goal): `" not in perturbed  # controls come with their agent's run
 
 
@@ -236,18 +272,33 @@ def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
     kinds = [c[0] for c in mini]
     assert kinds == sorted(kinds, key=lambda k: k == "eval") and len(set(mini)) == len(mini)
     assert ("run", "--task", "imagenav", "--agent", "ef", "--profile", "mini") in mini
-    assert ("eval", "--run", "imagenav__ef__dagger__mini__seed0",
-            "--task", "imagenav-perturbed") in mini  # fmt: skip
+    assert (
+        "eval",
+        "--run",
+        "imagenav__ef__dagger__mini__seed0",
+        "--task",
+        "imagenav-perturbed",
+    ) in mini
     for split in ("houses-large/val", "houses-novel/val", "houses-pybullet/val"):
         # mini evaluates its rung and houses/val only: one record per column group
-        assert ("eval", "--run", "imagenav__blind__none__mini__seed0",
-                "--set", f"eval.splits={split}") in mini  # fmt: skip
+        assert (
+            "eval",
+            "--run",
+            "imagenav__blind__none__mini__seed0",
+            "--set",
+            f"eval.splits={split}",
+        ) in mini
     assert not any(c[0] == "run" and c[2] == "imagenav-perturbed" for c in mini)
     # the paper profile's imagenav runs evaluate houses-large/novel themselves: no eval
     paper = table_commands(TABLES, "paper")
     assert not any(c[-1].startswith("eval.splits=houses-") for c in paper if c[0] == "eval")
-    assert ("eval", "--run", "imagenav__mf__ppo__paper__seed0",
-            "--task", "imagenav-perturbed") in paper  # fmt: skip
+    assert (
+        "eval",
+        "--run",
+        "imagenav__mf__ppo__paper__seed0",
+        "--task",
+        "imagenav-perturbed",
+    ) in paper
 
 
 def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
@@ -257,11 +308,19 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
     per_seed = {0: [1.0, 0.0, 0.0, 0.0], 1: [1.0, 1.0, 0.0, 0.0], 2: [1.0, 1.0, 1.0, 1.0]}
     for seed, successes in per_seed.items():
         cfg = c.RunConfig(task="imagenav", agent="ef", profile="mini", trainer="dagger", seed=seed)
-        episodes = pd.DataFrame({
-            "task": "imagenav", "dataset": "rooms", "split": "val", "difficulty": "easy",
-            "episode_id": [str(i) for i in range(4)], "control": "", "success": successes,
-            "spl": successes, "soft_spl": successes,
-        })  # fmt: skip
+        episodes = pd.DataFrame(
+            {
+                "task": "imagenav",
+                "dataset": "rooms",
+                "split": "val",
+                "difficulty": "easy",
+                "episode_id": [str(i) for i in range(4)],
+                "control": "",
+                "success": successes,
+                "spl": successes,
+                "soft_spl": successes,
+            }
+        )
         reporting.record_evaluation(
             Run.open(profile_config(cfg)), complete_episodes(episodes), wall_seconds=0.1
         )
@@ -307,8 +366,7 @@ def test_evaluated_splits_follow_the_target_tasks_own_settings():
 
     assert evaluated_splits("mini", "imagenav") == ("rooms/val", "houses/val")
     assert evaluated_splits("mini", "imagenav", "instance-imagenav") == ("houses/val",)
-    assert evaluated_splits("mini", "imagenav", "imagenav-perturbed") == ("rooms/val",
-                                                                          "houses/val")  # fmt: skip
+    assert evaluated_splits("mini", "imagenav", "imagenav-perturbed") == ("rooms/val", "houses/val")
 
 
 def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_dir):
@@ -367,8 +425,16 @@ def test_a_claim_pairs_the_rows_episodes_and_falls_back_when_they_share_none():
 
     def frame(v, seed=0, ids=None):
         ids = ids if ids is not None else [str(i) for i in range(len(v))]
-        return pd.DataFrame({"run_seed": seed, "dataset": "rooms", "split": "val",
-                             "difficulty": "easy", "episode_id": ids, "success": v})  # fmt: skip
+        return pd.DataFrame(
+            {
+                "run_seed": seed,
+                "dataset": "rooms",
+                "split": "val",
+                "difficulty": "easy",
+                "episode_id": ids,
+                "success": v,
+            }
+        )
 
     d = compare(frame(a), frame(b), "success")
     assert d.paired and d.episodes == 200 and d.diff == pytest.approx(0.06) and d.lo > 0
@@ -392,12 +458,23 @@ def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir,
     meta = json.loads(mf.read_text())
     meta["sessions"][0]["dirty"] = True
     mf.write_text(json.dumps(meta))
-    base = profile_config(c.RunConfig(task="imagenav", agent="baseline", profile="mini",
-                                      trainer="dagger"))  # fmt: skip
+    base = profile_config(
+        c.RunConfig(task="imagenav", agent="baseline", profile="mini", trainer="dagger")
+    )
     run = Run.open(c.apply_overrides(base, {"il.demos": "10"}))
-    episodes = pd.DataFrame({"task": "imagenav", "dataset": "rooms", "split": "val",
-                             "difficulty": "easy", "episode_id": ["0", "1"], "control": "",
-                             "success": [1.0, 1.0], "spl": 0.5, "soft_spl": 0.5})  # fmt: skip
+    episodes = pd.DataFrame(
+        {
+            "task": "imagenav",
+            "dataset": "rooms",
+            "split": "val",
+            "difficulty": "easy",
+            "episode_id": ["0", "1"],
+            "control": "",
+            "success": [1.0, 1.0],
+            "spl": 0.5,
+            "soft_spl": 0.5,
+        }
+    )
     reporting.record_evaluation(run, complete_episodes(episodes), wall_seconds=0.1)
     assert "__set-" in run.id
     code, out, err = cli("tables", "--profile", "mini")

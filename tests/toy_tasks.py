@@ -40,22 +40,39 @@ class ToyGoalEnv(gymnasium.Env):
     METRICS = (Metric("success", "rate", summary=True), Metric("num_steps", "count"))
 
     @classmethod
-    def config_kwargs(cls, cfg: Any, *, dataset: str, split: str, training: bool,
-                      plan: list | None = None) -> dict:  # fmt: skip
+    def config_kwargs(
+        cls, cfg: Any, *, dataset: str, split: str, training: bool, plan: list | None = None
+    ) -> dict:
         del training, plan
-        return {"resolution": cfg.env.resolution, "max_episode_steps": cfg.env.max_episode_steps,
-                "split": split, "dataset": dataset}  # fmt: skip
+        return {
+            "resolution": cfg.env.resolution,
+            "max_episode_steps": cfg.env.max_episode_steps,
+            "split": split,
+            "dataset": dataset,
+        }
 
     @classmethod
     def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict]:
-        return [{"episode_id": f"toy-{i}", "scene_id": "toy", "info": {"difficulty": "all"},
-                 "reset": {}} for i in range(per_level)]  # fmt: skip
+        return [
+            {
+                "episode_id": f"toy-{i}",
+                "scene_id": "toy",
+                "info": {"difficulty": "all"},
+                "reset": {},
+            }
+            for i in range(per_level)
+        ]
 
     def dart_action(self, gen: np.random.Generator) -> int:
         return int(gen.integers(1, 4))
 
-    def __init__(self, resolution: int = 64, max_episode_steps: int = 10, split: str = "train",
-                 dataset: str = "toy"):  # fmt: skip
+    def __init__(
+        self,
+        resolution: int = 64,
+        max_episode_steps: int = 10,
+        split: str = "train",
+        dataset: str = "toy",
+    ):
         self.size, self.max_steps = resolution, max_episode_steps
         img = spaces.Box(0, 255, (resolution, resolution, 3), np.uint8)
         self.observation_space = spaces.Dict({"rgb": img, "imagegoal": img})
@@ -96,8 +113,14 @@ def register_toy() -> TaskSpec:
     if GYM_ID not in gymnasium.registry:
         gymnasium.register(GYM_ID, entry_point="tests.toy_tasks:ToyGoalEnv")
     if "toy" not in TASKS:
-        spec = TaskSpec("toy", "tests.toy_tasks:ToyGoalEnv", "test-only colour goal", GYM_ID,
-                        "none", eval_splits=(("toy", "val"),),
-                        env_config="tests.toy_tasks:ToyEnvConfig")  # fmt: skip
+        spec = TaskSpec(
+            "toy",
+            "tests.toy_tasks:ToyGoalEnv",
+            "test-only colour goal",
+            GYM_ID,
+            "none",
+            eval_splits=(("toy", "val"),),
+            env_config="tests.toy_tasks:ToyEnvConfig",
+        )
         TASKS.register(spec)
     return TASKS.get("toy")

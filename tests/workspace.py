@@ -23,8 +23,19 @@ import pandas as pd
 
 REPO = Path(__file__).resolve().parents[1]
 #: the toy task's small settings: every toy command shares them, so a resume matches
-TOY = ("--profile", "smoke", "--set", "env.resolution=32", "--set", "il.demos=4", "--set",
-       "il.epochs=1", "--set", "eval.episodes_per_difficulty=2", "--no-progress")  # fmt: skip
+TOY = (
+    "--profile",
+    "smoke",
+    "--set",
+    "env.resolution=32",
+    "--set",
+    "il.demos=4",
+    "--set",
+    "il.epochs=1",
+    "--set",
+    "eval.episodes_per_difficulty=2",
+    "--no-progress",
+)
 
 
 @dataclass(frozen=True)
@@ -70,8 +81,13 @@ def toy_id(agent: str, trainer: str = "bc") -> str:
 
 def env_for(ws: Path, **extra: str) -> dict[str, str]:
     """The environment of a command run in workspace ``ws`` (its results/ and data/)."""
-    env = {**os.environ, "FGBENCH_RESULTS": str(ws / "results"), "FGBENCH_DATA": str(ws / "data"),
-           "FGBENCH_SYNC_VECTOR": "1", "PYTHONPATH": str(REPO)}  # fmt: skip
+    env = {
+        **os.environ,
+        "FGBENCH_RESULTS": str(ws / "results"),
+        "FGBENCH_DATA": str(ws / "data"),
+        "FGBENCH_SYNC_VECTOR": "1",
+        "PYTHONPATH": str(REPO),
+    }
     env.pop("FGBENCH_TEST_PAUSE", None)
     env.update(extra)
     return env
@@ -90,8 +106,10 @@ def build_workspace(ws: Path) -> None:
     from benchmark.core import config as c
 
     (ws / "results" / "runs").mkdir(parents=True)
-    for argv in (("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
-                 ("run", "--task", "toy", "--agent", "oracle", *TOY)):  # fmt: skip
+    for argv in (
+        ("run", "--task", "toy", "--agent", "ef", "--trainer", "bc", *TOY),
+        ("run", "--task", "toy", "--agent", "oracle", *TOY),
+    ):
         code, _, err = run_in_process(argv, ws)
         assert code == 0, err
     runs = ws / "results" / "runs"
@@ -107,15 +125,18 @@ def build_workspace(ws: Path) -> None:
 
     unfinished("mf")  # holds ef's checkpoint
     unfinished("tied", lambda p: (p / "checkpoint.pt").write_bytes(b"PK\x03\x04 truncated"))
-    unfinished("baseline", lambda p: ((p / "config.json").write_text("{broken"),
-                                      (p / "checkpoint.pt").unlink()))  # fmt: skip
+    unfinished(
+        "baseline",
+        lambda p: ((p / "config.json").write_text("{broken"), (p / "checkpoint.pt").unlink()),
+    )
     unfinished("sf", lambda p: (p / "checkpoint.pt").unlink())
     nav = runs / "imagenav__ef__bc__smoke__seed0"  # a toy checkpoint in an imagenav run
     shutil.copytree(ef, nav, ignore=shutil.ignore_patterns(".lock", "summary.json"))
     import argparse
 
-    spec = argparse.Namespace(task="imagenav", agent="ef", trainer="bc", profile="smoke",
-                              seed=0, overrides=[])  # fmt: skip
+    spec = argparse.Namespace(
+        task="imagenav", agent="ef", trainer="bc", profile="smoke", seed=0, overrides=[]
+    )
     (nav / "config.json").write_text(json.dumps(c.to_dict(resolve_config(spec))))
     (ws / "file.txt").write_text("a plain file\n")
     shutil.copytree(REPO / "results" / "paper", ws / "results" / "paper")  # for `tables`
@@ -123,8 +144,11 @@ def build_workspace(ws: Path) -> None:
 
 def fingerprint(results: Path) -> dict[str, str]:
     """blake2b of every file of every record (run locks are not part of a record)."""
-    return {str(p.relative_to(results)): hashlib.blake2b(p.read_bytes()).hexdigest()
-            for p in sorted(results.rglob("*")) if p.is_file() and p.name != ".lock"}  # fmt: skip
+    return {
+        str(p.relative_to(results)): hashlib.blake2b(p.read_bytes()).hexdigest()
+        for p in sorted(results.rglob("*"))
+        if p.is_file() and p.name != ".lock"
+    }
 
 
 def case_env(case: Case, ws: Path) -> dict[str, str]:
@@ -179,10 +203,17 @@ def launch(args, ws: Path, env: dict[str, str], preexec=None, prefix=()) -> subp
             preexec()
 
     with open(ws / "stderr.txt", "w") as err:  # a file: a chatty child never blocks on it
-        return subprocess.Popen([*prefix, sys.executable, "-m", "tests.toy_cli", *args], cwd=REPO,
-                                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                stderr=err, text=True, preexec_fn=child,
-                                start_new_session=True)  # fmt: skip
+        return subprocess.Popen(
+            [*prefix, sys.executable, "-m", "tests.toy_cli", *args],
+            cwd=REPO,
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+            preexec_fn=child,
+            start_new_session=True,
+        )
 
 
 def wait_for(proc: subprocess.Popen, line: str) -> bool:

@@ -56,8 +56,11 @@ class _Memo:
         size = sum(t.numel() * t.element_size() for t in value)
         if self.bytes + size > self.limit:
             if not self.warned:
-                warnings.warn(f"skip fusion: the memo of {self.what} is full ({self.limit >> 20} "
-                              "MiB); later ones are recomputed", stacklevel=3)  # fmt: skip
+                warnings.warn(
+                    f"skip fusion: the memo of {self.what} is full ({self.limit >> 20} "
+                    "MiB); later ones are recomputed",
+                    stacklevel=3,
+                )
                 self.warned = True
             return
         self.items[key] = value
@@ -126,8 +129,11 @@ class SkipFusion(LateFusion):
         if not len(goals):
             return self.matcher.extract(goals)
         keys = _digests(goals)
-        fresh_rows = self._fresh(keys, self._goal_memo, lambda idx: self._extract_goals(
-            goals[torch.tensor(idx, device=goals.device)]))  # fmt: skip
+        fresh_rows = self._fresh(
+            keys,
+            self._goal_memo,
+            lambda idx: self._extract_goals(goals[torch.tensor(idx, device=goals.device)]),
+        )
         rows = [self._goal_memo.items.get(k) or fresh_rows[k] for k in keys]
         n = max(2, max((len(r[0]) for r in rows), default=0))
         fills = (0.0, 0.0, False)

@@ -87,8 +87,12 @@ def recorded(
             print(f"waiting for another process recording {root.name}", flush=True)
             fcntl.flock(lock, fcntl.LOCK_EX)
         if redo or not (root / "complete.json").exists():
-            stats = _record_beside(root, lambda part: imitation.record(
-                cfg, part, episodes, tag=tag, progress=progress, **kwargs))  # fmt: skip
+            stats = _record_beside(
+                root,
+                lambda part: imitation.record(
+                    cfg, part, episodes, tag=tag, progress=progress, **kwargs
+                ),
+            )
             if run is not None:
                 run.append_curve({"stage": f"record-{tag}", **stats})
     return demo_io.load(root, f"fgbench/{cfg.task}-{tag}", views)
@@ -152,8 +156,9 @@ class ImitationSession:
         # a replacement (--overwrite) keeps its rollouts apart from the record it replaces
         # and takes their place with it (Run.on_swap)
         replacing = getattr(run, "home", None) is not None
-        self.own_dir = runs / (f".replacing/{run.id}" if replacing else run.id if run is not None
-                               else "unrecorded")  # fmt: skip
+        self.own_dir = runs / (
+            f".replacing/{run.id}" if replacing else run.id if run is not None else "unrecorded"
+        )
         if replacing:
             run.on_swap.append(functools.partial(_move_data, self.own_dir, runs / run.id))
         if self.ckpt_path is None or not self.ckpt_path.exists():
@@ -169,13 +174,27 @@ class ImitationSession:
 
     # --- data -------------------------------------------------------------------------
     def _recorded(self, root: Path, episodes: int, tag: str, **kwargs: Any) -> demo_io.DemoTensors:
-        return recorded(self.cfg, root, episodes, tag, run=self.run, progress=self.progress,
-                        views=self.views, **kwargs)  # fmt: skip
+        return recorded(
+            self.cfg,
+            root,
+            episodes,
+            tag,
+            run=self.run,
+            progress=self.progress,
+            views=self.views,
+            **kwargs,
+        )
 
     def demos(self) -> demo_io.DemoTensors:
         """The oracle demos plus every DAgger round already finished (on resume)."""
-        parts = [self._recorded(data_root() / "demos" / demo_key(self.cfg), self.cfg.il.demos,
-                                "demos", noise=self.cfg.il.demo_noise)]  # fmt: skip
+        parts = [
+            self._recorded(
+                data_root() / "demos" / demo_key(self.cfg),
+                self.cfg.il.demos,
+                "demos",
+                noise=self.cfg.il.demo_noise,
+            )
+        ]
         for it in range(max(self.round - 1, 0)):  # DAgger rounds already aggregated
             root = self.own_dir / f"dagger{it + 1}"
             if (root / "complete.json").exists():
@@ -198,9 +217,17 @@ class ImitationSession:
 
     # --- training ---------------------------------------------------------------------
     def fit(self, data, *, epochs: int, stage: str, next_round: int | None = None) -> None:
-        result = imitation.fit(self.policy, data, self.cfg.il, seed=self.cfg.seed, epochs=epochs,
-                               run=self.run, stage=stage, progress=self.progress,
-                               optimizer=self.optimizer)  # fmt: skip
+        result = imitation.fit(
+            self.policy,
+            data,
+            self.cfg.il,
+            seed=self.cfg.seed,
+            epochs=epochs,
+            run=self.run,
+            stage=stage,
+            progress=self.progress,
+            optimizer=self.optimizer,
+        )
         self.class_weights = result["class_weights"]
         if next_round is not None:
             self.round = next_round
@@ -226,5 +253,6 @@ class ImitationSession:
             return lambda: None
         if self.run is not None:
             self.run.write_json("imitation.json", {"demo_key": demo_key(self.cfg)})
-        return functools.partial(load_agent, str(self.ckpt_path), seed=self.cfg.seed,
-                                 **decoding(self.cfg))  # fmt: skip
+        return functools.partial(
+            load_agent, str(self.ckpt_path), seed=self.cfg.seed, **decoding(self.cfg)
+        )

@@ -68,8 +68,9 @@ def features(rgb_shape: tuple[int, ...], goal_shape: tuple[int, ...]) -> dict[st
 
 
 def png(image: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image[..., ::-1]),
-                           [cv2.IMWRITE_PNG_COMPRESSION, 1])  # fmt: skip
+    ok, buf = cv2.imencode(
+        ".png", np.ascontiguousarray(image[..., ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1]
+    )
     if not ok:
         raise RuntimeError(f"PNG encoding failed for an image of shape {image.shape}")
     return buf.tobytes()
@@ -118,8 +119,16 @@ class DemoWriter:
     (without it the parquet footers are missing and lerobot cannot read the dataset).
     """
 
-    def __init__(self, root: Path, repo_id: str, rgb_shape, goal_shape, *, overwrite=False,
-                 flush_frames: int = 2048):  # fmt: skip
+    def __init__(
+        self,
+        root: Path,
+        repo_id: str,
+        rgb_shape,
+        goal_shape,
+        *,
+        overwrite=False,
+        flush_frames: int = 2048,
+    ):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         root = Path(root)
@@ -129,9 +138,12 @@ class DemoWriter:
             shutil.rmtree(root)
         root.parent.mkdir(parents=True, exist_ok=True)
         self.dataset = LeRobotDataset.create(
-            repo_id=repo_id, fps=FPS, root=root, features=features(rgb_shape, goal_shape),
+            repo_id=repo_id,
+            fps=FPS,
+            root=root,
+            features=features(rgb_shape, goal_shape),
             use_videos=False,
-        )  # fmt: skip
+        )
         self.meta = self.dataset.meta
         self.root, self.flush_frames = root, int(flush_frames)
         self.frames = self.episodes = 0
@@ -170,8 +182,7 @@ class DemoWriter:
         stats = compute_episode_stats(numeric, self.dataset.features)
         stats["observation.image"] = image_stats(rgb)
         stats["observation.goal"] = image_stats(goal)
-        encoded = {"observation.image": [png(x) for x in rgb],
-                   "observation.goal": _png_runs(goal)}  # fmt: skip
+        encoded = {"observation.image": [png(x) for x in rgb], "observation.goal": _png_runs(goal)}
         size = sum(len(b) for v in encoded.values() for b in v)
         limit = self.meta.data_files_size_in_mb * 2**20
         if self._file_bytes and self._file_bytes + size >= limit:
@@ -183,15 +194,23 @@ class DemoWriter:
         self._file_bytes += size
         start = int(numeric["index"][0])
         for key, blobs in encoded.items():
-            self._rows[key].extend({"bytes": b, "path": f"frame-{i:06d}.png"}
-                                   for i, b in enumerate(blobs))  # fmt: skip
+            self._rows[key].extend(
+                {"bytes": b, "path": f"frame-{i:06d}.png"} for i, b in enumerate(blobs)
+            )
         for key, values in numeric.items():
             self._rows[key].extend(values.reshape(n, -1)[:, 0].tolist())
         self.meta.save_episode(
-            int(numeric["episode_index"][0]), n, [task], stats,
-            {"data/chunk_index": self._file[0], "data/file_index": self._file[1],
-             "dataset_from_index": start, "dataset_to_index": start + n},
-        )  # fmt: skip
+            int(numeric["episode_index"][0]),
+            n,
+            [task],
+            stats,
+            {
+                "data/chunk_index": self._file[0],
+                "data/file_index": self._file[1],
+                "dataset_from_index": start,
+                "dataset_to_index": start + n,
+            },
+        )
         self._episode, self._task = [], None
         self.episodes += 1
         if len(self._rows["index"]) >= self.flush_frames:
@@ -206,11 +225,13 @@ class DemoWriter:
         table = datasets.Dataset.from_dict(self._rows, features=self.dataset.hf_features)
         table = table.with_format("arrow")[:]
         if self._writer is None:
-            path = self.root / self.meta.data_path.format(chunk_index=self._file[0],
-                                                          file_index=self._file[1])  # fmt: skip
+            path = self.root / self.meta.data_path.format(
+                chunk_index=self._file[0], file_index=self._file[1]
+            )
             path.parent.mkdir(parents=True, exist_ok=True)
-            self._writer = pq.ParquetWriter(path, schema=table.schema, compression="snappy",
-                                            use_dictionary=True)  # fmt: skip
+            self._writer = pq.ParquetWriter(
+                path, schema=table.schema, compression="snappy", use_dictionary=True
+            )
         self._writer.write_table(table)
         self._rows = {k: [] for k in self._rows}
 

@@ -45,11 +45,13 @@ class DemoTensors:
     def cat(parts: list[DemoTensors]) -> DemoTensors:
         offsets = np.cumsum([0] + [len(p.action) for p in parts[:-1]])
         return DemoTensors(
-            torch.cat([p.rgb for p in parts]), torch.cat([p.goal for p in parts]),
-            torch.cat([p.action for p in parts]), torch.cat([p.executed for p in parts]),
+            torch.cat([p.rgb for p in parts]),
+            torch.cat([p.goal for p in parts]),
+            torch.cat([p.action for p in parts]),
+            torch.cat([p.executed for p in parts]),
             torch.cat([p.starts + int(o) for p, o in zip(parts, offsets, strict=True)]),
             torch.cat([p.lengths for p in parts]),
-        )  # fmt: skip
+        )
 
 
 def load(root: Path, repo_id: str, views: int = 1) -> DemoTensors:
@@ -81,11 +83,15 @@ def _load_one(root: Path, repo_id: str) -> DemoTensors:
         index = table.column("index").to_numpy()
         if len(index) != ds.meta.total_frames or (len(index) and (np.diff(index) != 1).any()):
             raise ValueError(f"{len(index)} frames, {ds.meta.total_frames} in its metadata")
-        rgb, goal = (_decode(table.column(k).combine_chunks().field("bytes").to_pylist())
-                     for k in ("observation.image", "observation.goal"))  # fmt: skip
+        rgb, goal = (
+            _decode(table.column(k).combine_chunks().field("bytes").to_pylist())
+            for k in ("observation.image", "observation.goal")
+        )
     except Exception as err:  # noqa: BLE001 - lerobot raises many types for a bad dataset
-        raise UsageError(f"demonstration dataset {root} is unreadable ({reason(err)}); delete "
-                         "it and the next run records it again") from None  # fmt: skip
+        raise UsageError(
+            f"demonstration dataset {root} is unreadable ({reason(err)}); delete "
+            "it and the next run records it again"
+        ) from None
     ep = torch.from_numpy(table.column("episode_index").to_numpy().astype(np.int64))
     change = torch.ones(len(ep), dtype=torch.bool)
     change[1:] = ep[1:] != ep[:-1]

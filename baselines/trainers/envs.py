@@ -46,8 +46,9 @@ def make_vector_env(
     if hasattr(env_cls, "prepare"):  # e.g. generate episode files once, not per worker
         env_cls.prepare(workers=2, **kwargs)
     in_process = num_envs == 1 or os.environ.get("FGBENCH_SYNC_VECTOR") == "1"
-    envs = make(task.name, num_envs, asynchronous=not in_process, autoreset_mode="SameStep",
-                **kwargs)  # fmt: skip
+    envs = make(
+        task.name, num_envs, asynchronous=not in_process, autoreset_mode="SameStep", **kwargs
+    )
     envs.reset(seed=stable_seed("train-envs", cfg.seed, rank))
     return envs
 

@@ -72,8 +72,10 @@ def record(
         state = {k: v.detach().cpu() for k, v in policy.state_dict().items()}
         learner = (cfg.agent, state, build, logit_offset)
     roots = [Path(root) / f"shard-{k}" for k in range(workers)] if workers > 1 else [Path(root)]
-    jobs = [(cfg, roots[k], tag, range(k, episodes, workers), learner, beta, noise)
-            for k in range(workers)]  # fmt: skip
+    jobs = [
+        (cfg, roots[k], tag, range(k, episodes, workers), learner, beta, noise)
+        for k in range(workers)
+    ]
     bar = Progress(episodes, f"demos {tag}", enabled=progress, unit="ep")
     started, done, frames, successes = time.perf_counter(), 0, 0, 0.0
     procs: list = []
@@ -83,8 +85,9 @@ def record(
         else:
             ctx = mp.get_context("forkserver")  # fork hangs after rendering (docs/reference.md §7)
             queue = ctx.Queue()
-            procs = [ctx.Process(target=record_shard_queued, args=(queue, *j), daemon=True)
-                     for j in jobs]  # fmt: skip
+            procs = [
+                ctx.Process(target=record_shard_queued, args=(queue, *j), daemon=True) for j in jobs
+            ]
             for p in procs:
                 p.start()
             stream = drain(queue, procs)
@@ -201,8 +204,9 @@ def learning_rate(il, update: int, updates: int) -> float:
     return 0.5 * il.lr * (1.0 + math.cos(math.pi * update / updates))
 
 
-def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None,
-          on_batch=None):  # fmt: skip
+def _pass(
+    policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None, on_batch=None
+):
     """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames. Training
     passes shuffle the chunks and apply ``il.shift_px`` augmentation; ``weights`` weights
     the training loss per class (the reported loss is unweighted); ``lr(batch)`` sets the
@@ -212,8 +216,9 @@ def _pass(policy, data, chunks, il, device, optimizer=None, gen=None, weights=No
     total_loss, correct, frames = 0.0, 0, 0
     w = weights.to(device) if weights is not None and optimizer is not None else None
     for i in range(0, len(chunks), il.batch_episodes):
-        obs, prev, masks, labels, valid = _batch(data, chunks[i : i + il.batch_episodes], il.bptt,
-                                                 device)  # fmt: skip
+        obs, prev, masks, labels, valid = _batch(
+            data, chunks[i : i + il.batch_episodes], il.bptt, device
+        )
         if optimizer is not None and gen is not None:
             obs = augment(policy, obs, il.shift_px, gen)
         else:
@@ -288,28 +293,41 @@ def fit(
     row: dict[str, float] = {}
     per_epoch = math.ceil(len(train_chunks) / il.batch_episodes)
     # batches, not epochs: an epoch of mini's BC takes minutes (the bar's rate and ETA)
-    bar = Progress(epochs * per_epoch, f"{stage} ({epochs} epochs)", enabled=progress,
-                   unit="batch")  # fmt: skip
+    bar = Progress(epochs * per_epoch, f"{stage} ({epochs} epochs)", enabled=progress, unit="batch")
     for epoch in range(epochs):
         t0 = time.perf_counter()
         policy.train()
         lr = functools.partial(_epoch_lr, il, epoch * per_epoch, epochs * per_epoch)
         tick = functools.partial(lambda base, k: bar.update(base + k), epoch * per_epoch)
-        loss, acc, frames = _pass(policy, data, train_chunks, il, device, optimizer, gen, weights,
-                                  lr, tick)  # fmt: skip
+        loss, acc, frames = _pass(
+            policy, data, train_chunks, il, device, optimizer, gen, weights, lr, tick
+        )
         policy.eval()
         val_loss, val_acc, _ = (
             _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)
         )
-        row = {"stage": stage, "epoch": epoch + 1, "train_loss": loss, "train_acc": acc,
-               "val_loss": val_loss, "val_acc": val_acc, "prior_val_loss": prior, "frames": frames,
-               "samples_per_s": frames / _since(t0)}  # fmt: skip
+        row = {
+            "stage": stage,
+            "epoch": epoch + 1,
+            "train_loss": loss,
+            "train_acc": acc,
+            "val_loss": val_loss,
+            "val_acc": val_acc,
+            "prior_val_loss": prior,
+            "frames": frames,
+            "samples_per_s": frames / _since(t0),
+        }
         if run is not None:
             run.append_curve(row)
         if val_acc > best[0]:
             best = (val_acc, copy.deepcopy(policy.state_dict()))
-        bar.update((epoch + 1) * per_epoch, epoch=epoch + 1, acc=acc, val_acc=val_acc,
-                   sps=row["samples_per_s"])  # fmt: skip
+        bar.update(
+            (epoch + 1) * per_epoch,
+            epoch=epoch + 1,
+            acc=acc,
+            val_acc=val_acc,
+            sps=row["samples_per_s"],
+        )
     bar.close()
     policy.load_state_dict(best[1])
     cw = None if weights is None else [float(w) for w in weights]

@@ -51,12 +51,18 @@ def train(
     train_policy(cfg, run, progress=progress, dist_ctx=dist_ctx)
     if run is None:
         return lambda: None
-    return functools.partial(load_agent, str(run.path / "checkpoint.pt"), seed=cfg.seed,
-                             **decoding(cfg))  # fmt: skip
+    return functools.partial(
+        load_agent, str(run.path / "checkpoint.pt"), seed=cfg.seed, **decoding(cfg)
+    )
 
 
-def fine_tune(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True,
-              dist_ctx: DistContext | None = None) -> Callable[[], Any]:  # fmt: skip
+def fine_tune(
+    cfg: config_mod.RunConfig,
+    run: Any,
+    *,
+    progress: bool = True,
+    dist_ctx: DistContext | None = None,
+) -> Callable[[], Any]:
     """Trainer ``ppo-ft``: PPO from the policy of the same agent's finished run under the
     profile's imitation trainer (``ppo.init_from`` names another source)."""
     if not cfg.ppo.init_from:  # `benchmark run` has filled it in (and checked it) already
@@ -73,22 +79,28 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
 
     if cfg.trainer != "ppo-ft":
         if cfg.ppo.init_from:
-            raise UsageError(f"--set ppo.init_from is read by trainer ppo-ft only, not "
-                             f"'{cfg.trainer}': add --trainer ppo-ft")  # fmt: skip
+            raise UsageError(
+                f"--set ppo.init_from is read by trainer ppo-ft only, not "
+                f"'{cfg.trainer}': add --trainer ppo-ft"
+            )
         return cfg
     hint = ""
     if not cfg.ppo.init_from:
         imitation = default_trainer(cfg.profile, cfg.task)
         if imitation in ("ppo", "ddppo", "ppo-ft"):
-            raise UsageError(f"trainer ppo-ft needs an imitation run to start from; profile "
-                             f"'{cfg.profile}' trains {cfg.task} with {imitation}: --set "
-                             "ppo.init_from=RUN")  # fmt: skip
+            raise UsageError(
+                f"trainer ppo-ft needs an imitation run to start from; profile "
+                f"'{cfg.profile}' trains {cfg.task} with {imitation}: --set "
+                "ppo.init_from=RUN"
+            )
         # the profile's own imitation run (not one with this run's overrides)
         source = default_init_source(cfg)
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, init_from=source))
-        hint = (f"; make it first: python -m benchmark run --task {cfg.task} --agent "
-                f"{cfg.agent} --trainer {imitation} --profile {cfg.profile} "
-                f"--seed {cfg.seed}")  # fmt: skip
+        hint = (
+            f"; make it first: python -m benchmark run --task {cfg.task} --agent "
+            f"{cfg.agent} --trainer {imitation} --profile {cfg.profile} "
+            f"--seed {cfg.seed}"
+        )
     init_source(cfg, spaces=None, missing_hint=hint)
     return cfg
 
@@ -151,8 +163,12 @@ def train_policy(
 
     n = p.num_envs
     obs, _ = envs.reset(seed=stable_seed("ppo-envs", cfg.seed, rank, update))
-    carry = Carry(obs, policy.initial_hidden(n), torch.zeros(n, dtype=torch.long, device=device),
-                  torch.zeros(n, device=device))  # fmt: skip
+    carry = Carry(
+        obs,
+        policy.initial_hidden(n),
+        torch.zeros(n, dtype=torch.long, device=device),
+        torch.zeros(n, device=device),
+    )
     recent: deque[dict[str, float]] = deque(maxlen=100)
     bar = Progress(cfg.train.total_steps, "ppo", enabled=progress and rank == 0, initial=step)
     next_checkpoint = (step // cfg.train.checkpoint_interval + 1) * cfg.train.checkpoint_interval
@@ -167,14 +183,37 @@ def train_policy(
                 preempt.finished(update)
             T = roll.seq["r"].shape[0]
             with torch.no_grad():
-                next_value = policy(obs_to_tensors(carry.obs, device), carry.hidden, carry.prev,
-                                    carry.masks, carry.goal).value  # fmt: skip
-            returns, adv = pm.gae(roll.seq["r"], roll.seq["v"], roll.seq["masks"], next_value,
-                                  carry.masks, p.gamma, p.tau)  # fmt: skip
+                next_value = policy(
+                    obs_to_tensors(carry.obs, device),
+                    carry.hidden,
+                    carry.prev,
+                    carry.masks,
+                    carry.goal,
+                ).value
+            returns, adv = pm.gae(
+                roll.seq["r"],
+                roll.seq["v"],
+                roll.seq["masks"],
+                next_value,
+                carry.masks,
+                p.gamma,
+                p.tau,
+            )
             adv = pm.normalize_advantages(adv)
             warmup = bool(p.init_from) and update < p.critic_warmup_updates
-            losses = _update(policy, optimizer, p, roll.obs, roll.seq, roll.hidden0, returns, adv,
-                             gen, world, critic_only=warmup)  # fmt: skip
+            losses = _update(
+                policy,
+                optimizer,
+                p,
+                roll.obs,
+                roll.seq,
+                roll.hidden0,
+                returns,
+                adv,
+                gen,
+                world,
+                critic_only=warmup,
+            )
             if world > 1:
                 sync_running_stats(policy, world)
             step += T * n * world
@@ -214,8 +253,14 @@ class Rollout(NamedTuple):
     hidden0: torch.Tensor
 
 
-def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
-                    stop: Callable[[int], bool] | None = None) -> Rollout:  # fmt: skip
+def collect_rollout(
+    policy,
+    envs,
+    carry: Carry,
+    num_steps: int,
+    recent: deque,
+    stop: Callable[[int], bool] | None = None,
+) -> Rollout:
     """Step the vector env ``envs`` ``num_steps`` times with the policy's sampled actions
     (fewer when ``stop(t)`` says so: DD-PPO's preemption), from ``carry``, which it
     advances; finished episodes' infos go into ``recent``."""
@@ -245,8 +290,9 @@ def collect_rollout(policy, envs, carry: Carry, num_steps: int, recent: deque,
     return Rollout(obs, seq, hidden0)
 
 
-def init_source(cfg: config_mod.RunConfig, spaces: tuple | None, missing_hint: str = ""
-                ) -> tuple[Path, dict[str, Any]]:  # fmt: skip
+def init_source(
+    cfg: config_mod.RunConfig, spaces: tuple | None, missing_hint: str = ""
+) -> tuple[Path, dict[str, Any]]:
     """``ppo.init_from``'s checkpoint (a run id under the results directory, or a path) and
     its payload, checked: the same agent, the same observation and action ``spaces``."""
     from benchmark.core.runs import results_root
@@ -256,21 +302,28 @@ def init_source(cfg: config_mod.RunConfig, spaces: tuple | None, missing_hint: s
     if not path.exists() or (
         not src.endswith(".pt") and not (path.parent / "summary.json").exists()
     ):
-        raise UsageError(f"ppo.init_from={src}: no finished run's checkpoint at {path} (a "
-                         "finished imitation run id, or a checkpoint path)"
-                         f"{missing_hint}")  # fmt: skip
+        raise UsageError(
+            f"ppo.init_from={src}: no finished run's checkpoint at {path} (a "
+            "finished imitation run id, or a checkpoint path)"
+            f"{missing_hint}"
+        )
     payload = ckpt.load(path)
     if payload["config"]["agent"] != cfg.agent:
-        raise UsageError(f"ppo.init_from={src}: its agent is "
-                         f"'{payload['config']['agent']}', this run's '{cfg.agent}'")  # fmt: skip
+        raise UsageError(
+            f"ppo.init_from={src}: its agent is "
+            f"'{payload['config']['agent']}', this run's '{cfg.agent}'"
+        )
     if spaces is not None and repr(payload.get("spaces")) != repr(spaces):
-        raise UsageError(f"ppo.init_from={src}: its observation/action spaces "
-                         f"{payload.get('spaces')} are not this task's {spaces}")  # fmt: skip
+        raise UsageError(
+            f"ppo.init_from={src}: its observation/action spaces "
+            f"{payload.get('spaces')} are not this task's {spaces}"
+        )
     return path, payload
 
 
-def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world,
-            critic_only: bool = False):  # fmt: skip
+def _update(
+    policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world, critic_only: bool = False
+):
     """``ppo_epoch`` epochs of environment-wise mini-batches; mean losses over them.
     ``critic_only``: only the critic head learns, from the value loss (a critic warm-up)."""
     policy.train()
@@ -287,9 +340,17 @@ def _update(policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, worl
                 seq["act"][:, idx],
             )
             out = pm.ppo_losses(
-                log_probs, seq["logp"][:, idx], adv[:, idx], values, seq["v"][:, idx],
-                returns[:, idx], entropy, p.clip_param, p.value_loss_coef, p.entropy_coef,
-            )  # fmt: skip
+                log_probs,
+                seq["logp"][:, idx],
+                adv[:, idx],
+                values,
+                seq["v"][:, idx],
+                returns[:, idx],
+                entropy,
+                p.clip_param,
+                p.value_loss_coef,
+                p.entropy_coef,
+            )
             optimizer.zero_grad(set_to_none=True)
             (out.value if critic_only else out.total).backward()
             if world > 1:

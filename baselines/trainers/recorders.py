@@ -93,8 +93,9 @@ def envs_per_recorder(cfg, policy_acts: bool, episodes: int) -> int:
 class _Episode:
     """One env's episode in progress: its generators, oracle, latest step and frames."""
 
-    def __init__(self, order: int, env: Any, cfg: Any, tag: str, ep: int, index: int | None,
-                 agent, slot: int):  # fmt: skip
+    def __init__(
+        self, order: int, env: Any, cfg: Any, tag: str, ep: int, index: int | None, agent, slot: int
+    ):
         self.order, self.frames = order, []
         seed = stable_seed("demo", cfg.seed, tag, ep)
         self.mix = rng("dagger-mix", cfg.seed, tag, ep)
@@ -123,8 +124,9 @@ def scene_blocks(planner: Any, cfg: Any, tag: str, indices) -> list[list[tuple]]
     return blocks
 
 
-def record_shard(cfg, root: Path, tag: str, indices, learner, beta: float, noise: float
-                 ) -> Iterator[tuple[int, float]]:  # fmt: skip
+def record_shard(
+    cfg, root: Path, tag: str, indices, learner, beta: float, noise: float
+) -> Iterator[tuple[int, float]]:
     """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
     success) per episode, in index order. ``learner`` = (agent, state_dict, build spec,
     logit offset) or None (oracle demos)."""
@@ -152,8 +154,9 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         spaces, kwargs = learner[2]
         policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
         policy.load_state_dict(learner[1])
-        agent = BatchPolicyAgent(policy, len(envs), deterministic=False, seed=cfg.seed,
-                                 logit_offset=learner[3])  # fmt: skip
+        agent = BatchPolicyAgent(
+            policy, len(envs), deterministic=False, seed=cfg.seed, logit_offset=learner[3]
+        )
     space = envs[0].observation_space
     writer = demo_io.DemoWriter(
         root, f"fgbench/{cfg.task}-{tag}", space["rgb"].shape, space["imagegoal"].shape

@@ -43,8 +43,9 @@ def draw(frames: list[dict], columns: list[tuple[str, object]], out: str) -> str
     import matplotlib.pyplot as plt
 
     cols = 2 + len(columns)
-    fig, axes = plt.subplots(len(frames), cols, figsize=(1.9 * cols, 1.9 * len(frames)),
-                             squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(frames), cols, figsize=(1.9 * cols, 1.9 * len(frames)), squeeze=False
+    )
     for r, frame in enumerate(frames):
         axes[r, 0].imshow(frame["goal"])
         axes[r, 1].imshow(frame["rgb"])
@@ -76,15 +77,19 @@ def main(args: argparse.Namespace) -> int:
         path = source_run(text)
         cfg = stored_config(path)
         if not resolve_agent(cfg.agent)[0].trainable or not (path / "checkpoint.pt").exists():
-            raise UsageError(f"run {path.name} has no checkpoint.pt to draw (a trained EF or "
-                             "MF run of this machine is needed; checkpoints are not "
-                             "committed)")  # fmt: skip
+            raise UsageError(
+                f"run {path.name} has no checkpoint.pt to draw (a trained EF or "
+                "MF run of this machine is needed; checkpoints are not "
+                "committed)"
+            )
         policy = load_agent(str(path / "checkpoint.pt")).policy
         _, _, where = fusion_layer(policy.fusion)
         runs.append((path, cfg, policy, where))
     first = runs[0][1]
-    if any(cfg.task != first.task or cfg.env.resolution != first.env.resolution
-           for _, cfg, _, _ in runs):  # fmt: skip
+    if any(
+        cfg.task != first.task or cfg.env.resolution != first.env.resolution
+        for _, cfg, _, _ in runs
+    ):
         raise UsageError("the runs compared must share their task and env.resolution")
     task = TASKS.get(first.task)
     graphics.require(task.renderer)
@@ -92,8 +97,10 @@ def main(args: argparse.Namespace) -> int:
     frames = held_out_frames(first, task, args.episodes)
     rgb = np.stack([f["rgb"] for f in frames])
     goal = np.stack([f["goal"] for f in frames])
-    columns = [(f"{cfg.agent} ({where})", activation_maps(policy, rgb, goal))
-               for _, cfg, policy, where in runs]  # fmt: skip
+    columns = [
+        (f"{cfg.agent} ({where})", activation_maps(policy, rgb, goal))
+        for _, cfg, policy, where in runs
+    ]
     out = args.out or results_root() / "figures" / f"activation_maps_{first.task}.png"
     print(f"wrote {draw(frames, columns, str(out))}")
     return 0

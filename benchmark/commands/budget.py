@@ -32,8 +32,9 @@ def _target(text: str) -> tuple[str, float]:
     except ValueError:
         sr = math.nan
     if not sep or not split or not 0 < sr <= 100:
-        raise argparse.ArgumentTypeError(f"'{text}': expected SPLIT=SR, e.g. rooms/val=40 "
-                                         "(SR in %, 0 < SR <= 100)")  # fmt: skip
+        raise argparse.ArgumentTypeError(
+            f"'{text}': expected SPLIT=SR, e.g. rooms/val=40 (SR in %, 0 < SR <= 100)"
+        )
     return split, sr
 
 
@@ -70,26 +71,36 @@ def main(args: argparse.Namespace) -> int:
     targets = dict(args.target)
     points, fits = budget.report(args.run, targets)
     if unknown := sorted(set(targets) - set(fits["split"])):
-        raise UsageError(f"--target {unknown[0]}: not a split of these runs; they have "
-                         f"{', '.join(fits['split'])}")  # fmt: skip
+        raise UsageError(
+            f"--target {unknown[0]}: not a split of these runs; they have "
+            f"{', '.join(fits['split'])}"
+        )
     blind = {}
     if args.blind:
         ep = budget.record_episodes(args.blind)
-        blind = {f"{ds}/{sp}": 100 * g["success"].mean() for (ds, sp), g in ep.groupby(
-            ["dataset", "split"])}  # fmt: skip
+        blind = {
+            f"{ds}/{sp}": 100 * g["success"].mean()
+            for (ds, sp), g in ep.groupby(["dataset", "split"])
+        }
     out = args.out or results_root() / "budget"
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     atomic_write_bytes(out / "points.csv", points.to_csv(index=False).encode())
     atomic_write_bytes(out / "fits.csv", fits.to_csv(index=False).encode())
-    png = budget.figure(points, fits, out / "budget.png", blind,
-                        "SR against labelled frames (ours)")  # fmt: skip
-    md = (f"# Success against training budget (ours)\n\n`{command}`\n\nSR in % with 95% "
-          "bootstrap CIs over episodes; fit SR = a + b log2(frames) over the runs, b's 95% "
-          "interval from resampling the seeds within each budget, then each run's episodes "
-          "(with one seed per budget: evaluation noise only); `frames_at_target` is the "
-          "fit's forecast, not a measurement (none where b's interval reaches 0). See "
-          "benchmark/budget.py.\n\n## Runs\n\n" + points.round(1).to_markdown(index=False)
-          + "\n\n## Fits\n\n" + fits.round(2).to_markdown(index=False) + "\n")  # fmt: skip
+    png = budget.figure(
+        points, fits, out / "budget.png", blind, "SR against labelled frames (ours)"
+    )
+    md = (
+        f"# Success against training budget (ours)\n\n`{command}`\n\nSR in % with 95% "
+        "bootstrap CIs over episodes; fit SR = a + b log2(frames) over the runs, b's 95% "
+        "interval from resampling the seeds within each budget, then each run's episodes "
+        "(with one seed per budget: evaluation noise only); `frames_at_target` is the "
+        "fit's forecast, not a measurement (none where b's interval reaches 0). See "
+        "benchmark/budget.py.\n\n## Runs\n\n"
+        + points.round(1).to_markdown(index=False)
+        + "\n\n## Fits\n\n"
+        + fits.round(2).to_markdown(index=False)
+        + "\n"
+    )
     atomic_write_bytes(out / "budget.md", md.encode())
     print(md)
     print(f"wrote {out / 'budget.md'}, points.csv, fits.csv and {png.name}")

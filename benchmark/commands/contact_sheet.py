@@ -16,14 +16,23 @@ from benchmark.core.argtypes import at_least, new_file, resolution
 
 NAME = "contact-sheet"
 HELP = "write a PNG of sample observations and goal images per dataset (results/figures/)"
-SPLITS = (("houses", "train"), ("houses", "val"), ("houses-pybullet", "val"),
-          ("houses-large", "val"), ("houses-novel", "val"))  # fmt: skip
+SPLITS = (
+    ("houses", "train"),
+    ("houses", "val"),
+    ("houses-pybullet", "val"),
+    ("houses-large", "val"),
+    ("houses-novel", "val"),
+)
 OUTLINE = (255, 230, 0)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=new_file, default=None,
-                        help="PNG file (default: results/figures/contact_sheet.png)")  # fmt: skip
+    parser.add_argument(
+        "--out",
+        type=new_file,
+        default=None,
+        help="PNG file (default: results/figures/contact_sheet.png)",
+    )
     parser.add_argument("--episodes", type=at_least(1), default=3, help="episodes per dataset row")
     parser.add_argument("--resolution", type=resolution, default=128)
 
@@ -44,8 +53,11 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
     rows = len(SPLITS) + 1
     fig, axes = plt.subplots(rows, cols, figsize=(1.6 * cols, 1.8 * rows))
     for row, (name, split) in enumerate(tqdm(SPLITS, desc="contact sheet", unit="row")):
-        eps = (E.train_episodes(name, 3 * episodes, progress=False) if split == "train"
-               else E.eval_episodes(name, split, episodes, progress=False))  # fmt: skip
+        eps = (
+            E.train_episodes(name, 3 * episodes, progress=False)
+            if split == "train"
+            else E.eval_episodes(name, split, episodes, progress=False)
+        )
         picks = [eps[i * len(eps) // episodes] for i in range(episodes)]
         env = ImageNavEnv(name, split, resolution, episodes=picks)
         pert = ImageNavPerturbedEnv(name, split, resolution, episodes=picks)
@@ -59,9 +71,11 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
             panels = (
                 (obs["rgb"], f"start {info['difficulty']}\n{info['distance_to_goal']:.1f} m"),
                 (obs["imagegoal"], "goal"),
-                (pobs["imagegoal"], f"perturbed goal\nh{cam['height']:.2f} p{cam['pitch']:+.0f} "
-                                    f"f{cam['hfov']:.0f}"),
-            )  # fmt: skip
+                (
+                    pobs["imagegoal"],
+                    f"perturbed goal\nh{cam['height']:.2f} p{cam['pitch']:+.0f} f{cam['hfov']:.0f}",
+                ),
+            )
             for j, (img, title) in enumerate(panels):
                 ax = axes[row, 1 + 3 * k + j]
                 ax.imshow(img)
@@ -112,7 +126,7 @@ def _instance_row(axes, episodes: int, resolution: int) -> None:
             (obs["rgb"], f"start {info['difficulty']}\n{info['distance_to_goal']:.1f} m"),
             (outlined(goal, mask), f"goal: {info['object_category']}\ncover {mask.mean():.2f}"),
             (outlined(seen, dmask), "a distractor\n(same category)"),
-        )  # fmt: skip
+        )
         for c, (img, title) in enumerate(panels):
             axes[1 + 3 * k + c].imshow(img)
             axes[1 + 3 * k + c].set_title(title, fontsize=6)

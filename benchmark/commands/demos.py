@@ -22,19 +22,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=at_least(1), required=True)
     parser.add_argument("--profile", default="paper", help="resolution/step cap come from it")
     parser.add_argument("--seed", type=at_least(0), default=0)
-    parser.add_argument("--set", dest="overrides", action="append", default=[],
-                        metavar="KEY=VALUE")  # fmt: skip
-    parser.add_argument("--out", type=new_dir, default=None,
-                        help="dataset directory (default: data/imitation)")  # fmt: skip
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument(
+        "--out", type=new_dir, default=None, help="dataset directory (default: data/imitation)"
+    )
     parser.add_argument("--overwrite", action="store_true", help="replace an existing dataset")
     parser.add_argument("--no-progress", action="store_true")
 
 
 def main(args: argparse.Namespace) -> int:
     # The same checks and resolution as `benchmark run`, for the oracle (the demonstrator).
-    spec = argparse.Namespace(task=args.task, agent="oracle", trainer=None,
-                              profile=args.profile, seed=args.seed,
-                              overrides=[*args.overrides, f"il.demos={args.episodes}"])  # fmt: skip
+    spec = argparse.Namespace(
+        task=args.task,
+        agent="oracle",
+        trainer=None,
+        profile=args.profile,
+        seed=args.seed,
+        overrides=[*args.overrides, f"il.demos={args.episodes}"],
+    )
     cfg = resolve_config(spec)
     task = TASKS.get(cfg.task)
     from baselines.trainers.common import data_root, demo_key
@@ -48,8 +53,15 @@ def main(args: argparse.Namespace) -> int:
     from baselines.trainers.common import recorded
 
     start = time.perf_counter()
-    data = recorded(cfg, out, args.episodes, "demos", noise=cfg.il.demo_noise,
-                    progress=not args.no_progress, redo=args.overwrite)  # fmt: skip
+    data = recorded(
+        cfg,
+        out,
+        args.episodes,
+        "demos",
+        noise=cfg.il.demo_noise,
+        progress=not args.no_progress,
+        redo=args.overwrite,
+    )
     stats = json.loads((out / "complete.json").read_text())
     print(
         f"wrote {stats['episodes']} episodes / {stats['frames']} frames to {out} in "

@@ -28,8 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=at_least(1), default=2, help="parallel processes")
     parser.add_argument("--scenes", type=at_least(1), default=None, help="only the first N scenes")
-    parser.add_argument("--root", type=new_dir, default=None,
-                        help="data directory (default $FGBENCH_DATA)")  # fmt: skip
+    parser.add_argument(
+        "--root", type=new_dir, default=None, help="data directory (default $FGBENCH_DATA)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -50,12 +51,20 @@ def main(args: argparse.Namespace) -> int:
         try:
             args.root.mkdir(parents=True, exist_ok=True)
         except OSError as err:
-            raise UsageError(f"--root {args.root}: cannot create it ({err.strerror or err}); "
-                             "name a directory that can be written") from None  # fmt: skip
+            raise UsageError(
+                f"--root {args.root}: cannot create it ({err.strerror or err}); "
+                "name a directory that can be written"
+            ) from None
     start = time.perf_counter()
-    E.ensure_episodes(args.dataset, args.split, per, scenes, workers=args.workers,
-                      root=str(args.root) if args.root else None,
-                      progress=not args.no_progress)  # fmt: skip
+    E.ensure_episodes(
+        args.dataset,
+        args.split,
+        per,
+        scenes,
+        workers=args.workers,
+        root=str(args.root) if args.root else None,
+        progress=not args.no_progress,
+    )
     wall = time.perf_counter() - start
     total = 3 * per * len(scenes)
     print(

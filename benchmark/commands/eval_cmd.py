@@ -72,23 +72,34 @@ def source_run(text: str) -> Path:
         raise UsageError("--run is empty; name a run id or a run directory ('benchmark runs')")
     path = Path(text).resolve() if Path(text).is_dir() else Path(text)
     if path.is_dir() and not (path / "config.json").exists() and path.parent.name != "runs":
-        raise UsageError(f"{text} ({path}) is not a run directory (no config.json); name a "
-                         "run id or a run's directory ('benchmark runs')")  # fmt: skip
+        raise UsageError(
+            f"{text} ({path}) is not a run directory (no config.json); name a "
+            "run id or a run's directory ('benchmark runs')"
+        )
     if not path.is_dir():
         path = results_root() / "runs" / text
     if not path.is_dir():
         runs = results_root() / "runs"
-        known = sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith(".")
-                       ) if runs.is_dir() else []  # fmt: skip
+        known = (
+            sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith("."))
+            if runs.is_dir()
+            else []
+        )
         shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "")
-        raise UsageError(f"no run '{text}' (a run directory or an id under {runs}"
-                         + (f"; recorded: {shown})" if shown else ")"))  # fmt: skip
+        raise UsageError(
+            f"no run '{text}' (a run directory or an id under {runs}"
+            + (f"; recorded: {shown})" if shown else ")")
+        )
     if (path / "source.json").exists():
-        raise UsageError(f"{path} is an evaluation record, not a run; pass the run it "
-                         "evaluated (its source.json names it)")  # fmt: skip
+        raise UsageError(
+            f"{path} is an evaluation record, not a run; pass the run it "
+            "evaluated (its source.json names it)"
+        )
     if not (path / "summary.json").exists():
-        raise UsageError(f"run {path.name} is not finished (no summary.json); finish it with "
-                         "'benchmark run ... --resume' first")  # fmt: skip
+        raise UsageError(
+            f"run {path.name} is not finished (no summary.json); finish it with "
+            "'benchmark run ... --resume' first"
+        )
     return path
 
 
@@ -99,8 +110,9 @@ def _read_json(path: Path) -> dict:
             raise ValueError("not a JSON object")
         return data
     except (OSError, ValueError) as err:
-        raise UsageError(f"{path} is unreadable ({reason(err)}); repair it, or rerun its run "
-                         "with --overwrite") from None  # fmt: skip
+        raise UsageError(
+            f"{path} is unreadable ({reason(err)}); repair it, or rerun its run with --overwrite"
+        ) from None
 
 
 def _replacing(run) -> str:
@@ -115,12 +127,15 @@ def stored_config(path: Path) -> config_mod.RunConfig:
     try:
         return config_mod.from_dict(records.read_config(path))
     except records.RecordError as err:
-        raise UsageError(f"run {path.name}: {err.path} is unreadable ({err.why}); repair it, "
-                         "or rerun its run with --overwrite") from None  # fmt: skip
+        raise UsageError(
+            f"run {path.name}: {err.path} is unreadable ({err.why}); repair it, "
+            "or rerun its run with --overwrite"
+        ) from None
     except (ValueError, KeyError, TypeError, AttributeError, UsageError) as err:
-        raise UsageError(f"run {path.name}: {path / 'config.json'} is unreadable "
-                         f"({reason(err)}); repair it, or rerun its run with --overwrite"
-                         ) from None  # fmt: skip
+        raise UsageError(
+            f"run {path.name}: {path / 'config.json'} is unreadable "
+            f"({reason(err)}); repair it, or rerun its run with --overwrite"
+        ) from None
 
 
 def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> config_mod.RunConfig:
@@ -134,20 +149,33 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
     sets = config_mod.parse_set_args(overrides)
     bad = [k for k in sets if not k.startswith("eval.") and k != "device"]
     if bad:
-        raise UsageError(f"--set {bad[0]}: benchmark eval changes eval.* settings (and the "
-                         "device) only; the policy was trained under the others")  # fmt: skip
-    cfg = config_mod.RunConfig(task=task, agent=src.agent, trainer=src.trainer,
-                               profile=src.profile, seed=src.seed)  # fmt: skip
-    profile_env = {k: v for k, v in PROFILES.get(src.profile).resolved(task).items()
-                   if k.startswith("env.")}  # fmt: skip
+        raise UsageError(
+            f"--set {bad[0]}: benchmark eval changes eval.* settings (and the "
+            "device) only; the policy was trained under the others"
+        )
+    cfg = config_mod.RunConfig(
+        task=task, agent=src.agent, trainer=src.trainer, profile=src.profile, seed=src.seed
+    )
+    profile_env = {
+        k: v for k, v in PROFILES.get(src.profile).resolved(task).items() if k.startswith("env.")
+    }
     keys = config_mod.settable_keys(cfg)
-    trained = {k: v for k, v in config_mod.flatten(config_mod.to_dict(src)).items()
-               if k in keys and k != "device"}  # fmt: skip
+    trained = {
+        k: v
+        for k, v in config_mod.flatten(config_mod.to_dict(src)).items()
+        if k in keys and k != "device"
+    }
     # The target task's own evaluation settings under the profile, if it has any (mini's
     # instance-imagenav: houses/val only, its houses need several rooms), come next.
-    own = {} if task == src.task else {
-        k: v for k, v in PROFILES.get(src.profile).task_overrides.get(task, {}).items()
-        if k.startswith("eval.")}  # fmt: skip
+    own = (
+        {}
+        if task == src.task
+        else {
+            k: v
+            for k, v in PROFILES.get(src.profile).task_overrides.get(task, {}).items()
+            if k.startswith("eval.")
+        }
+    )
     cfg = config_mod.apply_overrides(cfg, {**profile_env, **trained, **own})
     return config_mod.apply_overrides(cfg, sets)
 
@@ -160,8 +188,12 @@ def checkpoint_sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, str]],
-                changed: dict[str, Any] | None = None) -> str:  # fmt: skip
+def record_name(
+    src_id: str,
+    cfg: config_mod.RunConfig,
+    splits: list[tuple[str, str]],
+    changed: dict[str, Any] | None = None,
+) -> str:
     """``<run>__on__<task>__<splits>``, and ``__set-<hash>`` for an evaluation with
     ``eval.*`` overrides other than its splits (``changed``: :func:`own_overrides`)."""
     from benchmark.core.runs import overrides_tag
@@ -171,16 +203,18 @@ def record_name(src_id: str, cfg: config_mod.RunConfig, splits: list[tuple[str, 
     return f"{src_id}__on__{cfg.task}__{tag}" + (f"__{extra}" if extra else "")
 
 
-def own_overrides(cfg: config_mod.RunConfig, sets: list[str],
-                  base: config_mod.RunConfig) -> dict[str, Any]:  # fmt: skip
+def own_overrides(
+    cfg: config_mod.RunConfig, sets: list[str], base: config_mod.RunConfig
+) -> dict[str, Any]:
     """The evaluation's ``--set`` keys whose value differs from what the run's own settings
     give (``base``: the evaluation without ``--set``), less ``eval.splits`` (its name holds
     them) and execution keys, with their resolved values: what makes it another
     evaluation."""
     from benchmark.core.runs import EXECUTION_KEYS
 
-    flat, then = (config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c))))
-                  for c in (cfg, base))  # fmt: skip
+    flat, then = (
+        config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
+    )
     keys = config_mod.parse_set_args(sets)
     return {
         k: flat.get(k)
@@ -189,8 +223,9 @@ def own_overrides(cfg: config_mod.RunConfig, sets: list[str],
     }
 
 
-def covered(path: Path, task: str, src_task: str, evals: Path, name: str,
-            own: dict[str, Any] | None = None) -> set[str]:  # fmt: skip
+def covered(
+    path: Path, task: str, src_task: str, evals: Path, name: str, own: dict[str, Any] | None = None
+) -> set[str]:
     """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
     record (if ``task`` is its task) and its other finished evaluation records, of those
     made with the same ``eval.*`` overrides of their own as ``own`` (the tables keep
@@ -202,9 +237,14 @@ def covered(path: Path, task: str, src_task: str, evals: Path, name: str,
     prefix = f"{path.name}__on__{task}__"
     # what every record of the run carries (its own overrides), then this evaluation's
     wanted = {**provenance(path).overrides, **(own or {})}
-    summaries += [p for p in sorted(evals.glob(f"{prefix}*/summary.json")) if evals.is_dir()
-                  and p.parent.name != name and not _stale_record(p.parent)
-                  and provenance(p.parent).overrides == wanted]  # fmt: skip
+    summaries += [
+        p
+        for p in sorted(evals.glob(f"{prefix}*/summary.json"))
+        if evals.is_dir()
+        and p.parent.name != name
+        and not _stale_record(p.parent)
+        and provenance(p.parent).overrides == wanted
+    ]
     out: set[str] = set()
     for summary in summaries:
         for agg in _read_json(summary).get("aggregates", []):
@@ -228,10 +268,13 @@ def _stale_record(record: Path) -> bool:
 def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
     meta = _read_json(path / "meta.json") if (path / "meta.json").exists() else {}
     sessions = meta.get("sessions") or [{}]  # "started": what runs.source_started reads
-    return {"run": path.name, "task": src.task, "started": meta.get("started"),
-            "commit": sessions[-1].get("commit") if isinstance(sessions[-1], dict) else None,
-            "checkpoint_sha256": checkpoint_sha256(path / "checkpoint.pt") if trainable
-            else None}  # fmt: skip
+    return {
+        "run": path.name,
+        "task": src.task,
+        "started": meta.get("started"),
+        "commit": sessions[-1].get("commit") if isinstance(sessions[-1], dict) else None,
+        "checkpoint_sha256": checkpoint_sha256(path / "checkpoint.pt") if trainable else None,
+    }
 
 
 def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | None:
@@ -241,12 +284,15 @@ def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | No
         stored = config_mod.stored_flat(_read_json(existing.path / "config.json"))
     except UsageError as err:
         return str(err)
-    if old.get("started") != source["started"] or old.get(
-        "checkpoint_sha256") != source["checkpoint_sha256"]:  # fmt: skip
+    if (
+        old.get("started") != source["started"]
+        or old.get("checkpoint_sha256") != source["checkpoint_sha256"]
+    ):
         return "its run was retrained since"
     now = config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(cfg))))
-    diff = sorted(k for k in set(stored) | set(now)
-                  if k != "eval.workers" and stored.get(k) != now.get(k))  # fmt: skip
+    diff = sorted(
+        k for k in set(stored) | set(now) if k != "eval.workers" and stored.get(k) != now.get(k)
+    )
     return f"it was recorded with other settings ({', '.join(diff)})" if diff else None
 
 
@@ -273,15 +319,19 @@ def main(args: argparse.Namespace) -> int:
     done = covered(path, task.name, src.task, evals, name, own)
     again = [f"{d}/{s}" for d, s in splits if f"{d}/{s}" in done]
     if again:
-        raise UsageError(f"run {path.name} already has {task.name} episodes on "
-                         f"{', '.join(again)} (its own record or another evaluation record); "
-                         "pick other splits with --set eval.splits=...")  # fmt: skip
+        raise UsageError(
+            f"run {path.name} already has {task.name} episodes on "
+            f"{', '.join(again)} (its own record or another evaluation record); "
+            "pick other splits with --set eval.splits=..."
+        )
     ckpt_path = path / "checkpoint.pt"
     if spec.trainable:
         if not ckpt_path.exists():
-            raise UsageError(f"run {path.name} has no checkpoint.pt (checkpoints are not "
-                             "committed): train it here first with 'benchmark run ... "
-                             "--overwrite'")  # fmt: skip
+            raise UsageError(
+                f"run {path.name} has no checkpoint.pt (checkpoints are not "
+                "committed): train it here first with 'benchmark run ... "
+                "--overwrite'"
+            )
         try:
             payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(src))
         except UsageError as err:
@@ -319,24 +369,29 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(run, cfg, task, spec, ckpt_path: Path, source: dict, changed: dict, *,
-              progress: bool) -> None:  # fmt: skip
+def _evaluate(
+    run, cfg, task, spec, ckpt_path: Path, source: dict, changed: dict, *, progress: bool
+) -> None:
     from benchmark import evaluation, reporting
 
     run.write_json("source.json", source)
     if spec.trainable:
         from baselines.policy_agent import decoding, load_agent
 
-        make_agent = functools.partial(load_agent, str(ckpt_path), seed=cfg.seed,
-                                       **decoding(cfg))  # fmt: skip
+        make_agent = functools.partial(load_agent, str(ckpt_path), seed=cfg.seed, **decoding(cfg))
     else:  # a reference agent (random, blind, oracle) has no checkpoint: its factory
         make_agent = functools.partial(AGENTS.load(spec.name), seed=cfg.seed)
     controls = cfg.eval.controls if spec.trainable else ()  # as benchmark run: learned only
     start = time.perf_counter()
-    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
-                                                 progress=progress)  # fmt: skip
-    reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
-                                extra={"source": source, "overrides": changed})  # fmt: skip
+    episodes = evaluation.evaluate_with_controls(
+        cfg, task, make_agent, controls=controls, progress=progress
+    )
+    reporting.record_evaluation(
+        run,
+        episodes,
+        wall_seconds=time.perf_counter() - start,
+        extra={"source": source, "overrides": changed},
+    )
 
 
 def evaluate_model(args: argparse.Namespace) -> int:
@@ -363,11 +418,16 @@ def evaluate_model(args: argparse.Namespace) -> int:
     print(f"eval model {model} on {task.name} -> {run.path}{_replacing(run)}")
     start = time.perf_counter()
     try:
-        episodes = replay.evaluate(model, cfg, controls=cfg.eval.controls,
-                                   progress=not args.no_progress)  # fmt: skip
+        episodes = replay.evaluate(
+            model, cfg, controls=cfg.eval.controls, progress=not args.no_progress
+        )
         source = {"model": str(model), **config.get("source", {})}
-        reporting.record_evaluation(run, episodes, wall_seconds=time.perf_counter() - start,
-                                    extra={"source": source, "overrides": own})  # fmt: skip
+        reporting.record_evaluation(
+            run,
+            episodes,
+            wall_seconds=time.perf_counter() - start,
+            extra={"source": source, "overrides": own},
+        )
     except BaseException as err:
         run.abandon(quiet=isinstance(err, UsageError))
         raise
@@ -379,7 +439,9 @@ def evaluate_model(args: argparse.Namespace) -> int:
 
         match = replay.compare(episodes, pd.read_parquet(recorded), task.name)
         other = f"; other outcomes: {', '.join(match.differing[:5])}" if match.differing else ""
-        print(f"of {match.compared} episodes, {match.same_outcome} with the outcome the run "
-              f"{recorded.parent.name} recorded and {match.identical} identical in every "
-              f"column{other}")  # fmt: skip
+        print(
+            f"of {match.compared} episodes, {match.same_outcome} with the outcome the run "
+            f"{recorded.parent.name} recorded and {match.identical} identical in every "
+            f"column{other}"
+        )
     return 0

@@ -26,12 +26,20 @@ HELP = "export a finished learned run's policy as model.safetensors + config.jso
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run", required=True, help="a finished learned run (id or directory)")
     parser.add_argument("--out", default=None, help="model folder (default: results/models/RUN)")
-    parser.add_argument("--dtype", default="float16", choices=("float16", "float32"),
-                        help="weights' precision (float16 falls back to float32 where the "
-                             "check finds a difference)")  # fmt: skip
-    parser.add_argument("--check-episodes", type=int, default=5, metavar="N",
-                        help="episodes per difficulty and split replayed against the record "
-                             "(0: no check)")  # fmt: skip
+    parser.add_argument(
+        "--dtype",
+        default="float16",
+        choices=("float16", "float32"),
+        help="weights' precision (float16 falls back to float32 where the "
+        "check finds a difference)",
+    )
+    parser.add_argument(
+        "--check-episodes",
+        type=int,
+        default=5,
+        metavar="N",
+        help="episodes per difficulty and split replayed against the record (0: no check)",
+    )
     parser.add_argument(
         "--overwrite",
         action="store_true",
@@ -54,17 +62,22 @@ def main(args: argparse.Namespace) -> int:
     cfg = stored_config(path)
     spec, _ = resolve_agent(cfg.agent)
     if not spec.trainable:
-        raise UsageError(f"run {path.name} is of reference agent '{spec.name}', which has no "
-                         "weights to export")  # fmt: skip
+        raise UsageError(
+            f"run {path.name} is of reference agent '{spec.name}', which has no weights to export"
+        )
     ckpt_path = path / "checkpoint.pt"
     if not ckpt_path.exists():
-        raise UsageError(f"run {path.name} has no checkpoint.pt (checkpoints are not committed): "
-                         "train it here first with 'benchmark run ... --overwrite'")  # fmt: skip
+        raise UsageError(
+            f"run {path.name} has no checkpoint.pt (checkpoints are not committed): "
+            "train it here first with 'benchmark run ... --overwrite'"
+        )
     payload = ckpt.load(ckpt_path, expect=config_mod.to_dict(cfg))
     out = Path(args.out) if args.out else results_root() / "models" / path.name
     if out.exists() and not args.overwrite:
-        raise UsageError(f"{out} exists; pass --overwrite to replace it (the old one is moved "
-                         "to .replaced/ beside it) or name a new --out")  # fmt: skip
+        raise UsageError(
+            f"{out} exists; pass --overwrite to replace it (the old one is moved "
+            "to .replaced/ beside it) or name a new --out"
+        )
     if out.exists() and not (out / "config.json").exists():
         raise UsageError(f"{out} is not a model folder (no config.json); name a new --out")
     tmp = out.parent / f".{out.name}.partial"
@@ -108,9 +121,13 @@ def _provenance(path: Path, ckpt_path: Path, read_json) -> dict:
 
     meta = read_json(path / "meta.json") if (path / "meta.json").exists() else {}
     sessions = meta.get("sessions") or [{}]
-    return {"run": path.name, "started": meta.get("started"),
-            "commit": sessions[-1].get("commit"), "dirty": provenance(path).dirty,
-            "checkpoint_sha256": checkpoint_sha256(ckpt_path)}  # fmt: skip
+    return {
+        "run": path.name,
+        "started": meta.get("started"),
+        "commit": sessions[-1].get("commit"),
+        "dirty": provenance(path).dirty,
+        "checkpoint_sha256": checkpoint_sha256(ckpt_path),
+    }
 
 
 def _recorded_episodes(path: Path):
@@ -149,8 +166,12 @@ def _check(folder: Path, cfg, recorded, per_level: int, *, progress: bool) -> di
         return {"episodes": 0, "identical": 0, "same_outcome": 0, "per_difficulty": 0}
     one = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=1))
     match = replay(folder, one, recorded, per_level, progress=progress)
-    return {"episodes": match.compared, "identical": match.identical,
-            "same_outcome": match.same_outcome, "per_difficulty": per_level}  # fmt: skip
+    return {
+        "episodes": match.compared,
+        "identical": match.identical,
+        "same_outcome": match.same_outcome,
+        "per_difficulty": per_level,
+    }
 
 
 def _card(run: Path, dtype: str, check) -> str:
@@ -160,17 +181,25 @@ def _card(run: Path, dtype: str, check) -> str:
 
     summary = json.loads((run / "summary.json").read_text())
     frame = summary_frame(summary)
-    lines = [f"# {run.name}", "",
-             f"The policy of the FGPrompt Bench run `{run.name}` (task `{summary['task']}`, "
-             f"agent `{summary['agent']}`, trainer `{summary['trainer']}`, profile "
-             f"`{summary['profile']}`, seed {summary['seed']}), exported by `python -m "
-             f"benchmark export --run {run.name}` in {dtype}. `config.json` rebuilds it; "
-             "`python -m benchmark eval --model <this folder>` evaluates it.", "",
-             "The run's recorded evaluation (mean [95% bootstrap CI]):", "",
-             frame.to_markdown(index=False, disable_numparse=True)]  # fmt: skip
+    lines = [
+        f"# {run.name}",
+        "",
+        f"The policy of the FGPrompt Bench run `{run.name}` (task `{summary['task']}`, "
+        f"agent `{summary['agent']}`, trainer `{summary['trainer']}`, profile "
+        f"`{summary['profile']}`, seed {summary['seed']}), exported by `python -m "
+        f"benchmark export --run {run.name}` in {dtype}. `config.json` rebuilds it; "
+        "`python -m benchmark eval --model <this folder>` evaluates it.",
+        "",
+        "The run's recorded evaluation (mean [95% bootstrap CI]):",
+        "",
+        frame.to_markdown(index=False, disable_numparse=True),
+    ]
     if check:
-        lines += ["", f"Checked: of {check['episodes']} replayed episodes (the first "
-                      f"{check['per_difficulty']} per difficulty of each split), "
-                      f"{check['same_outcome']} with the recorded outcome and "
-                      f"{check['identical']} identical in every column."]  # fmt: skip
+        lines += [
+            "",
+            f"Checked: of {check['episodes']} replayed episodes (the first "
+            f"{check['per_difficulty']} per difficulty of each split), "
+            f"{check['same_outcome']} with the recorded outcome and "
+            f"{check['identical']} identical in every column.",
+        ]
     return "\n".join(lines) + "\n"

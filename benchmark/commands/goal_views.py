@@ -18,11 +18,18 @@ HELP = "share of goal images facing a nearby wall, and runs' success on them"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--run", action="append", required=True,
-                        help="a run id (results/runs/) or evaluation record id (results/evals/); "
-                        "repeatable")  # fmt: skip
-    parser.add_argument("--near", type=float, default=1.0,
-                        help="near a wall: its distance below this (m, default 1.0)")  # fmt: skip
+    parser.add_argument(
+        "--run",
+        action="append",
+        required=True,
+        help="a run id (results/runs/) or evaluation record id (results/evals/); repeatable",
+    )
+    parser.add_argument(
+        "--near",
+        type=float,
+        default=1.0,
+        help="near a wall: its distance below this (m, default 1.0)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -42,9 +49,11 @@ def main(args: argparse.Namespace) -> int:
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     out = root / "goal_views"
     atomic_write_bytes(out / "goal_views.csv", table.to_csv(index=False).encode())
-    md = (f"# Goal images facing a wall (ours)\n\n`{command}`\n\nA goal is near a wall when "
-          f"its wall distance is below {args.near:g} m (benchmark/goal_views.py); success "
-          "rates in %.\n\n" + table.to_markdown(index=False) + "\n")  # fmt: skip
+    md = (
+        f"# Goal images facing a wall (ours)\n\n`{command}`\n\nA goal is near a wall when "
+        f"its wall distance is below {args.near:g} m (benchmark/goal_views.py); success "
+        "rates in %.\n\n" + table.to_markdown(index=False) + "\n"
+    )
     atomic_write_bytes(out / "goal_views.md", md.encode())
     print(table.to_markdown(index=False))
     print(f"wrote {out / 'goal_views.md'} and goal_views.csv")

@@ -22,13 +22,16 @@ HELP = "a static test of goal prompting: predict goal bearing/distance/stop from
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--agent", action="append", required=True,
+        "--agent",
+        action="append",
+        required=True,
         help="agent[:variant] of a learned agent (repeatable), or 'all'",
-    )  # fmt: skip
+    )
     parser.add_argument("--dataset", default="rooms", help="scenes (default: rooms)")
     parser.add_argument("--pairs", type=at_least(1), default=4000, help="training pairs")
-    parser.add_argument("--val-pairs", type=at_least(1), default=1000,
-                        help="held-out pairs (val scenes)")  # fmt: skip
+    parser.add_argument(
+        "--val-pairs", type=at_least(1), default=1000, help="held-out pairs (val scenes)"
+    )
     parser.add_argument("--epochs", type=at_least(1), default=4)
     parser.add_argument("--resolution", type=resolution, default=64)
     parser.add_argument("--seed", type=at_least(0), default=0)
@@ -38,14 +41,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _agents(names: list[str]) -> list[str]:
     load_builtins()
     if names == ["all"]:
-        return [a if v == "default" else f"{a}:{v}" for a in AGENTS.names()
-                for v in AGENTS.get(a).variants if AGENTS.get(a).trainable]  # fmt: skip
+        return [
+            a if v == "default" else f"{a}:{v}"
+            for a in AGENTS.names()
+            for v in AGENTS.get(a).variants
+            if AGENTS.get(a).trainable
+        ]
     out = []
     for name in names:
         spec, variant = resolve_agent(name)
         if not spec.trainable:
-            raise UsageError(f"agent '{spec.name}' is a reference agent; the probe trains a "
-                             "learned agent's fusion block")  # fmt: skip
+            raise UsageError(
+                f"agent '{spec.name}' is a reference agent; the probe trains a "
+                "learned agent's fusion block"
+            )
         out.append(spec.name if variant == "default" else f"{spec.name}:{variant}")
     return out
 
@@ -64,24 +73,29 @@ def main(args: argparse.Namespace) -> int:
     from benchmark.core.runs import atomic_write_bytes, results_root
 
     progress = not args.no_progress
-    train = probe.cached_pairs(args.dataset, "train", args.pairs, args.resolution, args.seed,
-                               progress)  # fmt: skip
-    val = probe.cached_pairs(args.dataset, "val", args.val_pairs, args.resolution, args.seed,
-                             progress)  # fmt: skip
+    train = probe.cached_pairs(
+        args.dataset, "train", args.pairs, args.resolution, args.seed, progress
+    )
+    val = probe.cached_pairs(
+        args.dataset, "val", args.val_pairs, args.resolution, args.seed, progress
+    )
     out_dir = results_root() / "probe" / f"{args.dataset}-{args.resolution}px"
     path = out_dir / "probe.csv"
     table = pd.read_csv(path) if path.exists() else pd.DataFrame()
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     for agent in agents:
-        row = probe.probe(agent, train, val, epochs=args.epochs, seed=args.seed,
-                          progress=progress)  # fmt: skip
+        row = probe.probe(agent, train, val, epochs=args.epochs, seed=args.seed, progress=progress)
         row.update(seed=args.seed, epochs=args.epochs, command=command)
         if len(table):
             table = table[table["agent"] != agent]
         table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
         atomic_write_bytes(path, table.to_csv(index=False).encode())
-        print(f"{agent}: " + ", ".join(f"{k} {row[f'{k}_acc']:.3f} (prior {row[f'{k}_prior']:.3f})"
-                                       for k in probe.HEADS))  # fmt: skip
+        print(
+            f"{agent}: "
+            + ", ".join(
+                f"{k} {row[f'{k}_acc']:.3f} (prior {row[f'{k}_prior']:.3f})" for k in probe.HEADS
+            )
+        )
     md = [
         f"# Goal-prompting probe on {args.dataset} (ours; {args.resolution}x{args.resolution})",
         "",

@@ -28,25 +28,32 @@ SCHEMAS = {
     "foxglove.CompressedImage": {
         "type": "object",
         "properties": {
-            "timestamp": _TIME, "frame_id": {"type": "string"},
-            "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"},
+            "timestamp": _TIME,
+            "frame_id": {"type": "string"},
+            "data": {"type": "string", "contentEncoding": "base64"},
+            "format": {"type": "string"},
         },
     },
     "foxglove.PoseInFrame": {
         "type": "object",
         "properties": {
-            "timestamp": _TIME, "frame_id": {"type": "string"}, "pose": {"type": "object"},
+            "timestamp": _TIME,
+            "frame_id": {"type": "string"},
+            "pose": {"type": "object"},
         },
     },
     "fgbench.Step": {
         "type": "object",
         "properties": {
-            "episode_id": {"type": "string"}, "step": {"type": "integer"},
-            "action": {"type": "integer"}, "reward": {"type": "number"},
-            "done": {"type": "boolean"}, "metrics": {"type": "object"},
+            "episode_id": {"type": "string"},
+            "step": {"type": "integer"},
+            "action": {"type": "integer"},
+            "reward": {"type": "number"},
+            "done": {"type": "boolean"},
+            "metrics": {"type": "object"},
         },
     },
-}  # fmt: skip
+}
 VIEW_NAMES = ("front", "left", "right", "back")
 
 
@@ -107,16 +114,19 @@ def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) ->
     count = 0
     writer = Writer(f)
     writer.start(profile="", library="fgprompt-bench")
-    ids = {n: writer.register_schema(n, "jsonschema", json.dumps(s).encode())
-           for n, s in SCHEMAS.items()}  # fmt: skip
+    ids = {
+        n: writer.register_schema(n, "jsonschema", json.dumps(s).encode())
+        for n, s in SCHEMAS.items()
+    }
     channels: dict[str, int] = {}
 
     def emit(topic: str, schema: str, msg: dict, t_ns: int) -> None:
         nonlocal count
         if topic not in channels:
             channels[topic] = writer.register_channel(topic, "json", ids[schema])
-        writer.add_message(channels[topic], log_time=t_ns, data=json.dumps(msg).encode(),
-                           publish_time=t_ns)  # fmt: skip
+        writer.add_message(
+            channels[topic], log_time=t_ns, data=json.dumps(msg).encode(), publish_time=t_ns
+        )
         count += 1
 
     t_ns = 0
@@ -124,8 +134,9 @@ def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) ->
         ep_seed = stable_seed(seed, "record", i)
         obs, info = env.reset(seed=ep_seed, options={"episode_index": i % len(env.episodes)})
         agent.reset(env.unwrapped, ep_seed)
-        emit("/goal/image", "foxglove.CompressedImage", _image(obs["imagegoal"], "goal", t_ns),
-             t_ns)  # fmt: skip
+        emit(
+            "/goal/image", "foxglove.CompressedImage", _image(obs["imagegoal"], "goal", t_ns), t_ns
+        )
         step, done, action, reward = 0, False, -1, 0.0
         while True:
             views = obs["rgb"] if obs["rgb"].ndim == 4 else [obs["rgb"]]
@@ -143,8 +154,14 @@ def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) ->
                 t_ns,
             )
             metrics = {k: info[k] for k in _METRICS if k in info}
-            msg = {"episode_id": info["episode_id"], "step": step, "action": action,
-                   "reward": reward, "done": done, "metrics": metrics}  # fmt: skip
+            msg = {
+                "episode_id": info["episode_id"],
+                "step": step,
+                "action": action,
+                "reward": reward,
+                "done": done,
+                "metrics": metrics,
+            }
             emit("/step", "fgbench.Step", msg, t_ns)
             if done:
                 break
@@ -184,9 +201,12 @@ def main(args: argparse.Namespace) -> int:
         )
     agent = load_entry_point(AGENTS.get(agent_spec.name).entry_point)(variant)
     env = load_entry_point(spec.entry_point)(
-        dataset=args.dataset, split=args.split, resolution=args.resolution,
-        max_episode_steps=args.max_steps, per_difficulty=max(1, math.ceil(args.episodes / 3)),
-    )  # fmt: skip
+        dataset=args.dataset,
+        split=args.split,
+        resolution=args.resolution,
+        max_episode_steps=args.max_steps,
+        per_difficulty=max(1, math.ceil(args.episodes / 3)),
+    )
     try:
         n = record(env, agent, args.episodes, args.out, args.seed, progress=not args.no_progress)
     finally:

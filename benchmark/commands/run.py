@@ -74,11 +74,15 @@ def check_flags(args: argparse.Namespace) -> None:
     given = [f for f in ("resume", "overwrite", "skip_recorded") if getattr(args, f, False)]
     if len(given) > 1:
         flags = " and ".join("--" + f.replace("_", "-") for f in given)
-        raise UsageError(f"{flags} exclude each other (--skip-recorded resumes an unfinished "
-                         "run and keeps a recorded one; --overwrite replaces it)")  # fmt: skip
+        raise UsageError(
+            f"{flags} exclude each other (--skip-recorded resumes an unfinished "
+            "run and keeps a recorded one; --overwrite replaces it)"
+        )
     if args.trainer is not None and not args.trainer.strip():
-        raise UsageError("--trainer is empty; leave it out for the profile's trainer, or name "
-                         "one (see 'benchmark list')")  # fmt: skip
+        raise UsageError(
+            "--trainer is empty; leave it out for the profile's trainer, or name "
+            "one (see 'benchmark list')"
+        )
 
 
 def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
@@ -118,8 +122,9 @@ def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, a
         make_agent = functools.partial(agent_factory, seed=cfg.seed)
 
     controls = cfg.eval.controls if agent_spec.trainable else ()  # learned agents only
-    episodes = evaluation.evaluate_with_controls(cfg, task, make_agent, controls=controls,
-                                                 progress=not args.no_progress)  # fmt: skip
+    episodes = evaluation.evaluate_with_controls(
+        cfg, task, make_agent, controls=controls, progress=not args.no_progress
+    )
     wall = time.perf_counter() - start
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
     from benchmark.curves import plot_run
@@ -145,8 +150,7 @@ def _describe(cfg: config_mod.RunConfig, run, action: str) -> None:
     what the command would do with it (``action``: "redone", "resumed" or "")."""
     from benchmark.core.runs import overrides
 
-    state = ("recorded" if run.finished else "unfinished" if run.path.exists()
-             else "not recorded")  # fmt: skip
+    state = "recorded" if run.finished else "unfinished" if run.path.exists() else "not recorded"
     changed = overrides(cfg)
     sets = ", ".join(f"{k}={v}" for k, v in changed.items()) or "none (the profile's run)"
     would = f"; it would be {action}" if action else ""
@@ -188,9 +192,11 @@ def main(args: argparse.Namespace) -> int:
             return 0
         staged = existing.path.parent / ".replacing" / existing.id
         if legacy:  # recorded with --set under the profile's own id, before ids held them
-            note = (f"run {existing.id} is redone: it was recorded with --set "
-                    f"{', '.join(f'{k}={v}' for k, v in legacy.items())}, which is not the "
-                    f"profile's run (the old record moves to runs/.replaced/)")  # fmt: skip
+            note = (
+                f"run {existing.id} is redone: it was recorded with --set "
+                f"{', '.join(f'{k}={v}' for k, v in legacy.items())}, which is not the "
+                f"profile's run (the old record moves to runs/.replaced/)"
+            )
             overwrite = not any(staged.glob("checkpoint*.pt"))  # else: resume the redo
         resume = existing.path.exists() and not overwrite
     if args.dry_run:
@@ -198,8 +204,12 @@ def main(args: argparse.Namespace) -> int:
         return 0
     if note:
         print(note)
-    run = Run.open(cfg, resume=resume, overwrite=overwrite,
-                   check=functools.partial(_check_checkpoints, cfg=cfg))  # fmt: skip
+    run = Run.open(
+        cfg,
+        resume=resume,
+        overwrite=overwrite,
+        check=functools.partial(_check_checkpoints, cfg=cfg),
+    )
     replacing = f" (replaces {run.home} once finished)" if run.home else ""
     print(f"run {run.id} -> {run.path}{replacing}")
     try:

@@ -41,8 +41,9 @@ def main(args: argparse.Namespace) -> int:
             sets = ", ".join(f"{k}={v}" for k, v in prov.overrides.items()) or "-"
             model = "yes" if (root / "models" / path.name / "config.json").exists() else "-"
             state = "finished" if (path / "summary.json").exists() else "unfinished"
-            rows.append((kind[:-1], path.name, state, "dirty" if prov.dirty else "clean",
-                         model, sets))  # fmt: skip
+            rows.append(
+                (kind[:-1], path.name, state, "dirty" if prov.dirty else "clean", model, sets)
+            )
     if not rows:
         print(f"no records under {root}")
         return 0
@@ -51,6 +52,8 @@ def main(args: argparse.Namespace) -> int:
     frame = pd.DataFrame(rows, columns=["kind", "id", "state", "tree", "model", "overrides"])
     print(frame.to_markdown(index=False))
     shown = (frame["overrides"] != "-") | (frame["tree"] == "dirty")
-    print(f"{len(frame)} records; {int(shown.sum())} left out of the tables by default "
-          "(made with --set overrides or from an uncommitted tree)")  # fmt: skip
+    print(
+        f"{len(frame)} records; {int(shown.sum())} left out of the tables by default "
+        "(made with --set overrides or from an uncommitted tree)"
+    )
     return 0

@@ -22,10 +22,18 @@ HELP = "random-action soak of each task: steps/s, memory growth, free-space and 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default=None, help="one task (default: the whole matrix)")
     parser.add_argument("--dataset", default=None, help="one dataset of the matrix")
-    parser.add_argument("--steps", type=at_least(1), default=100_000,
-                        help="steps per navigation row (default 100000)")  # fmt: skip
-    parser.add_argument("--decisions", type=at_least(1), default=2_000,
-                        help="decisions for rearrange (default 2000: ~14 decisions/s)")  # fmt: skip
+    parser.add_argument(
+        "--steps",
+        type=at_least(1),
+        default=100_000,
+        help="steps per navigation row (default 100000)",
+    )
+    parser.add_argument(
+        "--decisions",
+        type=at_least(1),
+        default=2_000,
+        help="decisions for rearrange (default 2000: ~14 decisions/s)",
+    )
     parser.add_argument("--resolution", type=resolution, default=64)
     parser.add_argument("--no-progress", action="store_true")
 
@@ -43,12 +51,16 @@ def main(args: argparse.Namespace) -> int:
     results = []
     for task, dataset, split in rows:
         steps = args.decisions if task == "rearrange" else args.steps
-        res = soak(task, dataset, split, steps, resolution=args.resolution,
-                   progress=not args.no_progress)  # fmt: skip
+        res = soak(
+            task, dataset, split, steps, resolution=args.resolution, progress=not args.no_progress
+        )
         results.append(res.row())
-        print(f"{task} {dataset}: {res.steps} steps, {res.episodes} episodes, {res.rate:.0f}/s, "
-              f"RSS {res.rss_start_mb:.0f} -> {res.rss_end_mb:.0f} MB, "
-              f"{len(res.violations)} violations", flush=True)  # fmt: skip
+        print(
+            f"{task} {dataset}: {res.steps} steps, {res.episodes} episodes, {res.rate:.0f}/s, "
+            f"RSS {res.rss_start_mb:.0f} -> {res.rss_end_mb:.0f} MB, "
+            f"{len(res.violations)} violations",
+            flush=True,
+        )
         for v in res.violations[:5]:
             print(f"  {v}")
     frame = pd.DataFrame(results)

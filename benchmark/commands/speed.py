@@ -31,14 +31,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--quick", action="store_true", help="small sizes, for a first look")
     parser.add_argument(
-        "--only", nargs="+", metavar="NAME", default=None,
+        "--only",
+        nargs="+",
+        metavar="NAME",
+        default=None,
         help=f"only these figures: {', '.join(FIGURES)} (default: all)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--threads", type=at_least(0), default=0, metavar="N",
+        "--threads",
+        type=at_least(0),
+        default=0,
+        metavar="N",
         help="torch threads of this process while measuring (default: torch's own; 1 gives "
         "steadier figures on a busy machine)",
-    )  # fmt: skip
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -50,10 +56,21 @@ def frame(rows: Sequence[Any]):
         return float("nan") if x is None else x
 
     return pd.DataFrame(
-        [(r.name, r.rate, r.unit, num(r.limit), r.limit_of, num(r.ratio), num(r.overhead_s),
-          r.note) for r in rows],
+        [
+            (
+                r.name,
+                r.rate,
+                r.unit,
+                num(r.limit),
+                r.limit_of,
+                num(r.ratio),
+                num(r.overhead_s),
+                r.note,
+            )
+            for r in rows
+        ],
         columns=list(COLUMNS),
-    )  # fmt: skip
+    )
 
 
 def table(rows: Sequence[Any]) -> str:
@@ -72,8 +89,15 @@ def machine(threads: int = 0) -> dict[str, int]:
     return {"cpus": os.cpu_count() or 0, "torch_threads": threads or torch.get_num_threads()}
 
 
-def write(rows: Sequence[Any], out_dir: Path, *, sizes: str, command: str,
-          threads: int = 0, stem: str = "speed") -> list[Path]:  # fmt: skip
+def write(
+    rows: Sequence[Any],
+    out_dir: Path,
+    *,
+    sizes: str,
+    command: str,
+    threads: int = 0,
+    stem: str = "speed",
+) -> list[Path]:
     """``<stem>.csv`` (the rows plus machine columns) and ``<stem>.md`` under ``out_dir``."""
     from benchmark.core.runs import atomic_write_bytes, git_commit
 
@@ -107,14 +131,24 @@ def main(args: argparse.Namespace) -> int:
     if args.threads < 0:
         raise UsageError(f"--threads must be >= 0, got {args.threads}")
     sizes = "quick" if args.quick else "default"
-    rows = speed.measure(figures, speed.QUICK if args.quick else speed.DEFAULT,
-                         threads=args.threads, progress=not args.no_progress)  # fmt: skip
+    rows = speed.measure(
+        figures,
+        speed.QUICK if args.quick else speed.DEFAULT,
+        threads=args.threads,
+        progress=not args.no_progress,
+    )
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     # The full report is speed.csv; a report of some figures (--only) gets a file of its
     # own (speed-matchers.csv), so it never replaces the full one.
     stem = "speed" if args.only is None else "-".join(["speed", *figures])
-    written = write(rows, results_root() / "speed", sizes=sizes, command=command,
-                    threads=args.threads, stem=stem)  # fmt: skip
+    written = write(
+        rows,
+        results_root() / "speed",
+        sizes=sizes,
+        command=command,
+        threads=args.threads,
+        stem=stem,
+    )
     info = machine(args.threads)
     print(f"{info['cpus']} CPUs, {info['torch_threads']} torch threads, {sizes} sizes")
     print(table(rows))

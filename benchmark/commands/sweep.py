@@ -30,8 +30,13 @@ def seeds(text: str) -> tuple[int, ...]:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--profile", default="smoke", help="smoke, mini or paper (default: smoke)")
-    parser.add_argument("--only", nargs="+", default=None, metavar="TABLE",
-                        help="only these tables (names as in results/tables/)")  # fmt: skip
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        default=None,
+        metavar="TABLE",
+        help="only these tables (names as in results/tables/)",
+    )
     parser.add_argument("--seeds", type=seeds, default=(0,), help="e.g. 0,1,2 (default: 0)")
     parser.add_argument("--dry-run", action="store_true", help="print the plan and stop")
     parser.add_argument(
@@ -42,8 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "submitit (runs, then evaluations); submitit-local: submitit's local executor",
     )
     parser.add_argument("--partition", default=None, help="SLURM partition")
-    parser.add_argument("--timeout-min", type=at_least(1), default=720,
-                        help="per job (default 720)")  # fmt: skip
+    parser.add_argument(
+        "--timeout-min", type=at_least(1), default=720, help="per job (default 720)"
+    )
     parser.add_argument("--gpus", type=at_least(0), default=1, help="GPUs per job (default 1)")
     parser.add_argument("--cpus", type=at_least(1), default=8, help="CPUs per job (default 8)")
 
@@ -76,13 +82,19 @@ def main(args: argparse.Namespace) -> int:
         from benchmark.core.runs import results_root
 
         cluster = "slurm" if args.launcher == "slurm" else "local"
-        failed = sweep.submit(steps, flag, cluster=cluster, echo=echo,
-                              folder=results_root() / "sweeps" / "submitit",
-                              timeout_min=args.timeout_min, gpus=args.gpus, cpus=args.cpus,
-                              partition=args.partition)  # fmt: skip
+        failed = sweep.submit(
+            steps,
+            flag,
+            cluster=cluster,
+            echo=echo,
+            folder=results_root() / "sweeps" / "submitit",
+            timeout_min=args.timeout_min,
+            gpus=args.gpus,
+            cpus=args.cpus,
+            partition=args.partition,
+        )
         if cluster == "slurm":  # the jobs write the records; tables once they are done
-            print("when the jobs are done: python -m benchmark tables --profile "
-                  f"{args.profile}")  # fmt: skip
+            print(f"when the jobs are done: python -m benchmark tables --profile {args.profile}")
             return 0
     build_all(tables, profile=args.profile)
     print(f"sweep: {len(steps)} steps, {failed} failed")

@@ -19,8 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also print records made from an uncommitted tree (marked)",
     )
-    parser.add_argument("--include-overrides", action="store_true",
-                        help="also print records made with --set overrides (marked)")  # fmt: skip
+    parser.add_argument(
+        "--include-overrides",
+        action="store_true",
+        help="also print records made with --set overrides (marked)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:

@@ -219,8 +219,7 @@ def parse_value(key: str, raw: Any, hint: Any) -> Any:
             value = float(value)
     for item in value if isinstance(value, tuple) else ():
         if not isinstance(item, str) or any(not ch.isprintable() for ch in item):
-            raise UsageError(f"invalid value {raw!r} for --set {key}: expected a list of "
-                             "names")  # fmt: skip
+            raise UsageError(f"invalid value {raw!r} for --set {key}: expected a list of names")
     for item in value if key in CHOICES and isinstance(value, tuple) else ():
         if item not in CHOICES[key]:
             raise UnknownNameError("bin", item, CHOICES[key], where=f"in --set {key}")
@@ -298,9 +297,15 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 #: The one ``env`` section every task shared before each task had its own: a run recorded
 #: then stores all of them, so a reloaded record drops those its task's section lacks.
-LEGACY_ENV_KEYS = ("max_episode_steps", "eval_max_episode_steps", "train_dataset",
-                   "train_episodes_per_scene", "train_scenes", "train_difficulties",
-                   "train_scene_repeat_episodes")  # fmt: skip
+LEGACY_ENV_KEYS = (
+    "max_episode_steps",
+    "eval_max_episode_steps",
+    "train_dataset",
+    "train_episodes_per_scene",
+    "train_scenes",
+    "train_difficulties",
+    "train_scene_repeat_episodes",
+)
 
 
 def without_legacy_env(data: dict[str, Any], env: EnvConfig) -> dict[str, Any]:
@@ -374,11 +379,15 @@ def check_profile(profile: registry.ProfileSpec) -> None:
     (a key of another task's env section is a bug in the profile, found at load time)."""
     tasks = registry.TASKS
     sections = {t.env_config.rpartition(":")[2] for t in tasks}
-    for kind, names, valid in (("tasks", set(profile.task_overrides), set(tasks.names())),
-                               ("env sections", set(profile.env_overrides), sections)):  # fmt: skip
+    for kind, names, valid in (
+        ("tasks", set(profile.task_overrides), set(tasks.names())),
+        ("env sections", set(profile.env_overrides), sections),
+    ):
         if names - valid:
-            raise ValueError(f"profile '{profile.name}' overrides unknown {kind}: "
-                             f"{sorted(names - valid)} (valid: {sorted(valid)})")  # fmt: skip
+            raise ValueError(
+                f"profile '{profile.name}' overrides unknown {kind}: "
+                f"{sorted(names - valid)} (valid: {sorted(valid)})"
+            )
     for task in tasks.names():
         try:
             apply_overrides(RunConfig(task=task, agent="random"), profile.resolved(task))

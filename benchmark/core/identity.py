@@ -33,8 +33,9 @@ def profile_config(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     """The config the profile alone gives ``cfg``'s (task, agent, trainer, profile, seed)."""
     from benchmark.core.registry import PROFILES
 
-    base = config_mod.RunConfig(task=cfg.task, agent=cfg.agent, trainer=cfg.trainer,
-                                profile=cfg.profile, seed=cfg.seed)  # fmt: skip
+    base = config_mod.RunConfig(
+        task=cfg.task, agent=cfg.agent, trainer=cfg.trainer, profile=cfg.profile, seed=cfg.seed
+    )
     return config_mod.apply_overrides(base, PROFILES.get(cfg.profile).resolved(cfg.task))
 
 
@@ -50,10 +51,12 @@ def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:
     base = profile_config(cfg)
     if cfg.trainer == "ppo-ft" and cfg.ppo.init_from == default_init_source(cfg):
         base.ppo.init_from = cfg.ppo.init_from
-    now, then = (config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c))))
-                 for c in (cfg, base))  # fmt: skip
-    keys = sorted(k for k in set(now) | set(then)
-                  if now.get(k) != then.get(k) and k not in EXECUTION_KEYS)  # fmt: skip
+    now, then = (
+        config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
+    )
+    keys = sorted(
+        k for k in set(now) | set(then) if now.get(k) != then.get(k) and k not in EXECUTION_KEYS
+    )
     return {k: now.get(k) for k in keys}
 
 

@@ -31,21 +31,37 @@ from benchmark.core.errors import UsageError, reason
 NUMBER = (int, float)
 #: Fields every ``summary.json`` has, with their JSON types (``benchmark/reporting.py``).
 SUMMARY_FIELDS: dict[str, Any] = {
-    "task": str, "agent": str, "trainer": str, "profile": str, "seed": int,
-    "episodes": int, "wall_seconds": NUMBER, "metrics": list, "aggregates": list,
-}  # fmt: skip
+    "task": str,
+    "agent": str,
+    "trainer": str,
+    "profile": str,
+    "seed": int,
+    "episodes": int,
+    "wall_seconds": NUMBER,
+    "metrics": list,
+    "aggregates": list,
+}
 #: Fields every ``config.json`` has (``benchmark/core/config.py``: ``RunConfig``).
 CONFIG_FIELDS: dict[str, Any] = {
-    "task": str, "agent": str, "trainer": str, "profile": str, "seed": int,
-    "env": dict, "ppo": dict, "il": dict, "train": dict, "eval": dict,
-}  # fmt: skip
+    "task": str,
+    "agent": str,
+    "trainer": str,
+    "profile": str,
+    "seed": int,
+    "env": dict,
+    "ppo": dict,
+    "il": dict,
+    "train": dict,
+    "eval": dict,
+}
 
 
 class RecordError(UsageError):
     """A record file that is missing, unreadable, or not what the suite writes."""
 
-    def __init__(self, path: Path, why: str, fix: str = "repair it, or rerun its run with "
-                 "--overwrite") -> None:  # fmt: skip
+    def __init__(
+        self, path: Path, why: str, fix: str = "repair it, or rerun its run with --overwrite"
+    ) -> None:
         self.path, self.why = Path(path), why
         super().__init__(f"{path} is unreadable ({why}); {fix}")
 
@@ -71,8 +87,15 @@ def load_json(path: Path) -> Any:
 
 
 def _typename(value: Any) -> str:
-    names = {dict: "an object", list: "a list", str: "a string", bool: "a boolean",
-             int: "an integer", float: "a number", type(None): "null"}  # fmt: skip
+    names = {
+        dict: "an object",
+        list: "a list",
+        str: "a string",
+        bool: "a boolean",
+        int: "an integer",
+        float: "a number",
+        type(None): "null",
+    }
     return names.get(type(value), type(value).__name__)
 
 
@@ -133,8 +156,9 @@ def read_meta(record: Path) -> dict[str, Any]:
     return data
 
 
-def check_episodes(path: Path, frame: Any, metrics: Iterable[Any], columns: Iterable[str],
-                   rows: int | None = None) -> None:  # fmt: skip
+def check_episodes(
+    path: Path, frame: Any, metrics: Iterable[Any], columns: Iterable[str], rows: int | None = None
+) -> None:
     """An episode table as the task writes it: its ``columns`` (``tasks/contract.py``),
     ``rows`` rows (the summary's count), and each metric in its kind's range (a rate in
     [0, 1], a ratio >= 0, a count a whole number >= 0, none NaN; a value numeric, NaN where
@@ -162,14 +186,21 @@ def check_episodes(path: Path, frame: Any, metrics: Iterable[Any], columns: Iter
             "count": (values < 0) | (values != np.floor(values)),
         }.get(metric.kind)
         if bad is not None and bad.any():
-            rule = {"rate": "in [0, 1]", "ratio": "a finite number >= 0",
-                    "count": "a whole number >= 0"}[metric.kind]  # fmt: skip
-            raise RecordError(path, f"column '{metric.name}' has {int(bad.sum())} value(s) "
-                              f"not {rule}, e.g. {values[bad][0]:g}")  # fmt: skip
+            rule = {
+                "rate": "in [0, 1]",
+                "ratio": "a finite number >= 0",
+                "count": "a whole number >= 0",
+            }[metric.kind]
+            raise RecordError(
+                path,
+                f"column '{metric.name}' has {int(bad.sum())} value(s) "
+                f"not {rule}, e.g. {values[bad][0]:g}",
+            )
 
 
-def read_episodes(record: Path, task_cls: Any, columns: Iterable[str],
-                  rows: int | None = None) -> Any:  # fmt: skip
+def read_episodes(
+    record: Path, task_cls: Any, columns: Iterable[str], rows: int | None = None
+) -> Any:
     """``episodes.parquet`` of ``record``, checked against the task class's ``METRICS``
     and its evaluation rows' ``columns`` (``tasks.contract.columns``)."""
     import pandas as pd

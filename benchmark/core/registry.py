@@ -83,8 +83,10 @@ class TaskSpec:
 
     def __post_init__(self) -> None:
         if ":" not in self.env_config:
-            raise ValueError(f"task '{self.name}': env_config must name its env section "
-                             "('module:Class', a benchmark.core.config.EnvConfig)")  # fmt: skip
+            raise ValueError(
+                f"task '{self.name}': env_config must name its env section "
+                "('module:Class', a benchmark.core.config.EnvConfig)"
+            )
         if self.renderer not in ("egl", "vulkan", "none"):
             raise ValueError(f"task '{self.name}': renderer must be egl, vulkan or none")
 
@@ -151,8 +153,11 @@ class ProfileSpec:
     def resolved(self, task: str) -> dict[str, Any]:
         """The overrides of this profile for ``task``."""
         section = TASKS.get(task).env_config.rpartition(":")[2]
-        return {**self.overrides, **self.env_overrides.get(section, {}),
-                **self.task_overrides.get(task, {})}  # fmt: skip
+        return {
+            **self.overrides,
+            **self.env_overrides.get(section, {}),
+            **self.task_overrides.get(task, {}),
+        }
 
 
 S = TypeVar("S", bound=_Spec)
@@ -222,8 +227,13 @@ PROFILES: Registry[ProfileSpec] = _Profiles("profile")
 
 # benchmark.core.config adds the profile check (it needs the run config, which needs the
 # registry: the hook keeps the import one-way).
-_BUILTIN_MODULES = ("benchmark.core.config", "benchmark.profiles", "tasks", "baselines",
-                    "baselines.trainers")  # fmt: skip
+_BUILTIN_MODULES = (
+    "benchmark.core.config",
+    "benchmark.profiles",
+    "tasks",
+    "baselines",
+    "baselines.trainers",
+)
 #: Called with every profile once the built-ins are registered, and with each profile
 #: registered after that: ``benchmark.core.config.check_profile``.
 PROFILE_CHECKS: list[Callable[[ProfileSpec], None]] = []

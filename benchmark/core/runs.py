@@ -57,20 +57,45 @@ from benchmark.core.locks import hold_lock, rekey_lock, release_lock
 #: What other modules import from here (run identity and atomic writes live in their own
 #: modules: ``benchmark/core/identity.py``, ``benchmark/core/atomic.py``).
 __all__ = [
-    "EXECUTION_KEYS", "TRAINING_EVAL_KEYS", "Provenance", "Run", "atomic_write_bytes",
-    "atomic_write_json", "default_init_source", "file_mode", "git_commit", "hold_lock",
-    "overrides", "overrides_tag", "paper_root", "profile_config", "provenance",
-    "release_lock", "results_root", "run_id", "set_aside", "source_started",
-]  # fmt: skip
+    "EXECUTION_KEYS",
+    "TRAINING_EVAL_KEYS",
+    "Provenance",
+    "Run",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "default_init_source",
+    "file_mode",
+    "git_commit",
+    "hold_lock",
+    "overrides",
+    "overrides_tag",
+    "paper_root",
+    "profile_config",
+    "provenance",
+    "release_lock",
+    "results_root",
+    "run_id",
+    "set_aside",
+    "source_started",
+]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]  # benchmark/core/runs.py -> the repository
 # The installed packages a run's results can depend on, recorded in its meta.json. rliable
 # (the optional `analysis` extra) is not among them: no code path uses it yet, and once the
 # tables use it, it is the tables', not a run's, dependency.
 PACKAGES = (
-    "torch", "numpy", "gymnasium", "miniworld", "mani-skill", "sapien", "lerobot",
-    "pandas", "opencv-python", "kornia", "mcap",
-)  # fmt: skip
+    "torch",
+    "numpy",
+    "gymnasium",
+    "miniworld",
+    "mani-skill",
+    "sapien",
+    "lerobot",
+    "pandas",
+    "opencv-python",
+    "kornia",
+    "mcap",
+)
 
 
 def results_root() -> Path:
@@ -80,8 +105,10 @@ def results_root() -> Path:
     if value is None:
         return REPO_ROOT / "results"
     if not value.strip():
-        raise UsageError("FGBENCH_RESULTS is set but empty; unset it (results/ of the "
-                         "checkout) or name a directory")  # fmt: skip
+        raise UsageError(
+            "FGBENCH_RESULTS is set but empty; unset it (results/ of the "
+            "checkout) or name a directory"
+        )
     return Path(value)
 
 
@@ -190,8 +217,10 @@ class Run:
         runs = root or results_root() / "runs"
         for folder in (runs.parent, runs):
             if folder.exists() and not folder.is_dir():
-                raise UsageError(f"{folder} is a file, not a results directory; move it, or "
-                                 "point FGBENCH_RESULTS at a directory")  # fmt: skip
+                raise UsageError(
+                    f"{folder} is a file, not a results directory; move it, or "
+                    "point FGBENCH_RESULTS at a directory"
+                )
         path = runs / (name or run_id(cfg))
         _check_name(path)
         run = cls(path, cfg)
@@ -252,8 +281,10 @@ class Run:
         if staging.exists():
             hold_lock(staging)
             aside = set_aside(staging, ".failed", self.path.parent)
-            print(f"an earlier replacement of {self.path.name} that did not finish was moved "
-                  f"to {aside}")  # fmt: skip
+            print(
+                f"an earlier replacement of {self.path.name} that did not finish was moved "
+                f"to {aside}"
+            )
         self.home, self.path = self.path, staging
 
     def _start(self, resume: bool) -> None:
@@ -293,20 +324,26 @@ class Run:
         if any(self.path.glob("checkpoint*.pt")):  # for --resume
             if replacing:
                 release_lock(self.home)
-                print(f"the replacement did not finish: the recorded run {self.id} stays at "
-                      f"{self.home}; the replacement, at {self.path}, continues with --resume "
-                      "(or starts over with --overwrite)")  # fmt: skip
+                print(
+                    f"the replacement did not finish: the recorded run {self.id} stays at "
+                    f"{self.home}; the replacement, at {self.path}, continues with --resume "
+                    "(or starts over with --overwrite)"
+                )
             return
         try:
             aside = set_aside(self.path, ".failed", (self.home or self.path).parent)
         except Exception as err:  # noqa: BLE001 - see the docstring
-            print(f"warning: could not move the failed attempt {self.path} aside: {err}",
-                  file=sys.stderr)  # fmt: skip
+            print(
+                f"warning: could not move the failed attempt {self.path} aside: {err}",
+                file=sys.stderr,
+            )
             return
         if replacing:
             release_lock(self.home)
-            print(f"the replacement did not finish: the recorded run {self.id} stays at "
-                  f"{self.home}; the attempt was moved to {aside}")  # fmt: skip
+            print(
+                f"the replacement did not finish: the recorded run {self.id} stays at "
+                f"{self.home}; the attempt was moved to {aside}"
+            )
         elif not quiet:  # on stdout: stderr keeps the one line that says what went wrong
             print(f"the failed attempt had no checkpoint to resume from; it was moved to {aside}")
 
@@ -326,8 +363,12 @@ class Run:
         old_steps = old.get(steps)
         longer = steps in diff and (old_steps is None or now["train"]["total_steps"] > old_steps)
         # eval.undo_class_weighting also sets how DAgger's rollout policy acts: training.
-        training = [k for k in diff if (not k.startswith("eval.") or k in TRAINING_EVAL_KEYS)
-                    and not (k == steps and longer)]  # fmt: skip
+        training = [
+            k
+            for k in diff
+            if (not k.startswith("eval.") or k in TRAINING_EVAL_KEYS)
+            and not (k == steps and longer)
+        ]
         if training:
             raise UsageError(
                 f"cannot resume {self.id}: its recorded config differs in {', '.join(training)}; "
@@ -342,8 +383,10 @@ class Run:
         try:
             return read(self.path)
         except records.RecordError as err:
-            raise UsageError(f"cannot resume {self.id}: {err.path} is unreadable ({err.why}); "
-                             "repair or delete it, or --overwrite") from None  # fmt: skip
+            raise UsageError(
+                f"cannot resume {self.id}: {err.path} is unreadable ({err.why}); "
+                "repair or delete it, or --overwrite"
+            ) from None
 
     def _check_readable(self) -> None:
         """Before a resume writes anything: the files it will read or append to read back,
@@ -420,17 +463,22 @@ def _check_name(path: Path) -> None:
     # less the ".<stamp>" (23 bytes) that a set-aside (.failed/, .replaced/) appends
     limit = (os.pathconf(path.parent, "PC_NAME_MAX") if path.parent.is_dir() else 255) - 24
     if len(os.fsencode(name)) > limit:
-        raise UsageError(f"record name {name[:40]}... is {len(os.fsencode(name))} bytes; a "
-                         f"record name may have {limit} (the file system's limit, less the "
-                         "stamp a set-aside adds)")  # fmt: skip
+        raise UsageError(
+            f"record name {name[:40]}... is {len(os.fsencode(name))} bytes; a "
+            f"record name may have {limit} (the file system's limit, less the "
+            "stamp a set-aside adds)"
+        )
 
 
 def _siblings(path: Path) -> str:
     """For "nothing to resume": the runs of the same (task, agent, trainer, profile, seed)
     under other ``--set`` overrides, which are other runs."""
     base = path.name.split("__set-")[0]
-    others = sorted(p.name for p in path.parent.glob(f"{base}*")
-                    if p.is_dir() and p.name.split("__set-")[0] == base)  # fmt: skip
+    others = sorted(
+        p.name
+        for p in path.parent.glob(f"{base}*")
+        if p.is_dir() and p.name.split("__set-")[0] == base
+    )
     if not others:
         return ""
     return (

@@ -23,8 +23,9 @@ def episodes():
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_vector_env_steps_per_second(benchmark, workers, episodes):
-    envs = make_vector_env("imagenav", workers, resolution=128, episodes=episodes,
-                           max_episode_steps=50)  # fmt: skip
+    envs = make_vector_env(
+        "imagenav", workers, resolution=128, episodes=episodes, max_episode_steps=50
+    )
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
 

@@ -28,10 +28,14 @@ pytestmark = pytest.mark.filterwarnings("ignore:__array_wrap__:DeprecationWarnin
 def test_bench_speed(benchmark, figure):
     from tasks.houses import data_dir
 
-    kwargs = {"threads": int(os.environ.get("FGBENCH_BENCH_THREADS", "1")),
-              "data_dir": data_dir(), "progress": False}  # fmt: skip
-    rows = benchmark.pedantic(speed.measure, args=([figure], speed.QUICK), kwargs=kwargs,
-                              rounds=1, iterations=1)  # fmt: skip
+    kwargs = {
+        "threads": int(os.environ.get("FGBENCH_BENCH_THREADS", "1")),
+        "data_dir": data_dir(),
+        "progress": False,
+    }
+    rows = benchmark.pedantic(
+        speed.measure, args=([figure], speed.QUICK), kwargs=kwargs, rounds=1, iterations=1
+    )
     print()
     for row in rows:
         key = f"{row.name} ({row.unit})"

@@ -72,9 +72,14 @@ def test_object_types_repeat_across_rooms():
     assert len(set(kinds)) < len(kinds)
 
 
-@pytest.mark.parametrize(("args", "word"), [(("nope", "val", 0), "dataset"),
-                                           (("houses", "test", 0), "split"),
-                                           (("houses", "val", 99), "scene index")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("args", "word"),
+    [
+        (("nope", "val", 0), "dataset"),
+        (("houses", "test", 0), "split"),
+        (("houses", "val", 99), "scene index"),
+    ],
+)
 def test_bad_names_raise_clear_errors(args, word):
     with pytest.raises(UnknownNameError, match=word):
         generate_house(*args)

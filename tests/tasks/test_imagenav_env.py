@@ -23,7 +23,7 @@ from tasks.imagenav import (
     RIGHT,
     STOP,
     ImageNavEnv,
-)  # fmt: skip
+)
 from tasks.imagenav_variants import ImageNavPanoEnv, ImageNavPerturbedEnv
 from tasks.nav_metrics import soft_spl, spl
 
@@ -42,8 +42,9 @@ def env(episodes):
     e.close()
 
 
-@pytest.mark.parametrize("gym_id", ["fgbench/ImageNav-v0", "fgbench/ImageNavPano-v0",
-                                    "fgbench/ImageNavPerturbed-v0"])  # fmt: skip
+@pytest.mark.parametrize(
+    "gym_id", ["fgbench/ImageNav-v0", "fgbench/ImageNavPano-v0", "fgbench/ImageNavPerturbed-v0"]
+)
 def test_check_env_every_task(gym_id, episodes):
     e = gymnasium.make(gym_id, resolution=RES, episodes=episodes[:2], disable_env_checker=True)
     check_env(e.unwrapped, skip_render_check=True)
@@ -135,8 +136,12 @@ def test_batched_free_test_is_miniworlds_own(env):
     collision answer for every point, walls, furniture and the space outside included."""
     env.reset(seed=0, options={"episode_index": 0})
     w, gen = env._world, np.random.default_rng(1)
-    pts = np.column_stack([gen.uniform(w.min_x - 0.5, w.max_x + 0.5, 3000),
-                           gen.uniform(w.min_z - 0.5, w.max_z + 0.5, 3000)])  # fmt: skip
+    pts = np.column_stack(
+        [
+            gen.uniform(w.min_x - 0.5, w.max_x + 0.5, 3000),
+            gen.uniform(w.min_z - 0.5, w.max_z + 0.5, 3000),
+        ]
+    )
     one = np.array([env.is_free(p) for p in pts])
     assert np.array_equal(env.free_points(pts), one)
     assert 0.2 < one.mean() < 0.9  # both answers are common
@@ -145,8 +150,9 @@ def test_batched_free_test_is_miniworlds_own(env):
 def test_perturbed_goal_cameras_within_ranges(episodes):
     e = ImageNavPerturbedEnv("houses", "val", RES, episodes=episodes)
     cams = [e.goal_camera(ep) for ep in episodes]
-    assert all(0.8 <= c["height"] <= 1.5 and -5 <= c["pitch"] <= 5 and 60 <= c["hfov"] <= 120
-               for c in cams)  # fmt: skip
+    assert all(
+        0.8 <= c["height"] <= 1.5 and -5 <= c["pitch"] <= 5 and 60 <= c["hfov"] <= 120 for c in cams
+    )
     assert len({round(c["hfov"], 6) for c in cams}) == len(cams)
     assert cams == [e.goal_camera(ep) for ep in episodes]
 

@@ -104,9 +104,13 @@ def test_goal_images_show_their_instance_when_rendered(scene0):
     for ep in scene0:
         goal = ep["goals"][0]
         for ig in goal["image_goals"]:
-            cam = dict(pos=(ig["position"][0], ig["position"][2]),
-                       direction=E.quaternion_yaw(ig["rotation"]), height=ig["position"][1],
-                       pitch=ig["pitch"], hfov=ig["hfov"])  # fmt: skip
+            cam = dict(
+                pos=(ig["position"][0], ig["position"][2]),
+                direction=E.quaternion_yaw(ig["rotation"]),
+                height=ig["position"][1],
+                pitch=ig["pitch"],
+                hfov=ig["hfov"],
+            )
             ((_img, mask),) = world.instance_views(goal["object_id"], [cam])
             seen[(goal["object_id"], ig["frame_coverage"])] = float(mask.mean())
     for (_, stored), measured in seen.items():
@@ -139,8 +143,12 @@ def env(episodes):
 
 
 def test_check_env_and_the_imagenav_spaces(episodes):
-    e = gymnasium.make("fgbench/InstanceImageNav-v0", resolution=RES, episodes=episodes[:2],
-                       disable_env_checker=True)  # fmt: skip
+    e = gymnasium.make(
+        "fgbench/InstanceImageNav-v0",
+        resolution=RES,
+        episodes=episodes[:2],
+        disable_env_checker=True,
+    )
     check_env(e.unwrapped, skip_render_check=True)
     nav = ImageNavEnv("houses", "val", RES)
     assert e.unwrapped.observation_space == nav.observation_space
@@ -185,9 +193,13 @@ def test_reset_is_deterministic(env):
 
 @pytest.mark.parametrize(
     ("dataset", "split", "needle"),
-    [("rooms", "val", "multi-room"), ("houses", "val-b", "split-B"),
-     ("houses", "test", "unknown split"), ("castles", "val", "unknown dataset")],
-)  # fmt: skip
+    [
+        ("rooms", "val", "multi-room"),
+        ("houses", "val-b", "split-B"),
+        ("houses", "test", "unknown split"),
+        ("castles", "val", "unknown dataset"),
+    ],
+)
 def test_bad_names_are_one_line_errors(dataset, split, needle):
     with pytest.raises(UnknownNameError) as err:
         InstanceImageNavEnv(dataset, split, resolution=RES)

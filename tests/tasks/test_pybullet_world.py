@@ -26,8 +26,10 @@ def worlds():
 
 def _poses(n=6):
     eps = E.eval_episodes("houses", "val", 2, progress=False)
-    return [(e["scene_id"], e["start_position"][::2], E.quaternion_yaw(e["start_rotation"]))
-            for e in eps[:n]]  # fmt: skip
+    return [
+        (e["scene_id"], e["start_position"][::2], E.quaternion_yaw(e["start_rotation"]))
+        for e in eps[:n]
+    ]
 
 
 def _wall_depth(house, pos, yaw, hfov, width):
