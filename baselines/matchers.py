@@ -36,6 +36,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from benchmark.core.errors import UnknownNameError
+
 #: docs/reference.md §1 (released ``FeatureMatchingModule``): top 128 matches -> 512 values.
 TOP_K = 128
 #: Lowe (2004) rejects a match when nearest / second-nearest distance > 0.8.
@@ -211,7 +213,6 @@ MATCHERS = {"opencv": OpenCVSIFTMatcher, "torch": TorchSIFTMatcher}
 
 def build_matcher(name: str, **kwargs: Any) -> _Matcher:
     """``opencv`` or ``torch`` -> a matcher instance."""
-    from benchmark.core.errors import UnknownNameError
 
     if name not in MATCHERS:
         raise UnknownNameError("matcher", name, MATCHERS)

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from benchmark.core.errors import UsageError, reason
+from benchmark.core.registry import resolve_agent
 from benchmark.core.runs import atomic_write_bytes
 
 FORMAT = "fgbench-model-v1"
@@ -75,8 +76,6 @@ def export(
     """Write ``payload``'s policy (a checkpoint's, ``baselines/checkpoint.py``) to
     ``out_dir`` in ``dtype`` (floating tensors only; integer buffers stay as they are)."""
     from safetensors.torch import save
-
-    from benchmark.core.registry import resolve_agent
 
     if dtype not in DTYPES:
         raise UsageError(f"unknown model dtype '{dtype}'; valid dtypes: {', '.join(DTYPES)}")

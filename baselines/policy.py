@@ -36,6 +36,7 @@ from torch import Tensor, nn
 from torch.distributions import Categorical
 
 from baselines.fusion import Fusion, GoalCache
+from benchmark.core.errors import UnknownNameError
 
 #: docs/reference.md §1: 2-layer GRU, hidden 128; previous-action embedding of size 32.
 HIDDEN_SIZE = 128
@@ -66,7 +67,7 @@ class Policy(nn.Module):
         num_layers: GRU layers (docs/reference.md §1: 2).
         memory: ``"gru"`` (the paper's recurrent policy) or ``"none"``: a feedforward
             Linear(hidden_size) + ReLU in the GRU's place, each frame on its own (the mini
-            imitation protocol's documented deviation, README "The mini protocol"). The
+            imitation protocol's documented deviation, docs/mini-protocol.md). The
             hidden state is then carried through unchanged, so every caller is the same.
     """
 
@@ -81,8 +82,6 @@ class Policy(nn.Module):
     ):
         super().__init__()
         if memory not in MEMORIES:
-            from benchmark.core.errors import UnknownNameError
-
             raise UnknownNameError("policy memory", memory, MEMORIES)
         self.memory = memory
         self.fusion = fusion

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from baselines import checkpoint as ckpt
+from benchmark.core.registry import load_builtins, resolve_agent
 from benchmark.core.seeding import stable_seed
 
 
@@ -167,7 +168,6 @@ def load_agent(
     """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers).
     ``undo_class_weighting`` applies the checkpoint's ``class_weights`` offset, if any."""
     from baselines.agents import build
-    from benchmark.core.registry import load_builtins, resolve_agent
 
     load_builtins()
     path = Path(path)

@@ -221,7 +221,7 @@ def evaluate(
         control: ``""`` (the agent as it is) or one of :data:`CONTROLS`, written into the
             rows' ``control`` column; the episodes and seeds are the same either way.
         on_episodes: called with the number of episodes done each time a batch of them
-            comes back (``benchmark/speed.py`` times evaluation by it).
+            comes back (``benchmark/diagnostics/speed.py`` times evaluation by it).
 
     Returns:
         One row per episode (columns ``tasks.contract.columns`` of the task), ordered by

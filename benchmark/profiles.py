@@ -29,8 +29,8 @@ PROFILES.register(
         ),
         overrides=MappingProxyType(
             {
-                # 64x64 (~12x cheaper than 128 px on CPU). README "The `mini` protocol and
-                # its deviations" gives each deviation and its measurement.
+                # 64x64 (~12x cheaper than 128 px on CPU). docs/mini-protocol.md gives each
+                # deviation and its measurement.
                 "env.resolution": 64,
                 # PPO, if asked for with --trainer ppo: 1M steps (the paper: 500M).
                 "ppo.num_envs": 2,
@@ -106,11 +106,11 @@ PROFILES.register(
                     {"env.train_dataset": "houses", "eval.splits": ("houses/val",)}
                 ),
                 # Decision-level tabletop task: objects are 3-4 px wide at 64x64, so keep
-                # 128x128. The navigation recipe, adapted (README, "The `mini` protocol"):
+                # 128x128. The navigation recipe, adapted (docs/mini-protocol.md):
                 # a feedforward policy on ~10k DART-noised oracle decisions (15% a random
                 # pick when the hand is empty, a random place when holding; the oracle
                 # labels every state), 8 epochs, +-2 px shift, then one DAgger round of 200
-                # episodes. Every agent acts among the env's action_mask (README).
+                # episodes. Every agent acts among the env's action_mask (docs/mini-protocol.md).
                 "rearrange": MappingProxyType(
                     {
                         "env.resolution": 128,

@@ -18,6 +18,7 @@ import pandas as pd
 
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
+from benchmark.core.registry import TASKS
 
 #: What identifies an evaluation episode across records.
 KEY = ("dataset", "split", "difficulty", "episode_id", "control")
@@ -51,7 +52,6 @@ def evaluate(
 ) -> pd.DataFrame:
     """The model's episodes under ``cfg`` (its task, splits and evaluation settings)."""
     from benchmark import evaluation
-    from benchmark.core.registry import TASKS
 
     task = TASKS.get(cfg.task)
     TASKS.load(task.name)
@@ -84,7 +84,6 @@ def compare(new: pd.DataFrame, recorded: pd.DataFrame, task: str | None = None) 
     Navigation replays exactly; rearrangement's PhysX steps carry float noise that depends
     on what the env simulated before (measured: energies differ in the 3rd-4th decimal and
     a settling count by 10 steps when fewer episodes run), hence the outcome level."""
-    from benchmark.core.registry import TASKS
 
     keys = [k for k in KEY if k in new and k in recorded]
     rec, new = (

@@ -6,9 +6,9 @@ from typing import Any
 
 import pandas as pd
 
-from benchmark import stats
 from benchmark.core.registry import TASKS
 from benchmark.core.runs import Run
+from benchmark.report import stats
 from tasks import contract
 
 

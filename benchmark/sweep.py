@@ -3,7 +3,7 @@
 ``plan(tables, profile, seeds)`` lists every ``benchmark run`` behind the rows of the
 tables (one per task x agent x seed; a control row is evaluated by its agent's run) and
 then every ``benchmark eval`` of those runs on the tasks/splits that their own evaluation
-does not cover (``benchmark/tables.py``, :func:`~benchmark.tables.row_commands`). Each
+does not cover (``benchmark/report/tables.py``, :func:`~benchmark.tables.row_commands`). Each
 step knows its record, so a recorded one is skipped and the estimate of the rest comes
 from the wall times of the recorded steps of the same kind (same task, agent and
 profile). ``benchmark sweep`` (and ``nox -s ablations``) runs the plan one step after the
@@ -20,7 +20,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmark.core import config as config_mod
 from benchmark.core import records
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import default_trainer, resolve_agent
 from benchmark.core.runs import provenance, results_root
 
 
@@ -53,14 +56,14 @@ class Step:
             return False
         if self.argv[0] != "eval":
             return True
-        from benchmark.tables import _stale
+        from benchmark.report.loading import stale_reason
 
         try:
             source = json.loads((self.record / "source.json").read_text())
         except (OSError, ValueError):
             return False
         runs = self.record.parent.parent / "runs"
-        return isinstance(source, dict) and _stale(source, runs) is None
+        return isinstance(source, dict) and stale_reason(source, runs) is None
 
     @property
     def unreadable(self) -> str:
@@ -72,7 +75,7 @@ class Step:
         return ""
 
     def _covered(self) -> bool:
-        from benchmark.commands.eval_cmd import covered
+        from benchmark.eval_records import covered
 
         run = self.argv[self.argv.index("--run") + 1]
         path = self.record.parent.parent / "runs" / run
@@ -94,11 +97,9 @@ def _with_seed(cmd: tuple[str, ...], seed: int) -> tuple[str, ...]:
 
 
 def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
-    from benchmark.commands.eval_cmd import record_name
-    from benchmark.core import config as config_mod
-    from benchmark.core.registry import default_trainer, resolve_agent
     from benchmark.core.runs import profile_config, run_id
-    from benchmark.tables import evaluated_splits
+    from benchmark.eval_records import record_name
+    from benchmark.report.fill import evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
     if cmd[0] == "run":
@@ -135,7 +136,7 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
 
 def plan(tables, profile: str, seeds: tuple[int, ...] = (0,), root: Path | None = None) -> list:
     """The sweep's steps in order: every run (each seed), then every evaluation."""
-    from benchmark.tables import table_commands
+    from benchmark.report.fill import table_commands
 
     root = root or results_root()
     cmds = table_commands(tables, profile)
@@ -248,8 +249,6 @@ def submit(
     try:
         import submitit
     except ImportError:
-        from benchmark.core.errors import UsageError
-
         raise UsageError("--launcher needs submitit: pip install submitit") from None
     todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
     extra = [flag] if flag else []
@@ -258,8 +257,6 @@ def submit(
     try:
         executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
     except RuntimeError as err:  # e.g. 'Could not detect "srun"': not a SLURM node
-        from benchmark.core.errors import UsageError
-
         raise UsageError(f"submission to {cluster} failed: {err}") from None
     executor.update_parameters(
         timeout_min=timeout_min,
@@ -300,7 +297,6 @@ def submit(
 
 
 def _map(executor, argvs: list[list[str]], cluster: str) -> list:
-    from benchmark.core.errors import UsageError
 
     try:
         return executor.map_array(run_step, argvs)

@@ -1,7 +1,8 @@
 """One validation pass over a resolved run config, before any state exists.
 
 ``benchmark run`` and ``benchmark eval`` call :func:`check_values` on the config that the
-profile and every ``--set`` resolve to (``benchmark/commands/run.py``: ``resolve_config``)
+profile and every ``--set`` resolve to (:func:`resolve_config`, which builds it from a
+command's arguments)
 before a run directory is created, so a value that would fail later (after a whole
 training run, or as a traceback) is one line and exit code 2 now. What it checks, beyond
 the field's type (``benchmark.core.config.parse_value``, which also refuses NaN and
@@ -18,9 +19,20 @@ infinities):
 
 from __future__ import annotations
 
+import argparse
+
 from benchmark.core import config as config_mod
 from benchmark.core.argtypes import RESOLUTION
 from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.registry import (
+    PROFILES,
+    TASKS,
+    TRAINERS,
+    default_trainer,
+    load_builtins,
+    resolve_agent,
+)
+from tasks.houses import DATASETS
 
 #: The largest integer a setting may hold: JSON numbers are exact up to 2**53.
 MAX_INT = 2**53
@@ -90,7 +102,6 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
     from baselines.policy import MEMORIES
     from baselines.trainers.imitation import LR_SCHEDULES
     from benchmark.evaluation import CONTROLS, eval_splits
-    from tasks.houses import DATASETS
 
     keys = config_mod.settable_keys(cfg)
     _check_lists(cfg, keys)
@@ -198,7 +209,6 @@ def _check_lists(cfg: config_mod.RunConfig, keys: dict) -> None:
 
 def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
     from baselines.encoders import SPATIAL_COMPRESS
-    from benchmark.core.registry import resolve_agent
 
     spec, _ = resolve_agent(cfg.agent)
     side = cfg.env.resolution
@@ -247,3 +257,46 @@ def check_device(value: str) -> None:
                 f"--set device={value}: this machine has {count} CUDA "
                 f"device(s), cuda:0 to cuda:{count - 1}"
             )
+
+
+def check_flags(args: argparse.Namespace) -> None:
+    """Flags that exclude each other, and flag values argparse lets through."""
+    given = [f for f in ("resume", "overwrite", "skip_recorded") if getattr(args, f, False)]
+    if len(given) > 1:
+        flags = " and ".join("--" + f.replace("_", "-") for f in given)
+        raise UsageError(
+            f"{flags} exclude each other (--skip-recorded resumes an unfinished "
+            "run and keeps a recorded one; --overwrite replaces it)"
+        )
+    if args.trainer is not None and not args.trainer.strip():
+        raise UsageError(
+            "--trainer is empty; leave it out for the profile's trainer, or name "
+            "one (see 'benchmark list')"
+        )
+
+
+def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
+    """Check every name and override in ``args``; return the resolved config."""
+    check_flags(args)
+    load_builtins()
+    task = TASKS.get(args.task)
+    agent_spec, variant = resolve_agent(args.agent)
+    profile = PROFILES.get(args.profile)
+    if agent_spec.trainable:
+        trainer = args.trainer or default_trainer(profile.name, task.name)
+        TRAINERS.get(trainer)
+    else:
+        if args.trainer not in (None, "none"):
+            raise UsageError(
+                f"agent '{agent_spec.name}' is a reference agent and is not trained; "
+                f"drop --trainer {args.trainer}"
+            )
+        trainer = "none"
+    agent = agent_spec.name if variant == "default" else f"{agent_spec.name}:{variant}"
+    cfg = config_mod.RunConfig(
+        task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
+    )
+    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
+    cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
+    check_values(cfg, task)
+    return cfg

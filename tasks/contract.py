@@ -42,6 +42,8 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from benchmark.core.registry import load_entry_point
+
 #: Metric kinds: a rate in [0, 1] (shown in %), a ratio (shown as is, 2 digits), an integer
 #: count, a real value (metres, radians, reward).
 KINDS = ("rate", "ratio", "count", "value")
@@ -134,7 +136,6 @@ def make_kwargs(
 ) -> dict[str, Any]:
     """The constructor arguments of ``task``'s env (a ``TaskSpec``) for a run config: the
     task's fixed kwargs, then its class's ``config_kwargs``."""
-    from benchmark.core.registry import load_entry_point
 
     cls = load_entry_point(task.entry_point)
     extra = cls.config_kwargs(cfg, dataset=dataset, split=split, training=training, plan=plan)
@@ -146,7 +147,6 @@ def construct(entry_point: str, kwargs: dict[str, Any]):
     its own step cap and writes its end-of-episode metrics into the last ``info``.
     (``gymnasium.make`` would take ``max_episode_steps`` for its own ``TimeLimit``
     wrapper, and a truncated episode's last ``info`` would then lack the metrics.)"""
-    from benchmark.core.registry import load_entry_point
 
     return load_entry_point(entry_point)(**kwargs)
 

@@ -26,86 +26,35 @@ The same files, bins and prefix rule serve other episode *kinds*: ``kind="instan
 from __future__ import annotations
 
 import functools
-import gzip
-import json
 import math
 import multiprocessing as mp
 import os
 from collections.abc import Iterable
-from pathlib import Path
 
 import numpy as np
 
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.seeding import rng
+from tasks.episode_format import DIFFICULTIES as DIFFICULTIES
+from tasks.episode_format import GROUP as GROUP
+from tasks.episode_format import KINDS as KINDS
+from tasks.episode_format import RATIO_THRESHOLD as RATIO_THRESHOLD
+from tasks.episode_format import REQUIRED_KEYS as REQUIRED_KEYS
+from tasks.episode_format import SUCCESS_RADIUS as SUCCESS_RADIUS
+from tasks.episode_format import episode_path as episode_path
+from tasks.episode_format import pick_starts as pick_starts
+from tasks.episode_format import quaternion_yaw as quaternion_yaw
+from tasks.episode_format import read_episodes as read_episodes
+from tasks.episode_format import resolve_split as resolve_split
+from tasks.episode_format import write_episodes as write_episodes
+from tasks.episode_format import xyz
+from tasks.episode_format import yaw_quaternion as yaw_quaternion
 from tasks.geometry import OccupancyGrid, view_wall_distance, wall_segments
-from tasks.houses import (
-    GENERATOR_VERSION,
-    data_dir,
-    dataset,
-    generate_house,
-    scene_id,
-    scene_source,
-)
+from tasks.house_specs import scene_id
+from tasks.houses import data_dir, dataset, generate_house, scene_source
 
-VERSION = 1
-"""Episode format/sampler version (with the house generator's version in the path)."""
-DIFFICULTIES = {"easy": (1.5, 3.0), "medium": (3.0, 5.0), "hard": (5.0, 10.0)}
-GROUP = 10
-"""Episodes that share one goal position (and so one Dijkstra)."""
-RATIO_THRESHOLD = 1.1
-SUCCESS_RADIUS = 1.0
-REQUIRED_KEYS = ("episode_id", "scene_id", "start_position", "start_rotation", "goals", "info")
-
-
-def resolve_split(dataset_name: str, split: str) -> tuple[str, str]:
-    """Episode split -> (scene split, sampler); ``val-b`` is the val scenes, sampler b."""
-    spec = dataset(dataset_name)
-    valid = [*spec.splits, *(f"{s}-b" for s in spec.splits if s != "train")]
-    if split not in valid:
-        raise UnknownNameError("split", split, valid, where=f"of dataset '{dataset_name}'")
-    return (split[:-2], "b") if split.endswith("-b") else (split, "a")
-
-
-def yaw_quaternion(yaw: float) -> list[float]:
-    """[x, y, z, w] of a rotation by ``yaw`` radians about +y."""
-    return [0.0, math.sin(yaw / 2), 0.0, math.cos(yaw / 2)]
-
-
-def quaternion_yaw(q) -> float:
-    """Inverse of :func:`yaw_quaternion`."""
-    return 2.0 * math.atan2(q[1], q[3])
-
-
-def _pick_starts(g, field_vals, pts, goal, lo, hi, sampler, count):
-    """Indices into ``pts`` of ``count`` starts in [lo, hi], or None if too few fit;
-    ``goal`` is a point (x, z) or ``(K, 2)`` points (the Euclidean distance is to the
-    nearest: instance ImageNav's view points)."""
-    cand = np.nonzero((field_vals >= lo) & (field_vals <= hi))[0]
-    if len(cand) < count:
-        return None
-    goals = np.asarray(goal, dtype=np.float64).reshape(-1, 2)
-    euclid = np.hypot(pts[cand, 0, None] - goals[:, 0], pts[cand, 1, None] - goals[:, 1]).min(1)
-    ratio = field_vals[cand] / np.maximum(euclid, 1e-6)
-    if sampler == "a":
-        # Weighted choice == habitat's accept/reject with these accept probabilities.
-        weight = np.where(ratio < RATIO_THRESHOLD, 20 * (ratio - 0.98) ** 2, 1.0)
-        if np.count_nonzero(weight > 1e-9) < count:
-            return None
-        chosen = g.choice(cand, size=count, replace=False, p=weight / weight.sum())
-        return [int(c) for c in chosen]
-    straight, curved = cand[ratio < RATIO_THRESHOLD], cand[ratio >= RATIO_THRESHOLD]
-    need_s, need_c = (count + 1) // 2, count // 2
-    if len(straight) < need_s or len(curved) < need_c:
-        return None
-    s = g.choice(straight, size=need_s, replace=False)
-    c = g.choice(curved, size=need_c, replace=False)
-    return [int(v) for pair in zip(s, [*c, None], strict=False) for v in pair if v is not None]
-
-
-def _xyz(p) -> list[float]:
-    """[x, 0, z] (habitat's 3D layout, floor at y = 0) from an (x, z) point."""
-    return [round(float(p[0]), 4), 0.0, round(float(p[1]), 4)]
+VERSION = KINDS["imagenav"][1]
+"""The ImageNav episode sampler's version (with the house generator's, in the file path)."""
 
 
 def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: int) -> list[dict]:
@@ -124,7 +73,7 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
             for _attempt in range(200):
                 goal = pts[int(g.integers(len(pts)))]
                 vals = grid.field(goal, limit=hi + 0.5)[rows, cols]
-                starts = _pick_starts(g, vals, pts, goal, lo, hi, sampler, GROUP)
+                starts = pick_starts(g, vals, pts, goal, lo, hi, sampler, GROUP)
                 if starts is not None:
                     break
             if starts is None:
@@ -149,11 +98,11 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                     {
                         "episode_id": f"{index:03d}-{difficulty}-{j:05d}",
                         "scene_id": scene_id(dataset_name, scene_split, index),
-                        "start_position": _xyz(pts[s]),
+                        "start_position": xyz(pts[s]),
                         "start_rotation": yaw_quaternion(float(yaws[k, 0])),
                         "goals": [
                             {
-                                "position": _xyz(goal),
+                                "position": xyz(goal),
                                 "rotation": yaw_quaternion(float(yaws[k, 1])),
                                 "radius": SUCCESS_RADIUS,
                             }
@@ -164,61 +113,20 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
     return out
 
 
-KINDS = ("imagenav", "instance")
-"""Episode kinds: ImageNav (this module) and instance ImageNav (``tasks/instance_episodes``)."""
-
-
 def _kind(kind: str):
-    """(generator, folder name, format version) of an episode kind."""
+    """The episode generator of an episode kind."""
     if kind == "imagenav":
-        return scene_episodes, "episodes", VERSION
+        return scene_episodes
     if kind == "instance":
         from tasks import instance_episodes as IE  # renders (coverage checks): lazy
 
-        return IE.scene_episodes, "instance-episodes", IE.VERSION
-    raise UnknownNameError("episode kind", kind, KINDS)
-
-
-def episode_path(
-    dataset_name: str, split: str, index: int, root: str | None = None, kind: str = "imagenav"
-) -> str:
-    _, name, version = _kind(kind)
-    folder = os.path.join(root or data_dir(), name, f"v{GENERATOR_VERSION}.{version}")
-    return os.path.join(folder, dataset_name, split, f"{index:03d}.json.gz")
-
-
-def write_episodes(path: str, episodes: list[dict], per_difficulty: int) -> None:
-    """Write atomically (a temporary file, then rename; a failed write leaves no temporary
-    file, and its error names ``path``)."""
-    from benchmark.core.runs import atomic_write_bytes
-
-    text = json.dumps({"per_difficulty": per_difficulty, "episodes": episodes})
-    atomic_write_bytes(Path(path), gzip.compress(text.encode("utf-8"), mtime=0))
-
-
-def read_episodes(path: str) -> tuple[int, list[dict]]:
-    """(per_difficulty, episodes) of a file; a corrupt file raises a :class:`UsageError`."""
-    hint = "delete it to have it regenerated, or run 'python -m benchmark episodes'"
-    try:
-        with gzip.open(path, "rt", encoding="utf-8") as f:
-            data = json.load(f)
-        per, episodes = int(data["per_difficulty"]), data["episodes"]
-        for ep in episodes:
-            missing = [k for k in REQUIRED_KEYS if k not in ep]
-            if missing:
-                raise KeyError(", ".join(missing))
-            if ep["info"].get("difficulty") not in DIFFICULTIES or not ep["goals"]:
-                raise ValueError(f"episode {ep.get('episode_id')}: bad difficulty or goals")
-    except (OSError, EOFError, ValueError, KeyError, TypeError) as err:
-        raise UsageError(
-            f"corrupt episode file {path} ({type(err).__name__}: {err}); {hint}"
-        ) from None
-    return per, episodes
+        return IE.scene_episodes
+    raise UnknownNameError("episode kind", kind, tuple(KINDS))
 
 
 def _generate_one(job: tuple[str, str, int, int, str, str]) -> int:
     dataset_name, split, index, per, root, kind = job
-    generate = _kind(kind)[0]
+    generate = _kind(kind)
     write_episodes(
         episode_path(dataset_name, split, index, root, kind),
         generate(dataset_name, split, index, per),

@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 from tasks.geometry import AGENT_RADIUS, OccupancyGrid, clearance, wall_segments
-from tasks.houses import MESH_RADIUS_PER_HEIGHT as _MESH_R
-from tasks.houses import HouseSpec, ObjectSpec, PictureSpec, StyleBank
+from tasks.house_specs import MESH_RADIUS_PER_HEIGHT as _MESH_R
+from tasks.house_specs import HouseSpec, ObjectSpec, PictureSpec, StyleBank
 
 DOOR_KEEPOUT = 0.55
 """Free margin (m) kept around a doorway's ends, beyond the object's own radius."""

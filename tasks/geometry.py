@@ -13,7 +13,7 @@ with 8 neighbours). A field is one Dijkstra from a goal (~0.1 s for a house at 0
 :class:`GeodesicCache` keeps recent fields per process.
 
 Example:
-    >>> from tasks.houses import HouseSpec, RoomSpec
+    >>> from tasks.house_specs import HouseSpec, RoomSpec
     >>> room = RoomSpec(0.0, 4.0, 0.0, 3.0, "w", "f", "c")
     >>> grid = OccupancyGrid.build(HouseSpec("t", "t", 0, 2.5, (room,), ()))
     >>> field = grid.field((0.5, 0.5))

@@ -26,10 +26,12 @@ from tasks import episodes as E
 from tasks.configs import NavEnvConfig
 from tasks.contract import Metric
 from tasks.geometry import GeodesicCache, OccupancyGrid
-from tasks.houses import generate_house, parse_scene_id
+from tasks.house_specs import parse_scene_id
+from tasks.houses import generate_house
 from tasks.nav_actions import FORWARD, FORWARD_STEP, LEFT, RIGHT, STOP, TURN_STEP
 from tasks.nav_metrics import SUCCESS_DISTANCE, soft_spl, spl, wrap_angle, zer_potential
-from tasks.world import CAMERA_HEIGHT, HFOV, make_renderer
+from tasks.renderers import make_renderer
+from tasks.world import CAMERA_HEIGHT, HFOV
 
 ANGLE_SUCCESS = math.radians(25.0)
 """ZER's view-match angle threshold."""

@@ -40,11 +40,12 @@ import numpy as np
 
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.seeding import rng
-from tasks import episodes as E
+from tasks import episode_format as E
 from tasks.geometry import OccupancyGrid, wall_segments
-from tasks.houses import HouseSpec, ObjectSpec, dataset, generate_house, scene_id
+from tasks.house_specs import HouseSpec, ObjectSpec, scene_id
+from tasks.houses import dataset, generate_house, num_scenes
 
-VERSION = 2
+VERSION = E.KINDS["instance"][1]
 """Instance episode files' version (their folder): 2 has one geodesic field per instance,
 to the largest bin, so a file's episodes do not depend on how many were asked for (1 cut
 it at the first bin that used the instance: its medium/hard episodes could differ)."""
@@ -218,7 +219,6 @@ def goal_scenes(dataset_name: str, scene_split: str, root: str | None = None) ->
     from pathlib import Path
 
     from benchmark.core.runs import atomic_write_bytes
-    from tasks.houses import num_scenes
 
     folder = Path(E.episode_path(dataset_name, scene_split, 0, root, "instance")).parent
     path = folder / "scenes.json"
@@ -298,7 +298,7 @@ def scene_episodes(dataset_name: str, split: str, index: int, per_difficulty: in
                     fields[pick] = grid.field_to_cells(cands[pick][0], limit=reach)
                 vals = fields[pick][rows, cols]
                 views = _cell_centres(grid, cands[pick][0])
-                starts = E._pick_starts(g, vals, pts, views, lo, hi, "a", E.GROUP)
+                starts = E.pick_starts(g, vals, pts, views, lo, hi, "a", E.GROUP)
                 if starts is not None:
                     break
             if starts is None:

@@ -1,4 +1,4 @@
-"""pybullet rendering of a :class:`tasks.houses.HouseSpec`: the second renderer.
+"""pybullet rendering of a :class:`tasks.house_specs.HouseSpec`: the second renderer.
 
 ``houses-pybullet/val`` (``tasks/houses.py``) is the ``houses`` val split drawn by pybullet
 instead of MiniWorld: the same scenes, episodes, poses, collisions and camera, other
@@ -28,7 +28,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from tasks.houses import HouseSpec
+from tasks.house_specs import HouseSpec
 
 TEX_DENSITY = 512.0
 """MiniWorld's texels per metre (``miniworld.miniworld.TEX_DENSITY``)."""

@@ -17,9 +17,11 @@ from typing import Any
 
 import gymnasium
 
+from benchmark.core.registry import TASKS, load_builtins
+from tasks.contract import construct
+
 
 def _make(entry_point: Any, kwargs: dict[str, Any]) -> gymnasium.Env:
-    from tasks.contract import construct
 
     # The class itself, as evaluation builds it (tasks.contract.construct), not through
     # gymnasium.make (whose TimeLimit would take the task's own step cap).
@@ -44,7 +46,6 @@ def make_vector_env(
             trainers: the observation returned with ``done`` starts the next episode).
         **kwargs: constructor arguments of the env (dataset, split, resolution, ...).
     """
-    from benchmark.core.registry import TASKS, load_builtins
 
     load_builtins()
     entry_point = TASKS.get(task).entry_point if task in TASKS else gymnasium.spec(task).entry_point

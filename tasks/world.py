@@ -1,4 +1,4 @@
-"""MiniWorld rendering of a :class:`tasks.houses.HouseSpec`.
+"""MiniWorld rendering of a :class:`tasks.house_specs.HouseSpec`.
 
 Importing this module opens no window; :class:`HouseWorld` does (one hidden pyglet
 window, i.e. one OpenGL context on an EGL device, per instance). It checks for EGL first
@@ -23,7 +23,8 @@ import numpy as np
 from benchmark.core.graphics import require_egl
 from benchmark.core.seeding import rng
 from tasks.geometry import AGENT_RADIUS
-from tasks.houses import HouseSpec, data_dir, miniworld_dir
+from tasks.house_specs import HouseSpec
+from tasks.houses import data_dir, miniworld_dir
 from tasks.nav_actions import FORWARD_STEP, TURN_STEP
 
 CAMERA_HEIGHT = 1.25
@@ -194,19 +195,6 @@ def _textured_box_class():
             gl.glPopMatrix()
 
     return TexturedBox
-
-
-def make_renderer(dataset_name: str, resolution: int):
-    """The world a navigation env of ``dataset_name`` renders with: MiniWorld's
-    :class:`HouseWorld`, or pybullet's (``tasks/pybullet_world.py``) for a dataset whose
-    ``renderer`` is ``pybullet``."""
-    from tasks.houses import dataset
-
-    if dataset(dataset_name).renderer == "pybullet":
-        from tasks.pybullet_world import PybulletHouseWorld
-
-        return PybulletHouseWorld(resolution)
-    return make_world(resolution)
 
 
 def make_world(resolution: int):

@@ -40,7 +40,7 @@ def cli(capsys):
 def toy_task():
     """The test-only toy task, registered for one test and removed afterwards."""
     from benchmark.core.registry import TASKS, load_builtins
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     load_builtins()
     spec = register_toy()
@@ -67,7 +67,7 @@ def toy_ef_run(tmp_path_factory):
     copy it into their own results/); its directory."""
     from benchmark.cli import main
     from benchmark.core.registry import TASKS, load_builtins
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     root = tmp_path_factory.mktemp("trained")
     load_builtins()

@@ -7,8 +7,8 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from benchmark.activation_maps import activation_maps, eigencam, fusion_layer
 from benchmark.core.errors import UsageError
+from benchmark.diagnostics.activation_maps import activation_maps, eigencam, fusion_layer
 
 
 def test_eigencam_peaks_where_the_dominant_pattern_is_and_fixes_the_sign():
@@ -80,7 +80,7 @@ def test_the_command_draws_a_png_for_a_trained_run_and_refuses_others(
         code, _, err = cli("run", "--task", "toy", "--agent", agent, *trainer, *toy)
         assert code == 0, err
     out = tmp_path / "maps.png"
-    from tests.workspace import run_id_of
+    from tests.support.workspace import run_id_of
 
     ef, oracle = (
         run_id_of("--task", "toy", "--agent", a, *t, *toy)

@@ -1,4 +1,4 @@
-"""Every bad input of the catalogue (tests/bad_inputs.py) as a user would type it: one line
+"""Every bad input of the catalogue (tests/support/bad_inputs.py) as a user would type it: one line
 on stderr naming what was wrong and what is valid, exit code 2 (130/143 for signals), no
 traceback, and every recorded run of the workspace byte for byte unchanged."""
 
@@ -8,8 +8,8 @@ import shutil
 
 import pytest
 
-from tests import bad_inputs as B
-from tests import workspace as W
+from tests.support import bad_inputs as B
+from tests.support import workspace as W
 
 
 @pytest.fixture(scope="module")

@@ -9,11 +9,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark import budget
 from benchmark.core.errors import UsageError
+from benchmark.diagnostics import budget
 
 
-def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
+def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True, n=100):
     """A minimal finished imitation run record: demos + one DAgger round of ``frames``."""
     path = root / name
     path.mkdir(parents=True)
@@ -39,7 +39,6 @@ def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
     pd.DataFrame(rows).to_csv(path / "curve.csv", index=False)
     rows = []
     for ds, sr in successes.items():
-        n = 100
         wins = np.zeros(n)
         wins[: round(sr * n)] = 1
         rows += [{"dataset": ds, "split": "val", "control": "", "success": w} for w in wins]
@@ -52,17 +51,20 @@ def _record(root, name, frames, successes, seed=0, agent="ef", demos_row=True):
 
 
 def test_slope_per_doubling_and_the_budget_it_extrapolates_to(tmp_path):
+    # 1,000 episodes per run: the slope's interval (about +-1.6 points per doubling) excludes
+    # 0 by a wide margin; with 100 its lower end sat at ~0 and its sign was float noise
     runs = [
-        _record(tmp_path, f"r{k}", 10_000 * 2**k, {"rooms": 0.1 + 0.05 * k, "houses": 0.2})
+        _record(tmp_path, f"r{k}", 10_000 * 2**k, {"rooms": 0.1 + 0.05 * k, "houses": 0.2}, n=1000)
         for k in range(3)
     ]
     points, fits = budget.report(runs, {"rooms/val": 40.0})
     assert len(points) == 6 and set(points["frames"]) == {10_000, 20_000, 40_000}
+    assert set(points["episodes"]) == {1000}
     # controls are not the agent's SR (every shuffled-goal episode above succeeds)
     assert points.loc[points["split"] == "rooms/val", "sr"].round(6).tolist() == [10, 15, 20]
     rooms = fits.set_index("split").loc["rooms/val"]
     assert rooms["slope_per_doubling"] == pytest.approx(5.0)
-    assert rooms["slope_lo"] > 0
+    assert 2.0 < rooms["slope_lo"] < 5.0 < rooms["slope_hi"] < 8.0
     # 20% at 40k frames, +5 per doubling: 40% needs 4 more doublings
     assert rooms["frames_at_target"] == pytest.approx(40_000 * 16)
     assert rooms["x_largest_budget"] == pytest.approx(16)

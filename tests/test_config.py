@@ -79,7 +79,7 @@ def test_paper_defaults_match_reference():
     setting the suite has is cited there."""
     import argparse
 
-    from benchmark.commands.run import resolve_config
+    from benchmark.validation import resolve_config
 
     load_builtins()
     paper = PROFILES.get("paper")
@@ -180,7 +180,7 @@ def test_training_difficulties_parse():
 def test_profile_trainer_defaults():
     import argparse
 
-    from benchmark.commands.run import resolve_config
+    from benchmark.validation import resolve_config
 
     def resolve(task, profile, trainer=None):
         ns = argparse.Namespace(

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-WORKER = Path(__file__).with_name("ddppo_worker.py")
+WORKER = Path(__file__).parent / "support" / "ddppo_worker.py"
 
 
 def test_two_ranks_keep_identical_parameters(tmp_path):

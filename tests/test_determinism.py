@@ -11,14 +11,21 @@ import sys
 
 import pytest
 
-from tests import kill_harness as K
-from tests.workspace import REPO, env_for
+from tests.support import kill_harness as K
+from tests.support.workspace import REPO, env_for
 
 
 def _evaluate_again(run_dir, workers: int, out) -> bytes:
     out.mkdir()
     subprocess.run(
-        [sys.executable, "-m", "tests.eval_checkpoint", str(run_dir), str(workers), str(out)],
+        [
+            sys.executable,
+            "-m",
+            "tests.support.eval_checkpoint",
+            str(run_dir),
+            str(workers),
+            str(out),
+        ],
         cwd=REPO,
         check=True,
         stdin=subprocess.DEVNULL,

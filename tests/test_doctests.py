@@ -15,7 +15,7 @@ import pytest
         "benchmark.core.config",
         "benchmark.core.seeding",
         "benchmark.core.argtypes",
-        "benchmark.stats",
+        "benchmark.report.stats",
         "baselines.models",
     ],
 )

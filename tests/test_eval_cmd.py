@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from benchmark.core.registry import TASKS, TaskSpec
 from tests.conftest import TOY_TRAINED as TOY
-from tests.toy_tasks import ToyGoalEnv
+from tests.support.toy_tasks import ToyGoalEnv
 
 
 class WideToyEnv(ToyGoalEnv):
@@ -24,8 +24,8 @@ class WideToyEnv(ToyGoalEnv):
 
 def _toy_run(agent: str, *trainer: str) -> str:
     """The id of the toy run ``run --task toy --agent AGENT [--trainer T] TOY`` records."""
-    from tests.toy_tasks import register_toy
-    from tests.workspace import run_id_of
+    from tests.support.toy_tasks import register_toy
+    from tests.support.workspace import run_id_of
 
     register_toy()
     return run_id_of("--task", "toy", "--agent", agent, *trainer, *TOY)
@@ -55,7 +55,7 @@ def test_eval_records_a_new_split_pointing_at_the_run(trained, cli, results_dir)
     assert json.loads((record / "config.json").read_text())["eval"]["splits"] == ["toy/test"]
     assert {p: p.read_bytes() for p in trained.iterdir() if p.is_file()} == before  # untouched
     # the tables read it beside the runs, with the training run named
-    from benchmark.tables import load_runs
+    from benchmark.report.loading import load_runs
 
     rows = load_runs()
     evals = rows[rows["split"] == "test"]
@@ -126,7 +126,7 @@ def test_bad_inputs_are_one_line_and_write_nothing(trained, cli, results_dir, ar
                 "fgbench-test/ToyWide-v0",
                 "none",
                 eval_splits=(("toy", "val"),),
-                env_config="tests.toy_tasks:ToyEnvConfig",
+                env_config="tests.support.toy_tasks:ToyEnvConfig",
             )
         )
     try:
@@ -159,21 +159,22 @@ def test_retraining_the_run_makes_its_records_stale(trained, cli, results_dir, m
     """A record of a run that was retrained since is skipped by the tables (a warning) and
     redone by --skip-recorded; a direct run of the target task never fills a row that
     reads evaluation records (Row.trained_on), nor the other way round."""
-    from benchmark import tables
-    from benchmark.tables import Row, _select, load_runs
+    from benchmark.report import model as table_model
+    from benchmark.report.loading import load_runs
+    from benchmark.report.model import Row, select
 
     # the toy run is trained by BC, not the toy task's default trainer (PPO), which the
     # tables read (test_tables.py); here the rows' trained_on rule is under test
-    monkeypatch.setattr(tables, "_profile_trainer", lambda profile, task: None)
+    monkeypatch.setattr(table_model, "profile_trainer", lambda profile, task: None)
 
     code, _, err = cli(
         "eval", "--run", trained.name, "--set", "eval.splits=toy/other", "--no-progress"
     )
     assert code == 0, err
     rows = load_runs()
-    assert len(_select(rows, Row("e", None, "toy", "ef", "", "toy"), ("toy/other",), None)) == 3
-    assert len(_select(rows, Row("e", None, "toy", "ef", "", "other"), ("toy/other",), None)) == 0
-    assert len(_select(rows, Row("e", None, "toy", "ef"), ("toy/other",), None)) == 3
+    assert len(select(rows, Row("e", None, "toy", "ef", "", "toy"), ("toy/other",), None)) == 3
+    assert len(select(rows, Row("e", None, "toy", "ef", "", "other"), ("toy/other",), None)) == 0
+    assert len(select(rows, Row("e", None, "toy", "ef"), ("toy/other",), None)) == 3
     meta = json.loads((trained / "meta.json").read_text())
     (trained / "meta.json").write_text(json.dumps({**meta, "started": "2030-01-01T00:00:00"}))
     stale = load_runs()
@@ -210,7 +211,7 @@ def test_the_target_tasks_own_eval_settings_apply():
     only: its houses need several rooms), unless --set says otherwise; on another ImageNav
     task it keeps its own splits."""
     from benchmark.commands.eval_cmd import eval_config
-    from benchmark.speed_rates import mini_config
+    from benchmark.diagnostics.speed_rates import mini_config
 
     src = mini_config("imagenav", "ef")
     assert src.eval.splits == ("rooms/val", "houses/val")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from benchmark.figures import points, sr_vs_params
+from benchmark.report.figures import points, sr_vs_params
 
 
 def _episodes():
@@ -70,7 +70,7 @@ def _axes(xlim=(1.0, 5.0)):
 
 
 def test_labels_of_points_at_one_spot_are_moved_apart():
-    from benchmark.figures import _label_offsets
+    from benchmark.report.figures import _label_offsets
 
     _, ax = _axes()
     pts = pd.DataFrame({"params": [2e6, 2e6, 2e6, 4e6], "sr": [0.1, 0.1, 0.1, 0.2]})
@@ -84,7 +84,7 @@ def test_a_single_point_still_gets_numbered_x_ticks(tmp_path, monkeypatch, param
     """Any parameter count, also one between the figure's fixed ticks, gets x tick labels."""
     import matplotlib.pyplot as plt
 
-    from benchmark import figures
+    from benchmark.report import figures
 
     pts = pd.DataFrame([dict(agent="ef", params=params, sr=0.2, lo=0.1, hi=0.3, seeds=1)])
     monkeypatch.setattr(figures, "points", lambda *a, **k: pts)

@@ -22,13 +22,13 @@ from pathlib import Path
 
 import pytest
 
-from tests import workspace as W
+from tests.support import workspace as W
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
 
 def _cli(ws: Path, *argv: str, limit: int = 0) -> tuple[int, str, str]:
-    """``python -m tests.toy_cli ARGV`` with writes limited to ``limit`` bytes a file (0:
+    """``python -m tests.support.toy_cli ARGV`` with writes limited to ``limit`` bytes a file (0:
     no limit); stdout and stderr are pipes, which the limit does not reach."""
 
     def child() -> None:  # pragma: no cover - runs in the child
@@ -37,7 +37,7 @@ def _cli(ws: Path, *argv: str, limit: int = 0) -> tuple[int, str, str]:
             resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
     proc = subprocess.run(
-        [sys.executable, "-m", "tests.toy_cli", *argv],
+        [sys.executable, "-m", "tests.support.toy_cli", *argv],
         cwd=W.REPO,
         env=W.env_for(ws),
         stdin=subprocess.DEVNULL,

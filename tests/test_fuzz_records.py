@@ -38,7 +38,7 @@ from benchmark import cli, reporting
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, profile_config
-from tests import workspace as W
+from tests.support import workspace as W
 
 REPO = Path(__file__).resolve().parents[1]
 EF, BLIND, MF = (
@@ -128,8 +128,8 @@ def _env(results: Path):
 
 def _tables(results: Path) -> tuple[list[str], str]:
     """The fusion table's printed rows and verdicts (mini), and what went to stderr."""
-    from benchmark.table_defs import FUSION
-    from benchmark.tables import build_all
+    from benchmark.report.table_defs import FUSION
+    from benchmark.report.tables import build_all
 
     out: list[str] = []
     err = io.StringIO()

@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from benchmark import cli
 from benchmark.core import config as c
 from benchmark.core.registry import TASKS, load_builtins
-from tests.workspace import fuzz_examples
+from tests.support.workspace import fuzz_examples
 
 load_builtins()
 #: (task, agent): a learned agent (the cross-field rules) and a reference agent.
@@ -131,8 +131,8 @@ def _dry_run(task: str, agent: str, key: str, raw: str) -> tuple[int, str, str]:
 def _check_accepted(task: str, agent: str, key: str, raw: str) -> None:
     import argparse
 
-    from benchmark.commands.run import resolve_config
     from benchmark.core.registry import resolve_agent
+    from benchmark.validation import resolve_config
 
     args = argparse.Namespace(
         task=task,

@@ -38,7 +38,7 @@ def test_ray_wall_distance_in_a_room_with_a_doorway():
 def test_wall_distance_of_generated_goals_matches_the_house():
     """In a generated scene, the goal nearest the west wall sees it within a step when it
     faces west and sees farther when it faces east."""
-    from benchmark.goal_views import wall_distance
+    from benchmark.diagnostics.goal_views import wall_distance
     from tasks import episodes as E
 
     eps = E.eval_episodes("rooms", "val", 7, ("easy",))
@@ -73,7 +73,7 @@ def test_training_filter_drops_exactly_the_goals_facing_a_wall():
 
 
 def test_report_splits_success_by_wall_distance(tmp_path, monkeypatch):
-    from benchmark import goal_views
+    from benchmark.diagnostics import goal_views
 
     rec = tmp_path / "imagenav__ef__dagger__mini__seed0"
     rec.mkdir()

@@ -1,4 +1,4 @@
-"""Kill-anywhere resume (tests/kill_harness.py): a run SIGKILLed at any point of any stage
+"""Kill-anywhere resume (tests/support/kill_harness.py): a run SIGKILLed at any point of any stage
 resumes to a complete record, and one resumed from a checkpoint evaluates exactly as the
 run that was never interrupted (imitation; PPO: see docs/reliability.md)."""
 
@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests import kill_harness as K
+from tests.support import kill_harness as K
 
 SHORT = (K.Kill("dagger", "fit", 2),)  # after BC's checkpoint: round, dataset, optimiser
 
@@ -52,10 +52,10 @@ def test_the_kill_points_cover_every_stage_of_every_run():
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", list(K.KINDS))
 def test_the_stage_counts_are_what_a_run_makes(kind, tmp_path):
-    """K.STAGES is what a run of each kind really calls (tests/toy_cli.py's count mode)."""
+    """K.STAGES is what a run of each kind really calls (tests/support/toy_cli.py's count mode)."""
     from collections import Counter
 
-    from tests import workspace as W
+    from tests.support import workspace as W
 
     code, out, err = W.finish(K.launch(K.argv(kind), tmp_path, pause="count"), tmp_path)
     assert code == 0, err

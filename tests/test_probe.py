@@ -7,7 +7,7 @@ import math
 import pandas as pd
 import pytest
 
-from benchmark.probe import _labels
+from benchmark.diagnostics.probe import _labels
 
 
 @pytest.mark.parametrize(

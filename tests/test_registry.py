@@ -85,7 +85,8 @@ def test_builtins_register_everything_once():
     assert {"ppo", "ddppo", "bc", "dagger"} <= set(TRAINERS.names())
     assert PROFILES.names() == ["paper", "mini", "smoke"]
     for task in TASKS:
-        if task.entry_point.startswith("tests."):  # a test module's toy task (tests/toy_tasks.py)
+        # a test module's toy task (tests/support/toy_tasks.py)
+        if task.entry_point.startswith("tests."):
             continue
         assert task.gym_id and task.gym_id.startswith("fgbench/")
 

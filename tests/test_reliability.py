@@ -149,7 +149,7 @@ def test_a_checkpoint_that_would_run_code_is_refused_before_any_of_it_runs(tmp_p
     import torch
 
     from baselines import checkpoint as ckpt
-    from tests.workspace import Evil
+    from tests.support.workspace import Evil
 
     marker = tmp_path / "pwned"
     path = tmp_path / "checkpoint.pt"

@@ -11,7 +11,7 @@ from benchmark import reporting
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, atomic_write_bytes, overrides, profile_config, run_id
-from tests.workspace import complete_episodes
+from tests.support.workspace import complete_episodes
 
 
 def cfg(**over):

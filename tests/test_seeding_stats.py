@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from benchmark import stats
 from benchmark.core.seeding import rng, stable_seed
+from benchmark.report import stats
 
 
 def test_stable_seed_is_stable_across_processes():

@@ -18,7 +18,7 @@ import time
 import pandas as pd
 import pytest
 
-from tests.workspace import run_id_of
+from tests.support.workspace import run_id_of
 
 SMOKE = ["--profile", "smoke", "--no-progress"]
 

@@ -1,4 +1,5 @@
-"""Soaks (benchmark/soak.py): random actions for many steps, invariants at every step."""
+"""Soaks (benchmark/diagnostics/soak.py): random actions for many steps, invariants at
+every step."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import pytest
 
-from benchmark import soak as S
+from benchmark.diagnostics import soak as S
 
 
 def test_a_short_soak_keeps_every_invariant():

@@ -1,6 +1,6 @@
-"""``benchmark speed`` (benchmark/speed.py, benchmark/speed_rates.py): the table and CSV of
-its smallest path, its one-line error for an unknown figure, and the steady-rate arithmetic
-of ``Ticks``."""
+"""``benchmark speed`` (benchmark/diagnostics/speed.py, benchmark/diagnostics/speed_rates.py):
+the table and CSV of its smallest path, its one-line error for an unknown figure, and the
+steady-rate arithmetic of ``Ticks``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import time
 import pandas as pd
 import pytest
 
-from benchmark import speed, speed_rates
+from benchmark.diagnostics import speed, speed_rates
 from tests.test_cli import assert_one_line_error
 
 
@@ -63,8 +63,8 @@ def test_the_matcher_table_reads_the_speed_record(tmp_path):
     """Supp. Table 1: ours from the matchers rows, the paper's beside them, a verdict."""
     import shutil
 
-    from benchmark import speed_table
     from benchmark.core.runs import REPO_ROOT
+    from benchmark.diagnostics import speed_table
 
     (tmp_path / "paper").mkdir()
     shutil.copy(REPO_ROOT / "results" / "paper" / "supp_matching_speed.csv", tmp_path / "paper")

@@ -8,7 +8,7 @@ import os
 import pytest
 
 from benchmark import sweep
-from benchmark.table_defs import CAMERA_PERTURBED, FUSION, TABLES
+from benchmark.report.table_defs import CAMERA_PERTURBED, FUSION, TABLES
 from tests.test_tables import fake_run
 
 
@@ -184,7 +184,7 @@ def test_an_evaluation_of_a_retrained_run_is_not_recorded(results_dir):
 def test_an_evaluation_covered_by_a_record_of_several_splits_is_recorded(results_dir):
     """One record of houses-large and houses-novel (an earlier command) holds what the
     cross-domain table's per-split commands ask for; a split it lacks is still to do."""
-    from benchmark.table_defs import CROSS_DOMAIN
+    from benchmark.report.table_defs import CROSS_DOMAIN
 
     fake_run("ef", [1.0])
     steps = [

@@ -13,9 +13,9 @@ import pytest
 from benchmark import reporting
 from benchmark.core import config as c
 from benchmark.core.runs import Run, profile_config
-from benchmark.table_defs import FUSION
-from benchmark.tables import build_all
-from tests.workspace import complete_episodes
+from benchmark.report.table_defs import FUSION
+from benchmark.report.tables import build_all
+from tests.support.workspace import complete_episodes
 
 PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
 
@@ -60,7 +60,7 @@ def record_eval(results_dir: Path, cfg: c.RunConfig, episodes: pd.DataFrame, nam
 
 def cross_domain_frame(results_dir: Path) -> pd.DataFrame:
     """Table 2 under mini, built from results_dir's records and read back from its CSV."""
-    from benchmark.table_defs import CROSS_DOMAIN
+    from benchmark.report.table_defs import CROSS_DOMAIN
 
     build_all((CROSS_DOMAIN,), root=results_dir, profile="mini", echo=lambda _: None)
     return pd.read_csv(results_dir / "tables" / "mini" / "cross_domain.csv").set_index("method")
@@ -191,8 +191,11 @@ def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
     fills it evaluates the split-B splits."""
     import dataclasses
 
-    from benchmark.tables import Row, build_table, fill_commands, load_runs, row_commands
-    from benchmark.transfer_tables import CROSS_DOMAIN
+    from benchmark.report.fill import fill_commands, row_commands
+    from benchmark.report.loading import load_runs
+    from benchmark.report.model import Row
+    from benchmark.report.tables import build_table
+    from benchmark.report.transfer_tables import CROSS_DOMAIN
 
     shutil.copytree(PAPER, results_dir / "paper")
     label = "FGPrompt-EF (split B)"
@@ -234,7 +237,7 @@ def test_a_split_b_row_reads_each_column_group_s_split_b(results_dir):
 
 
 def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
-    from benchmark.table_defs import CAMERA_PERTURBED
+    from benchmark.report.table_defs import CAMERA_PERTURBED
 
     shutil.copytree(PAPER, results_dir / "paper")
     fake_run("ef", [1.0, 0.0])
@@ -265,8 +268,8 @@ def test_rows_without_runs_name_the_command_that_fills_them(results_dir):
 
 
 def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
-    from benchmark.table_defs import TABLES
-    from benchmark.tables import table_commands
+    from benchmark.report.fill import table_commands
+    from benchmark.report.table_defs import TABLES
 
     mini = table_commands(TABLES, "mini")
     kinds = [c[0] for c in mini]
@@ -302,7 +305,7 @@ def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
 
 
 def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
-    from benchmark import stats
+    from benchmark.report import stats
 
     shutil.copytree(PAPER, results_dir / "paper")
     per_seed = {0: [1.0, 0.0, 0.0, 0.0], 1: [1.0, 1.0, 0.0, 0.0], 2: [1.0, 1.0, 1.0, 1.0]}
@@ -338,7 +341,7 @@ def test_several_seeds_give_the_iqm_over_runs_and_its_interval(results_dir):
 
 def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
     from benchmark.core.registry import load_builtins, resolve_agent
-    from benchmark.table_defs import TABLES
+    from benchmark.report.table_defs import TABLES
 
     load_builtins()
     assert len({t.name for t in TABLES}) == len(TABLES)
@@ -362,7 +365,7 @@ def test_every_table_names_the_paper_s_rows_and_claims_its_own_rows():
 def test_evaluated_splits_follow_the_target_tasks_own_settings():
     """As benchmark eval does: mini's instance-imagenav evaluates houses/val only, while an
     imagenav-perturbed evaluation keeps the run's own splits."""
-    from benchmark.tables import evaluated_splits
+    from benchmark.report.fill import evaluated_splits
 
     assert evaluated_splits("mini", "imagenav") == ("rooms/val", "houses/val")
     assert evaluated_splits("mini", "imagenav", "instance-imagenav") == ("houses/val",)
@@ -384,8 +387,9 @@ def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_d
 def test_verdicts_come_from_the_paired_difference_and_holm():
     """A claim reads the paired difference's interval (excludes 0: decided), calls rows whose
     interval lies within the margin equal, and prints Holm's corrected verdict beside."""
-    from benchmark import stats
-    from benchmark.tables import Claim, _verdict
+    from benchmark.report import stats
+    from benchmark.report.claims import _verdict
+    from benchmark.report.model import Claim
 
     claim = Claim("A beats B", "A", "B", "SR")
     apart = stats.Difference(0.093, 0.011, 0.18, 0.01, True, 100, (3, 3))
@@ -415,7 +419,7 @@ def test_verdicts_come_from_the_paired_difference_and_holm():
 def test_a_claim_pairs_the_rows_episodes_and_falls_back_when_they_share_none():
     """Pairing removes the episodes' shared difficulty: B fails exactly where A fails plus a
     few more, which the rows' own intervals cannot separate and the paired test does."""
-    from benchmark.tables import compare
+    from benchmark.report.claims import compare
 
     rng = np.random.default_rng(0)
     hard = rng.random(200) < 0.5
@@ -445,6 +449,47 @@ def test_a_claim_pairs_the_rows_episodes_and_falls_back_when_they_share_none():
     # several seeds: pairs on the episodes every seed of both rows has
     two = pd.concat([frame(a, 0), frame(a, 1).iloc[:150]])
     assert compare(two, frame(b), "success").episodes == 150
+
+
+def test_a_collapsed_policy_is_named_and_its_claims_are_left_out():
+    """A learned row whose every episode has the same length acts alike whatever it sees:
+    its claims are left out (not decided, not in Holm's family), with the reason."""
+    from benchmark.report.claims import COLLAPSE_MIN_EPISODES, collapse, verdicts
+    from benchmark.report.model import Claim
+
+    n = COLLAPSE_MIN_EPISODES
+    rng = np.random.default_rng(1)
+
+    def rows(trainer, lengths, success):
+        return pd.DataFrame(
+            {
+                "run_trainer": trainer,
+                "run_seed": 0,
+                "dataset": "tabletop",
+                "split": "val",
+                "difficulty": "1 moved",
+                "episode_id": [str(i) for i in range(len(lengths))],
+                "num_decisions": lengths,
+                "success": success,
+            }
+        )
+
+    const = rows("dagger", [3] * n, rng.random(n) < 0.1)
+    varied = rows("dagger", [3, 5] * (n // 2), rng.random(n) < 0.9)
+    assert collapse(const) == f"every one of its {n} episodes takes 3 decisions"
+    assert collapse(varied) is None
+    assert collapse(rows("none", [12] * n, np.zeros(n))) is None  # a reference agent
+    assert collapse(const.iloc[: n - 1]) is None  # too few episodes to tell
+    assert collapse(const.drop(columns="num_decisions")) is None
+    claims = (Claim("A beats B", "A", "B", "Success"), Claim("A beats C", "A", "C", "Success"))
+    parts = {
+        ("A", "Success"): (varied, "success", (0.9, 0.8, 1.0)),
+        ("B", "Success"): (const, "success", (0.1, 0.0, 0.2)),
+        ("C", "Success"): (rows("none", [12] * n, np.zeros(n)), "success", (0.0, 0.0, 0.0)),
+    }
+    left_out, tested = verdicts(claims, parts, {"Success": 100.0})
+    assert "left out (the row 'B' is a collapsed policy: every one of its 20" in left_out
+    assert "ours agrees" in tested and "Holm" in tested and "Holm" not in left_out
 
 
 def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir, cli):

@@ -19,7 +19,7 @@ Random-shift augmentation moves the pixels every epoch, which would defeat the m
 imitation trainer therefore hands SF the match vector of the *unshifted* pair
 (``forward(..., matches=)``, :func:`baselines.trainers.imitation.augment`) while both
 encoders see the shifted images, and evaluation matches the unshifted images it is given.
-The match branch is thus not augmented (README, "The `mini` protocol").
+The match branch is thus not augmented (docs/mini-protocol.md).
 """
 
 from __future__ import annotations

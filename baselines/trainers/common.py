@@ -32,10 +32,10 @@ from benchmark.core import config as config_mod
 from benchmark.core.registry import TASKS, resolve_agent
 from benchmark.core.runs import atomic_write_json
 from benchmark.core.seeding import stable_seed
+from tasks.houses import data_dir
 
 
 def data_root() -> Path:
-    from tasks.houses import data_dir
 
     return Path(data_dir()) / "imitation"
 

@@ -15,21 +15,20 @@ import gymnasium
 import numpy as np
 
 from benchmark.core import config as config_mod
-from benchmark.core.registry import TaskSpec
+from benchmark.core.registry import TaskSpec, load_entry_point
 from benchmark.core.seeding import stable_seed
+from tasks.contract import make, make_kwargs
 
 
 def env_kwargs(task: TaskSpec, cfg: config_mod.RunConfig, split: str) -> dict[str, Any]:
     """Constructor arguments of ``task``'s env for training on ``split`` (the task
     contract's ``config_kwargs``: ``tasks/contract.py``)."""
-    from tasks.contract import make_kwargs
 
     return make_kwargs(task, cfg, dataset=cfg.env.train_dataset, split=split, training=True)
 
 
 def make_env(task: TaskSpec, cfg: config_mod.RunConfig, split: str = "train") -> gymnasium.Env:
     """One training env of ``task`` in this process (``tasks.contract.make``)."""
-    from tasks.contract import make
 
     return make(task, cfg, dataset=cfg.env.train_dataset, split=split, training=True)
 
@@ -38,7 +37,6 @@ def make_vector_env(
     task: TaskSpec, cfg: config_mod.RunConfig, *, split: str, num_envs: int, rank: int = 0
 ) -> gymnasium.vector.VectorEnv:
     """``num_envs`` copies of the task in subprocesses (in-process when num_envs == 1)."""
-    from benchmark.core.registry import load_entry_point
     from tasks.vector import make_vector_env as make
 
     kwargs = env_kwargs(task, cfg, split)

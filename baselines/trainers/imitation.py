@@ -33,6 +33,7 @@ import torch.nn.functional as F
 from baselines.trainers import demos as demo_io
 from baselines.trainers.recorders import drain, record_shard, record_shard_queued
 from benchmark.core import config as config_mod
+from benchmark.core.errors import UnknownNameError
 from benchmark.core.progress import Progress
 from benchmark.core.seeding import rng, stable_seed
 
@@ -62,7 +63,8 @@ def record(
     ``root/shard-i`` (each a LeRobotDataset; :func:`demos.load` reads them back in shard
     order), each with one torch thread, each stepping ``il.record_envs`` envs in lockstep
     (``baselines/trainers/recorders.py``). ``on_episode(episodes, frames)`` is called here
-    after each finished episode with the totals so far (``benchmark/speed.py`` times by it).
+    after each finished episode with the totals so far (``benchmark/diagnostics/speed.py``
+    times by it).
     """
     workers = max(1, min(int(cfg.il.record_workers), episodes))
     learner = None
@@ -165,7 +167,7 @@ def with_matches(policy, obs: dict[str, torch.Tensor]) -> dict:
     """``obs`` plus, for a block with a fixed matcher (SF), the memoised match vector of its
     (unshifted) pairs as ``obs["matches"]`` (T, B, D). BC's training and validation passes
     revisit the same frames every epoch; SIFT on them dominates SF's cost, and the random
-    shift would defeat the memo (baselines/fusion/skip.py; README, "The `mini` protocol")."""
+    shift would defeat the memo (baselines/fusion/skip.py; docs/mini-protocol.md)."""
     if not hasattr(policy.fusion, "match_vector"):
         return obs
     t, b = obs["rgb"].shape[:2]
@@ -182,12 +184,10 @@ def augment(policy, obs: dict[str, torch.Tensor], pad: int, gen: torch.Generator
 
 def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Tensor | None:
     """Cross-entropy weights: ``inv_sqrt`` = 1/sqrt(frequency), scaled to mean 1 over the
-    labels; ``none`` = None. Most oracle actions are FORWARD (README, "The `mini` protocol")."""
+    labels; ``none`` = None. Most oracle actions are FORWARD (docs/mini-protocol.md)."""
     if mode == "none":
         return None
     if mode != "inv_sqrt":
-        from benchmark.core.errors import UnknownNameError
-
         raise UnknownNameError("class weighting", mode, ("inv_sqrt", "none"))
     freq = torch.bincount(labels, minlength=num_actions).float() + 1.0
     w = freq.rsqrt()

@@ -35,7 +35,7 @@ from baselines.trainers.envs import episode_infos, make_vector_env
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
-from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.registry import TASKS, default_trainer, resolve_agent
 from benchmark.core.seeding import stable_seed
 
 
@@ -74,7 +74,6 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     """``cfg`` with ``ppo.init_from`` filled in for trainer ``ppo-ft`` (the same agent's run
     under the profile's imitation trainer), checked to be there (one-line error). Only
     ``ppo-ft`` reads ``ppo.init_from``; another trainer given one is refused."""
-    from benchmark.core.registry import default_trainer
     from benchmark.core.runs import default_init_source
 
     if cfg.trainer != "ppo-ft":

@@ -37,7 +37,7 @@ from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import make_env
 from benchmark.core.errors import UsageError
-from benchmark.core.registry import TASKS, resolve_agent
+from benchmark.core.registry import TASKS, load_builtins, resolve_agent
 from benchmark.core.seeding import rng, stable_seed
 
 
@@ -130,7 +130,6 @@ def record_shard(
     """Record the episodes ``indices`` into the dataset at ``root``; yields (frames,
     success) per episode, in index order. ``learner`` = (agent, state_dict, build spec,
     logit offset) or None (oracle demos)."""
-    from benchmark.core.registry import load_builtins
 
     load_builtins()  # a fresh recorder process has an empty registry
     task = TASKS.get(cfg.task)

@@ -3,15 +3,17 @@
 Frames come from the first run's first evaluation split (held-out scenes): the view
 halfway along the oracle's path to each of ``--episodes`` episodes, with its goal image.
 Each run adds a column of heat maps of its fusion layer over the same views
-(:mod:`benchmark.activation_maps`), so EF and MF can be compared frame by frame.
+(:mod:`benchmark.diagnostics.activation_maps`), so EF and MF can be compared frame by frame.
 """
 
 from __future__ import annotations
 
 import argparse
 
+from benchmark.core import graphics
 from benchmark.core.argtypes import at_least, new_file
 from benchmark.core.errors import UsageError
+from benchmark.core.registry import TASKS, load_builtins, resolve_agent
 
 NAME = "activation-maps"
 HELP = "EigenCAM heat maps of trained EF/MF runs on held-out frames (results/figures/)"
@@ -56,7 +58,7 @@ def draw(frames: list[dict], columns: list[tuple[str, object]], out: str) -> str
             ax.imshow(frame["rgb"])
             ax.imshow(maps[r], cmap="jet", alpha=0.45, vmin=0.0, vmax=1.0)
             ax.set_title(title, fontsize=6)
-    from benchmark.curves import save_image_grid
+    from benchmark.report.curves import save_image_grid
 
     return save_image_grid(fig, axes, out)
 
@@ -65,11 +67,9 @@ def main(args: argparse.Namespace) -> int:
     import numpy as np
 
     from baselines.policy_agent import load_agent
-    from benchmark.activation_maps import activation_maps, fusion_layer, held_out_frames
-    from benchmark.commands.eval_cmd import source_run, stored_config
-    from benchmark.core import graphics
-    from benchmark.core.registry import TASKS, load_builtins, resolve_agent
     from benchmark.core.runs import results_root
+    from benchmark.diagnostics.activation_maps import activation_maps, fusion_layer, held_out_frames
+    from benchmark.eval_records import source_run, stored_config
 
     load_builtins()
     runs = []

@@ -1,6 +1,6 @@
 """``benchmark budget``: success against training budget for runs of one imitation recipe at
 several budgets, with the fitted gain per doubling of labelled frames and the budget it
-extrapolates to for a target SR (``benchmark/budget.py``); written to ``OUT`` (default
+extrapolates to for a target SR (``benchmark/diagnostics/budget.py``); written to ``OUT`` (default
 ``results/budget/``).
 
 Example (the mini EF recipe at 0.25x-2x its data, each a results root of its own)::
@@ -62,8 +62,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark import budget
     from benchmark.core.runs import atomic_write_bytes, results_root
+    from benchmark.diagnostics import budget
 
     for path in [*args.run, *([args.blind] if args.blind else [])]:
         if not path.is_dir():
@@ -95,7 +95,7 @@ def main(args: argparse.Namespace) -> int:
         "interval from resampling the seeds within each budget, then each run's episodes "
         "(with one seed per budget: evaluation noise only); `frames_at_target` is the "
         "fit's forecast, not a measurement (none where b's interval reaches 0). See "
-        "benchmark/budget.py.\n\n## Runs\n\n"
+        "benchmark/diagnostics/budget.py.\n\n## Runs\n\n"
         + points.round(1).to_markdown(index=False)
         + "\n\n## Fits\n\n"
         + fits.round(2).to_markdown(index=False)

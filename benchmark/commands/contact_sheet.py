@@ -85,7 +85,7 @@ def contact_sheet(out: str, episodes: int = 3, resolution: int = 128) -> str:
         env.close()
         pert.close()
     _instance_row(axes[-1], episodes, resolution)
-    from benchmark.curves import save_image_grid
+    from benchmark.report.curves import save_image_grid
 
     return save_image_grid(fig, axes, out)
 

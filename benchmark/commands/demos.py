@@ -7,11 +7,11 @@ import json
 import time
 from pathlib import Path
 
-from benchmark.commands.run import resolve_config
 from benchmark.core import graphics
 from benchmark.core.argtypes import at_least, new_dir
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import TASKS
+from benchmark.validation import resolve_config
 
 NAME = "demos"
 HELP = "record oracle demonstrations of a task's training split as a LeRobotDataset (v3.0)"

@@ -9,23 +9,32 @@ under the run's own evaluation settings (``--set eval.*`` may change them), and 
 the result in ``results/evals/<run>__on__<task>__<splits>/``: ``config.json`` (the
 evaluation's config), ``source.json`` (the training run, its commit and the checkpoint's
 SHA-256), ``episodes.parquet`` and ``summary.json``. ``benchmark tables`` reads these
-records beside the runs (``benchmark/tables.py``).
+records beside the runs (``benchmark/report/tables.py``).
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
 import json
 import time
 from pathlib import Path
 from typing import Any
 
 from benchmark.core import config as config_mod
-from benchmark.core import graphics
-from benchmark.core.errors import UsageError, reason
-from benchmark.core.registry import AGENTS, TASKS, load_builtins, resolve_agent
+from benchmark.core import graphics, records
+from benchmark.core.errors import UsageError
+from benchmark.core.registry import AGENTS, PROFILES, TASKS, load_builtins, resolve_agent
+from benchmark.eval_records import (
+    checkpoint_sha256,
+    covered,
+    own_overrides,
+    read_json,
+    record_name,
+    source_run,
+    stored_config,
+)
+from benchmark.validation import check_values
 
 NAME = "eval"
 HELP = "evaluate a trained run on another task or split without retraining (results/evals/)"
@@ -64,78 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def source_run(text: str) -> Path:
-    """The run directory named by ``--run``: a path, or an id under ``results/runs/``."""
-    from benchmark.core.runs import results_root
-
-    if not text.strip():
-        raise UsageError("--run is empty; name a run id or a run directory ('benchmark runs')")
-    path = Path(text).resolve() if Path(text).is_dir() else Path(text)
-    if path.is_dir() and not (path / "config.json").exists() and path.parent.name != "runs":
-        raise UsageError(
-            f"{text} ({path}) is not a run directory (no config.json); name a "
-            "run id or a run's directory ('benchmark runs')"
-        )
-    if not path.is_dir():
-        path = results_root() / "runs" / text
-    if not path.is_dir():
-        runs = results_root() / "runs"
-        known = (
-            sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith("."))
-            if runs.is_dir()
-            else []
-        )
-        shown = ", ".join(known[:8]) + (", ..." if len(known) > 8 else "")
-        raise UsageError(
-            f"no run '{text}' (a run directory or an id under {runs}"
-            + (f"; recorded: {shown})" if shown else ")")
-        )
-    if (path / "source.json").exists():
-        raise UsageError(
-            f"{path} is an evaluation record, not a run; pass the run it "
-            "evaluated (its source.json names it)"
-        )
-    if not (path / "summary.json").exists():
-        raise UsageError(
-            f"run {path.name} is not finished (no summary.json); finish it with "
-            "'benchmark run ... --resume' first"
-        )
-    return path
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text())
-        if not isinstance(data, dict):
-            raise ValueError("not a JSON object")
-        return data
-    except (OSError, ValueError) as err:
-        raise UsageError(
-            f"{path} is unreadable ({reason(err)}); repair it, or rerun its run with --overwrite"
-        ) from None
-
-
 def _replacing(run) -> str:
     return f" (replaces {run.home} once finished)" if run.home else ""
-
-
-def stored_config(path: Path) -> config_mod.RunConfig:
-    """The run's resolved config, read back (``benchmark/core/records.py``) and rebuilt
-    with every field's type checked (``config.from_dict``)."""
-    from benchmark.core import records
-
-    try:
-        return config_mod.from_dict(records.read_config(path))
-    except records.RecordError as err:
-        raise UsageError(
-            f"run {path.name}: {err.path} is unreadable ({err.why}); repair it, "
-            "or rerun its run with --overwrite"
-        ) from None
-    except (ValueError, KeyError, TypeError, AttributeError, UsageError) as err:
-        raise UsageError(
-            f"run {path.name}: {path / 'config.json'} is unreadable "
-            f"({reason(err)}); repair it, or rerun its run with --overwrite"
-        ) from None
 
 
 def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> config_mod.RunConfig:
@@ -144,7 +83,6 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
     under the run's profile), then the target task's own ``eval.*`` settings under that
     profile (``ProfileSpec.task_overrides``), then the ``eval.*`` overrides. The device is
     this machine's choice (``auto`` unless ``--set device=...``), not the training run's."""
-    from benchmark.core.registry import PROFILES
 
     sets = config_mod.parse_set_args(overrides)
     bad = [k for k in sets if not k.startswith("eval.") and k != "device"]
@@ -180,93 +118,8 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
     return config_mod.apply_overrides(cfg, sets)
 
 
-def checkpoint_sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def record_name(
-    src_id: str,
-    cfg: config_mod.RunConfig,
-    splits: list[tuple[str, str]],
-    changed: dict[str, Any] | None = None,
-) -> str:
-    """``<run>__on__<task>__<splits>``, and ``__set-<hash>`` for an evaluation with
-    ``eval.*`` overrides other than its splits (``changed``: :func:`own_overrides`)."""
-    from benchmark.core.runs import overrides_tag
-
-    tag = "+".join(f"{d}-{s}" for d, s in splits)
-    extra = overrides_tag(changed or {})
-    return f"{src_id}__on__{cfg.task}__{tag}" + (f"__{extra}" if extra else "")
-
-
-def own_overrides(
-    cfg: config_mod.RunConfig, sets: list[str], base: config_mod.RunConfig
-) -> dict[str, Any]:
-    """The evaluation's ``--set`` keys whose value differs from what the run's own settings
-    give (``base``: the evaluation without ``--set``), less ``eval.splits`` (its name holds
-    them) and execution keys, with their resolved values: what makes it another
-    evaluation."""
-    from benchmark.core.runs import EXECUTION_KEYS
-
-    flat, then = (
-        config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
-    )
-    keys = config_mod.parse_set_args(sets)
-    return {
-        k: flat.get(k)
-        for k in sorted(keys)
-        if k != "eval.splits" and k not in EXECUTION_KEYS and flat.get(k) != then.get(k)
-    }
-
-
-def covered(
-    path: Path, task: str, src_task: str, evals: Path, name: str, own: dict[str, Any] | None = None
-) -> set[str]:
-    """The 'dataset/split's of ``task`` that run ``path`` already has episodes of: its own
-    record (if ``task`` is its task) and its other finished evaluation records, of those
-    made with the same ``eval.*`` overrides of their own as ``own`` (the tables keep
-    evaluations of other settings apart). A new record may not repeat them (the tables
-    would count those episodes twice)."""
-    from benchmark.core.runs import provenance
-
-    summaries = [path / "summary.json"] if task == src_task and not own else []
-    prefix = f"{path.name}__on__{task}__"
-    # what every record of the run carries (its own overrides), then this evaluation's
-    wanted = {**provenance(path).overrides, **(own or {})}
-    summaries += [
-        p
-        for p in sorted(evals.glob(f"{prefix}*/summary.json"))
-        if evals.is_dir()
-        and p.parent.name != name
-        and not _stale_record(p.parent)
-        and provenance(p.parent).overrides == wanted
-    ]
-    out: set[str] = set()
-    for summary in summaries:
-        for agg in _read_json(summary).get("aggregates", []):
-            if isinstance(agg, dict) and "dataset" in agg and "split" in agg:
-                out.add(f"{agg['dataset']}/{agg['split']}")
-    return out
-
-
-def _stale_record(record: Path) -> bool:
-    """Whether an evaluation record is of an earlier training of its run (the tables skip
-    it, so it covers nothing)."""
-    from benchmark.tables import _stale
-
-    try:
-        source = json.loads((record / "source.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(source, dict) and _stale(source, record.parent.parent / "runs") is not None
-
-
 def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
-    meta = _read_json(path / "meta.json") if (path / "meta.json").exists() else {}
+    meta = read_json(path / "meta.json") if (path / "meta.json").exists() else {}
     sessions = meta.get("sessions") or [{}]  # "started": what runs.source_started reads
     return {
         "run": path.name,
@@ -280,8 +133,8 @@ def _source(path: Path, src: config_mod.RunConfig, trainable: bool) -> dict:
 def _current(existing: Any, cfg: config_mod.RunConfig, source: dict) -> str | None:
     """Why a finished record cannot stand for this evaluation (None: it can)."""
     try:
-        old = _read_json(existing.path / "source.json")
-        stored = config_mod.stored_flat(_read_json(existing.path / "config.json"))
+        old = read_json(existing.path / "source.json")
+        stored = config_mod.stored_flat(read_json(existing.path / "config.json"))
     except UsageError as err:
         return str(err)
     if (
@@ -308,7 +161,6 @@ def main(args: argparse.Namespace) -> int:
     from baselines import checkpoint as ckpt
     from benchmark import evaluation, reporting
     from benchmark.core.runs import Run, results_root
-    from benchmark.validation import check_values
 
     cfg = eval_config(src, task.name, args.overrides)
     check_values(cfg, task, training=False)
@@ -347,8 +199,6 @@ def main(args: argparse.Namespace) -> int:
     existing = Run(evals / name, cfg)
     overwrite = args.overwrite
     if args.skip_recorded and existing.finished:
-        from benchmark.core import records
-
         records.read_summary(existing.path)  # a record that does not read back: one line
         why = _current(existing, cfg, source)
         if why is None:
@@ -401,7 +251,6 @@ def evaluate_model(args: argparse.Namespace) -> int:
     from baselines.models import read_config, spaces_from_json
     from benchmark import evaluation, replay, reporting
     from benchmark.core.runs import Run, results_root
-    from benchmark.validation import check_values
 
     model = Path(args.model)
     config = read_config(model)

@@ -17,7 +17,9 @@ import datetime as dt
 import shutil
 from pathlib import Path
 
+from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
+from benchmark.core.registry import load_builtins, resolve_agent
 
 NAME = "export"
 HELP = "export a finished learned run's policy as model.safetensors + config.json (results/models/)"
@@ -50,10 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from baselines import checkpoint as ckpt
-    from benchmark.commands.eval_cmd import _read_json, source_run, stored_config
-    from benchmark.core import config as config_mod
-    from benchmark.core.registry import load_builtins, resolve_agent
     from benchmark.core.runs import results_root
+    from benchmark.eval_records import read_json, source_run, stored_config
 
     load_builtins()
     if args.check_episodes < 0:
@@ -82,7 +82,7 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"{out} is not a model folder (no config.json); name a new --out")
     tmp = out.parent / f".{out.name}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
-    source = _provenance(path, ckpt_path, _read_json)
+    source = _provenance(path, ckpt_path, read_json)
     episodes = _recorded_episodes(path)
     for dtype in dict.fromkeys((args.dtype, "float32")):  # float16, then float32 if needed
         _write(payload, tmp, dtype, source, path)
@@ -116,8 +116,8 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _provenance(path: Path, ckpt_path: Path, read_json) -> dict:
-    from benchmark.commands.eval_cmd import checkpoint_sha256
     from benchmark.core.runs import provenance
+    from benchmark.eval_records import checkpoint_sha256
 
     meta = read_json(path / "meta.json") if (path / "meta.json").exists() else {}
     sessions = meta.get("sessions") or [{}]

@@ -1,5 +1,5 @@
 """``benchmark goal-views``: how often goal images face a nearby wall, and how recorded runs
-do on those goals (``benchmark/goal_views.py``); written to ``results/goal_views/``.
+do on those goals (``benchmark/diagnostics/goal_views.py``); written to ``results/goal_views/``.
 
 Example: ``python -m benchmark goal-views --run imagenav__ef__dagger__mini__seed0 --run
 imagenav__blind__none__mini__seed0``.
@@ -33,8 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark import goal_views
     from benchmark.core.runs import atomic_write_bytes, results_root
+    from benchmark.diagnostics import goal_views
 
     if not args.near > 0:
         raise UsageError(f"--near {args.near}: must be > 0 (metres)")
@@ -51,7 +51,8 @@ def main(args: argparse.Namespace) -> int:
     atomic_write_bytes(out / "goal_views.csv", table.to_csv(index=False).encode())
     md = (
         f"# Goal images facing a wall (ours)\n\n`{command}`\n\nA goal is near a wall when "
-        f"its wall distance is below {args.near:g} m (benchmark/goal_views.py); success "
+        f"its wall distance is below {args.near:g} m (benchmark/diagnostics/goal_views.py); "
+        "success "
         "rates in %.\n\n" + table.to_markdown(index=False) + "\n"
     )
     atomic_write_bytes(out / "goal_views.md", md.encode())

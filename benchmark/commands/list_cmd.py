@@ -13,6 +13,7 @@ from benchmark.core.registry import (
     load_builtins,
     load_entry_point,
 )
+from tasks.houses import DATASETS
 
 NAME = "list"
 HELP = "list tasks, agents (with variants and parameter counts), trainers and profiles"
@@ -35,7 +36,6 @@ def main(args: argparse.Namespace) -> int:
         flag = "" if entry_point_exists(t.entry_point) else _MISSING
         print(f"  {t.name:<20} {t.gym_id or '':<28} {t.description}{flag}")
     print("datasets (navigation scenes; rearrange uses its own tabletop layouts):")
-    from tasks.houses import DATASETS
 
     for d in DATASETS.values():
         splits = "/".join(f"{k} {v}" for k, v in d.splits.items())

@@ -1,5 +1,5 @@
-"""``benchmark probe``: the goal-prompting probe (``benchmark/probe.py``) for one or every
-learned variant, as one table under ``results/probe/``.
+"""``benchmark probe``: the goal-prompting probe (``benchmark/diagnostics/probe.py``) for
+one or every learned variant, as one table under ``results/probe/``.
 
 Each agent's row is replaced when it is probed again and kept otherwise, so
 ``probe --agent all`` builds the whole table and ``probe --agent mf:depth2`` updates one
@@ -15,6 +15,7 @@ import sys
 from benchmark.core.argtypes import at_least, resolution
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import AGENTS, load_builtins, resolve_agent
+from tasks.houses import dataset as dataset_spec
 
 NAME = "probe"
 HELP = "a static test of goal prompting: predict goal bearing/distance/stop from (view, goal)"
@@ -61,7 +62,6 @@ def _agents(names: list[str]) -> list[str]:
 
 def main(args: argparse.Namespace) -> int:
     agents = _agents(args.agent)
-    from tasks.houses import dataset as dataset_spec
 
     spec = dataset_spec(args.dataset)
     if "train" not in spec.splits or "val" not in spec.splits:
@@ -69,8 +69,8 @@ def main(args: argparse.Namespace) -> int:
 
     import pandas as pd
 
-    from benchmark import probe
     from benchmark.core.runs import atomic_write_bytes, results_root
+    from benchmark.diagnostics import probe
 
     progress = not args.no_progress
     train = probe.cached_pairs(
@@ -101,7 +101,7 @@ def main(args: argparse.Namespace) -> int:
         "",
         "Held-out accuracy of a fusion block + head trained on static (view, goal) pairs "
         "of the training scenes, scored on the val scenes; *prior* = always the training "
-        "split's most common label. See benchmark/probe.py.",
+        "split's most common label. See benchmark/diagnostics/probe.py.",
         "",
         table.to_markdown(index=False, floatfmt=".3f"),
         "",

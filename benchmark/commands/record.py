@@ -18,7 +18,17 @@ from pathlib import Path
 from typing import BinaryIO
 
 from benchmark.core.argtypes import at_least, new_file, resolution
+from benchmark.core.atomic import atomic_file
 from benchmark.core.errors import UsageError
+from benchmark.core.registry import (
+    AGENTS,
+    TASKS,
+    load_builtins,
+    load_entry_point,
+    resolve_agent,
+)
+from benchmark.core.seeding import stable_seed
+from tasks.configs import NavEnvConfig
 
 NAME = "record"
 HELP = "record agent episodes (images, poses, actions, rewards) to an MCAP file"
@@ -98,7 +108,6 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
     The file is written beside ``out`` under a temporary name and renamed when complete, so
     an interrupted recording never leaves a truncated MCAP file at ``out``.
     """
-    from benchmark.core.atomic import atomic_file
 
     with atomic_file(Path(out)) as f:
         count = _write(f, env, agent, episodes, seed, progress)
@@ -108,8 +117,6 @@ def record(env, agent, episodes: int, out: str, seed: int = 0, progress: bool = 
 def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) -> int:
     from mcap.writer import Writer
     from tqdm import tqdm
-
-    from benchmark.core.seeding import stable_seed
 
     count = 0
     writer = Writer(f)
@@ -174,18 +181,10 @@ def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) ->
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark.core.registry import (
-        AGENTS,
-        TASKS,
-        load_builtins,
-        load_entry_point,
-        resolve_agent,
-    )
 
     load_builtins()
     spec = TASKS.get(args.task)
     agent_spec, variant = resolve_agent(args.agent)
-    from tasks.configs import NavEnvConfig
 
     navigation = [t.name for t in TASKS if issubclass(load_entry_point(t.env_config), NavEnvConfig)]
     if spec.name not in navigation:

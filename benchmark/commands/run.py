@@ -13,18 +13,15 @@ import os
 import time
 
 from benchmark.core import config as config_mod
-from benchmark.core import graphics
+from benchmark.core import graphics, records
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import (
     AGENTS,
-    PROFILES,
     TASKS,
     TRAINERS,
-    default_trainer,
-    load_builtins,
     resolve_agent,
 )
-from benchmark.validation import check_values
+from benchmark.validation import resolve_config
 
 NAME = "run"
 HELP = "train and/or evaluate one (task, agent[:variant], trainer, profile, seed) and record it"
@@ -69,49 +66,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
-def check_flags(args: argparse.Namespace) -> None:
-    """Flags that exclude each other, and flag values argparse lets through."""
-    given = [f for f in ("resume", "overwrite", "skip_recorded") if getattr(args, f, False)]
-    if len(given) > 1:
-        flags = " and ".join("--" + f.replace("_", "-") for f in given)
-        raise UsageError(
-            f"{flags} exclude each other (--skip-recorded resumes an unfinished "
-            "run and keeps a recorded one; --overwrite replaces it)"
-        )
-    if args.trainer is not None and not args.trainer.strip():
-        raise UsageError(
-            "--trainer is empty; leave it out for the profile's trainer, or name "
-            "one (see 'benchmark list')"
-        )
-
-
-def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
-    """Check every name and override in ``args``; return the resolved config."""
-    check_flags(args)
-    load_builtins()
-    task = TASKS.get(args.task)
-    agent_spec, variant = resolve_agent(args.agent)
-    profile = PROFILES.get(args.profile)
-    if agent_spec.trainable:
-        trainer = args.trainer or default_trainer(profile.name, task.name)
-        TRAINERS.get(trainer)
-    else:
-        if args.trainer not in (None, "none"):
-            raise UsageError(
-                f"agent '{agent_spec.name}' is a reference agent and is not trained; "
-                f"drop --trainer {args.trainer}"
-            )
-        trainer = "none"
-    agent = agent_spec.name if variant == "default" else f"{agent_spec.name}:{variant}"
-    cfg = config_mod.RunConfig(
-        task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
-    )
-    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
-    cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
-    check_values(cfg, task)
-    return cfg
-
-
 def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, args) -> None:
     from benchmark import evaluation, reporting
 
@@ -127,7 +81,7 @@ def _train_and_evaluate(cfg, run, task, agent_spec, agent_factory, trainer_fn, a
     )
     wall = time.perf_counter() - start
     reporting.record_evaluation(run, episodes, wall_seconds=wall)
-    from benchmark.curves import plot_run
+    from benchmark.report.curves import plot_run
 
     try:  # curve.png beside curve.csv, for runs that trained; never fails a finished run
         plot_run(run.path)
@@ -172,7 +126,6 @@ def main(args: argparse.Namespace) -> int:
         cfg = with_init_source(cfg)  # the source run is there, this agent's; config names it
 
     from benchmark import reporting
-    from benchmark.core import records
     from benchmark.core.runs import Run, overrides, provenance, results_root, run_id
 
     if cfg.trainer == "ddppo" and int(os.environ.get("RANK", "0")) != 0 and not args.dry_run:

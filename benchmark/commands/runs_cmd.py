@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from benchmark.core.registry import PROFILES, load_builtins
+
 NAME = "runs"
 HELP = "list recorded runs and evaluation records: overrides, dirty tree, shipped model"
 
@@ -17,7 +19,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark.core.registry import PROFILES, load_builtins
     from benchmark.core.runs import provenance, results_root
 
     load_builtins()

@@ -1,5 +1,6 @@
 """``benchmark soak``: long random-action runs of every task with invariants checked at
-every step (free space, metric ranges) and the process's memory reported (benchmark/soak.py).
+every step (free space, metric ranges) and the process's memory reported
+(benchmark/diagnostics/soak.py).
 
 ``python -m benchmark soak`` runs the whole matrix (each navigation task and dataset,
 rearrange) and writes ``results/soak/soak.md`` and ``soak.csv``; ``--task``/``--dataset``
@@ -42,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from benchmark.core.runs import atomic_write_bytes, results_root
-    from benchmark.soak import MATRIX, soak
+    from benchmark.diagnostics.soak import MATRIX, soak
 
     rows = [r for r in MATRIX if (args.task in (None, r[0])) and (args.dataset in (None, r[1]))]
     if not rows:

@@ -1,6 +1,6 @@
 """``benchmark speed``: each training loop's rate beside the limit it should approach.
 
-One table (``benchmark/speed.py`` says how each figure is measured and what it is
+One table (``benchmark/diagnostics/speed.py`` says how each figure is measured and what it is
 compared with), printed and written to ``results/speed/speed.csv`` (with the machine's
 CPU count and torch thread count as columns) and ``speed.md``. ``--only`` measures some
 figures, and the env rates they are compared with, into ``speed-<figures>.csv/.md``;
@@ -20,6 +20,8 @@ from typing import Any
 
 from benchmark.core.argtypes import at_least
 from benchmark.core.errors import UsageError
+from benchmark.diagnostics import speed
+from benchmark.diagnostics.speed import FIGURES
 
 NAME = "speed"
 HELP = "each training loop's rate (demos, DAgger, BC, eval, rearrange, PPO) beside its limit"
@@ -27,7 +29,6 @@ COLUMNS = ("name", "rate", "unit", "limit", "limit_of", "ratio", "overhead_s", "
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from benchmark.speed import FIGURES
 
     parser.add_argument("--quick", action="store_true", help="small sizes, for a first look")
     parser.add_argument(
@@ -114,7 +115,8 @@ def write(
         f"commit {version}; `{command}`.",
         "",
         "ratio = rate / limit; overhead_s = a call's seconds beyond its work at the steady "
-        "rate (process start-up, imports, env builds, final writes). See benchmark/speed.py.",
+        "rate (process start-up, imports, env builds, final writes). "
+        "See benchmark/diagnostics/speed.py.",
         "",
         table(rows),
         "",
@@ -124,7 +126,6 @@ def write(
 
 
 def main(args: argparse.Namespace) -> int:
-    from benchmark import speed
     from benchmark.core.runs import results_root
 
     figures = speed.check_figures(args.only or speed.FIGURES)  # before anything runs

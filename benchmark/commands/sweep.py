@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 
 from benchmark.core.argtypes import at_least
-from benchmark.core.errors import UsageError
+from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.registry import PROFILES, load_builtins
 
 NAME = "sweep"
 HELP = "run every run/evaluation behind the tables that is not recorded, then the tables"
@@ -56,10 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from benchmark import sweep
-    from benchmark.core.errors import UnknownNameError
-    from benchmark.core.registry import PROFILES, load_builtins
-    from benchmark.table_defs import TABLES
-    from benchmark.tables import build_all
+    from benchmark.report.table_defs import TABLES
+    from benchmark.report.tables import build_all
 
     load_builtins()
     PROFILES.get(args.profile)

@@ -30,10 +30,10 @@ def main(args: argparse.Namespace) -> int:
     load_builtins()
     if args.profile is not None:
         PROFILES.get(args.profile)
-    from benchmark import speed_table
     from benchmark.core.runs import results_root
-    from benchmark.table_defs import TABLES
-    from benchmark.tables import build_all
+    from benchmark.diagnostics import speed_table
+    from benchmark.report.table_defs import TABLES
+    from benchmark.report.tables import build_all
 
     include = frozenset(
         name

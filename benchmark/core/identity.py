@@ -18,6 +18,7 @@ from typing import Any
 
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
+from benchmark.core.registry import PROFILES, default_trainer, load_builtins
 
 #: ``eval.*`` settings that also act during training (so a resume may not change them).
 TRAINING_EVAL_KEYS = ("eval.undo_class_weighting",)
@@ -31,7 +32,6 @@ EXECUTION_KEYS = ("device", "eval.workers", "il.record_envs", "train.checkpoint_
 
 def profile_config(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     """The config the profile alone gives ``cfg``'s (task, agent, trainer, profile, seed)."""
-    from benchmark.core.registry import PROFILES
 
     base = config_mod.RunConfig(
         task=cfg.task, agent=cfg.agent, trainer=cfg.trainer, profile=cfg.profile, seed=cfg.seed
@@ -43,7 +43,6 @@ def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:
     """The settings in which ``cfg`` differs from its profile's config (flat keys, JSON
     values), less :data:`EXECUTION_KEYS`; ``{}``: the profile's own run. A ``ppo-ft`` run's
     ``ppo.init_from`` naming the profile's imitation run (its default) is no override."""
-    from benchmark.core.registry import PROFILES, load_builtins
 
     load_builtins()
     if cfg.profile not in PROFILES.names():
@@ -64,8 +63,6 @@ def default_init_source(cfg: config_mod.RunConfig) -> str:
     """The run a ``ppo-ft`` run starts from by default: the same agent's run of the
     profile's imitation trainer, as the profile makes it."""
     import dataclasses
-
-    from benchmark.core.registry import default_trainer
 
     source = dataclasses.replace(cfg, trainer=default_trainer(cfg.profile, cfg.task))
     return run_id(profile_config(source))

@@ -1,7 +1,7 @@
 """Env throughput at 128x128: steps/s with 1 and 2 subprocess workers, and reset time.
 
 Run with ``pytest tests/perf/test_bench_envs.py --benchmark-only``; the steps/s are
-in ``extra_info`` (and ``benchmark.stats``: one round = ``STEPS`` vector steps).
+in ``extra_info`` (and ``benchmark.report.stats``: one round = ``STEPS`` vector steps).
 """
 
 from __future__ import annotations
@@ -61,11 +61,12 @@ def test_reset_time(benchmark, episodes):
 def test_renderer_frames_per_second(benchmark, dataset, resolution, episodes):
     """Frames/s of one renderer alone (MiniWorld, or pybullet's TinyRenderer for
     houses-pybullet/val): the agent view of one pose turned 30 deg per frame."""
-    from tasks.world import make_renderer
+    from tasks.renderers import make_renderer
 
     world = make_renderer(dataset, resolution)
     ep = episodes[0]
-    from tasks.houses import generate_house, parse_scene_id
+    from tasks.house_specs import parse_scene_id
+    from tasks.houses import generate_house
 
     world.load(generate_house(*parse_scene_id(ep["scene_id"])), ep["start_position"][::2], 0.0)
     world.render_view()

@@ -1,4 +1,5 @@
-"""The speed report's figures (``benchmark/speed.py``) as pytest-benchmarks, at its quick sizes.
+"""The speed report's figures (``benchmark/diagnostics/speed.py``) as pytest-benchmarks, at
+its quick sizes.
 
 Run with ``pytest tests/perf/test_bench_speed.py --benchmark-only -p no:cacheprovider
 < /dev/null`` (stdin closed: ManiSkill must never wait on an asset prompt), or ``nox -s
@@ -18,7 +19,7 @@ import os
 
 import pytest
 
-from benchmark import speed
+from benchmark.diagnostics import speed
 
 # ManiSkill 3.0.1 calls np.isnan on a torch action every control step (numpy 2 deprecation).
 pytestmark = pytest.mark.filterwarnings("ignore:__array_wrap__:DeprecationWarning")

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from tasks.geometry import AGENT_RADIUS, OccupancyGrid, wall_segments
-from tasks.houses import DoorSpec, HouseSpec, ObjectSpec, RoomSpec, generate_house
+from tasks.house_specs import DoorSpec, HouseSpec, ObjectSpec, RoomSpec
+from tasks.houses import generate_house
 
 
 def _room(x0, x1, z0, z1):

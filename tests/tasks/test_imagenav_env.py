@@ -183,7 +183,7 @@ def test_mesh_radius_table_matches_miniworld(env):
     env.reset(seed=0, options={"episode_index": 0})
     from miniworld.entity import MeshEnt
 
-    from tasks.houses import MESH_RADIUS_PER_HEIGHT
+    from tasks.house_specs import MESH_RADIUS_PER_HEIGHT
 
     for name, ratio in MESH_RADIUS_PER_HEIGHT.items():
         assert MeshEnt(name, 1.0).radius == pytest.approx(ratio, abs=1e-5)

@@ -28,7 +28,9 @@ import torch.nn.functional as F
 from torch import nn
 
 from benchmark.core.progress import Progress
+from benchmark.core.registry import resolve_agent
 from benchmark.core.seeding import rng, stable_seed
+from tasks.houses import data_dir
 
 HEADS = {"bearing": 8, "distance": 4, "stop": 2}
 MAX_DISTANCE = 4.0
@@ -95,7 +97,6 @@ def render_pairs(
 def cached_pairs(
     dataset: str, split: str, n: int, resolution: int, seed: int, progress: bool = True
 ) -> dict[str, np.ndarray]:
-    from tasks.houses import data_dir
 
     path = Path(data_dir()) / "probe" / f"{dataset}-{split}-{n}-{resolution}px-seed{seed}.npz"
     if path.exists():
@@ -139,7 +140,6 @@ def probe(
     import gymnasium
 
     from baselines.agents import build, nav_observation_space
-    from benchmark.core.registry import resolve_agent
 
     spec, variant = resolve_agent(agent)
     torch.manual_seed(stable_seed("probe-init", seed, agent))

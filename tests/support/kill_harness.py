@@ -2,11 +2,12 @@
 resume it, and check that it finishes with a complete, valid record whose evaluation is
 the uninterrupted run's, row for row.
 
-Runs are the toy task's (tests/toy_tasks.py) through ``python -m tests.toy_cli``, so that a
-kill hits a real process with real files; a kill point is a stage of tests/toy_cli.py and
-the how-many-th call of it (``demos:2`` = the second recording: DAgger's first rollouts).
+Runs are the toy task's (tests/support/toy_tasks.py) through ``python -m
+tests.support.toy_cli``, so that a kill hits a real process with real files; a kill point
+is a stage of tests/support/toy_cli.py and the how-many-th call of it (``demos:2`` = the
+second recording: DAgger's first rollouts).
 ``tests/test_kill_resume.py`` runs a short subset by default and 20 seeded random points
-(slow); ``python -m tests.kill_harness`` prints the table of all 20.
+(slow); ``python -m tests.support.kill_harness`` prints the table of all 20.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark.core.seeding import rng
-from tests import workspace as W
-from tests.workspace import TOY
+from tests.support import workspace as W
+from tests.support.workspace import TOY
 
 #: run kind -> its command's arguments (checkpoints often, so a kill can fall between them)
 KINDS = {

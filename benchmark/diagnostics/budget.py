@@ -34,9 +34,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from benchmark.core.config import stored_flat
 from benchmark.core.errors import UsageError
 from benchmark.core.seeding import rng
-from benchmark.stats import bootstrap_ci
+from benchmark.report.stats import bootstrap_ci
 
 BOOTSTRAP_REPS = 2000
 #: Fields that may differ between the runs of one recipe: its budget, the seed, and how
@@ -54,7 +55,6 @@ BUDGET_FIELDS = (
 
 def record(path: Path) -> dict:
     """One run record: its id, recipe (flat config), labelled frames, wall time, episodes."""
-    from benchmark.core.config import stored_flat
 
     need = [path / n for n in ("config.json", "curve.csv", "episodes.parquet", "meta.json")]
     if missing := [p.name for p in need if not p.exists()]:
@@ -237,7 +237,7 @@ def figure(
     points: pd.DataFrame, fits: pd.DataFrame, out: Path, blind: dict[str, float], title: str
 ) -> Path:
     """SR (95% CI) against labelled frames per split, the fit and the blind agent's SR."""
-    from benchmark.curves import _pyplot
+    from benchmark.report.curves import _pyplot
 
     plt = _pyplot()
     splits = list(fits["split"])

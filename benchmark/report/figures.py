@@ -21,14 +21,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from benchmark.stats import bootstrap_ci, iqm
+from benchmark.core.registry import load_builtins, load_entry_point, resolve_agent
+from benchmark.report.stats import bootstrap_ci, iqm
 
 if TYPE_CHECKING:
-    from benchmark.tables import TableDef
+    from benchmark.report.model import TableDef
 
 
 def _params(agent: str) -> float | None:
-    from benchmark.core.registry import load_builtins, load_entry_point, resolve_agent
 
     load_builtins()
     spec, variant = resolve_agent(agent)
@@ -173,14 +173,14 @@ def _label_offsets(ax, pts: pd.DataFrame, labels: list[str]) -> list[float]:
 
 def curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile: str | None):
     """``<table>_curves.png``: the training curves of the runs behind the table (first seed)."""
-    from benchmark.curves import plot_comparison
-    from benchmark.tables import _select
+    from benchmark.report.curves import plot_comparison
+    from benchmark.report.model import select
 
     runs = {}
     for row in table.rows:
         if row.control:  # the same run as its agent's row
             continue
-        sel = _select(episodes, row, row.splits(table, profile), profile)
+        sel = select(episodes, row, row.splits(table, profile), profile)
         if len(sel):
             first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
             run_dir = Path(first["run_dir"])

@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from baselines.reference import OracleAgent
 from benchmark.core.errors import UsageError
 
 
@@ -89,7 +90,6 @@ def activation_maps(policy: Any, rgb: np.ndarray, goal: np.ndarray) -> np.ndarra
 def held_out_frames(cfg: Any, task_spec: Any, count: int) -> list[dict]:
     """``count`` frames of the task's first evaluation split, one per episode spread over
     the plan: the view halfway along the oracle's path, its goal image and ids."""
-    from baselines.reference import OracleAgent
     from benchmark import evaluation
 
     dataset, split = evaluation.eval_splits(cfg, task_spec)[0]

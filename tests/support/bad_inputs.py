@@ -3,7 +3,7 @@ suite must answer (one line on stderr naming what was wrong and what is valid, e
 130/143 for signals, no traceback) and a workspace of recorded runs that must come out of
 it byte for byte unchanged.
 
-``tests/test_bad_inputs.py`` runs every case; ``python -m tests.bad_inputs`` prints the
+``tests/test_bad_inputs.py`` runs every case; ``python -m tests.support.bad_inputs`` prints the
 catalogue as a Markdown table (input, message, exit code) for docs/reliability.md.
 """
 
@@ -13,7 +13,7 @@ import shutil
 import signal
 from pathlib import Path
 
-from tests.workspace import TOY, Case, argv_of, build_workspace, run_case, toy_id
+from tests.support.workspace import TOY, Case, argv_of, build_workspace, run_case, toy_id
 
 RUN = ("run", "--task", "imagenav", "--agent", "ef", "--profile", "smoke")
 REC = ("record", "--task", "imagenav", "--agent", "oracle", "--episodes", "1")
@@ -75,7 +75,7 @@ def _out_of_range(frame):
 def _malicious_checkpoint(ws: Path) -> None:
     import torch
 
-    from tests.workspace import Evil
+    from tests.support.workspace import Evil
 
     torch.save(
         {"format": "fgbench-checkpoint-v1", "x": Evil(str(ws / "pwned"))},
@@ -89,7 +89,8 @@ LONG = "x" * 300
 def _stopped(
     what: str, agent: str, trainer: str, stage: str, sig: int, *extra: str, slow: bool = False
 ) -> Case:
-    """A toy run signalled at ``stage`` (tests/toy_cli.py): 130 for SIGINT, 143 for SIGTERM."""
+    """A toy run signalled at ``stage`` (tests/support/toy_cli.py): 130 for SIGINT, 143 for
+    SIGTERM."""
     trainer_args = ("--trainer", trainer) if trainer != "none" else ()
     return Case(
         what,

@@ -2,12 +2,12 @@
 eval``): camera-perturbed goals (Table 8), other datasets and a second renderer (Table 2),
 instance ImageNav (Table 9) and goals without background (supp. Table 6).
 
-Registered through ``benchmark/table_defs.py``'s ``TABLES``.
+Registered through ``benchmark/report/table_defs.py``'s ``TABLES``.
 """
 
 from __future__ import annotations
 
-from benchmark.tables import Claim, Row, TableDef
+from benchmark.report.model import Claim, Row, TableDef
 
 _BLIND = "Blind (reference, no goal, no vision)"
 _PERTURBED, _NAV = "imagenav-perturbed", "imagenav"

@@ -1,4 +1,4 @@
-"""The rate primitives of the speed report (``benchmark/speed.py``): each times one of
+"""The rate primitives of the speed report (``benchmark/diagnostics/speed.py``): each times one of
 the suite's own loops at a small size on the mini profile's config (see that module's
 docstring for what each figure measures and against which limit)."""
 
@@ -12,12 +12,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmark.core.registry import TASKS, load_entry_point
+from benchmark.core import config as config_mod
+from benchmark.core.registry import TASKS, load_entry_point, resolve_agent
+from benchmark.core.seeding import rng, stable_seed
+from benchmark.validation import resolve_config
 
 
 def mini_config(task="imagenav", agent="ef", trainer=None, overrides: Sequence[str] = ()):
     """The mini profile's RunConfig as ``benchmark run`` resolves it (``overrides``: --set)."""
-    from benchmark.commands.run import resolve_config
 
     args = dict(task=task, agent=agent, trainer=trainer, overrides=list(overrides))
     return resolve_config(argparse.Namespace(profile="mini", seed=0, **args))
@@ -51,7 +53,6 @@ def env_steps_per_s(cfg, resolution: int, steps: int) -> float:
     (``env_kwargs`` of ``cfg``'s training split) at ``resolution``: random non-STOP actions
     (the env's ``dart_action``), resets included, the build and first reset not."""
     from baselines.trainers.envs import env_kwargs
-    from benchmark.core.seeding import rng, stable_seed
 
     task = TASKS.get(cfg.task)
     kwargs = {**env_kwargs(task, cfg, "train"), "resolution": resolution}
@@ -95,7 +96,6 @@ def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
     import torch.nn.functional as F
 
     from baselines.agents import sample_observation
-    from benchmark.core.seeding import rng
 
     policy = copy.deepcopy(policy).train()
     optimizer, device = torch.optim.Adam(policy.parameters(), lr=lr), policy.device
@@ -123,7 +123,6 @@ def eval_rate(cfg, make_agent, workers: int, episodes: int) -> tuple[float, floa
     """(episodes/s, overhead s, mean steps per episode) of ``evaluation.evaluate`` of
     ``episodes`` with ``workers`` processes (it hands them out in jobs of 4 episodes)."""
     from benchmark import evaluation
-    from benchmark.core import config as config_mod
 
     per = {"eval.workers": workers, "eval.episodes_per_difficulty": episodes}
     ticks = Ticks()
@@ -143,7 +142,6 @@ def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
     one recorder (same seeds; the oracle's label, DART's random one with that noise), from
     the end of the first episode (the env's first renders) to the last."""
     from baselines.trainers.envs import make_env
-    from benchmark.core.seeding import rng, stable_seed
 
     task = TASKS.get(cfg.task)
     env = make_env(task, cfg)
@@ -172,7 +170,6 @@ def ppo_model_bound(cfg, steps: int) -> float:
 
     from baselines.agents import build, sample_observation
     from baselines.trainers.envs import make_env
-    from benchmark.core.registry import resolve_agent
 
     task, p = TASKS.get(cfg.task), cfg.ppo
     env = make_env(task, cfg)

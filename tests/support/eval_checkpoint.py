@@ -1,4 +1,4 @@
-"""``python -m tests.eval_checkpoint RUN_DIR WORKERS OUT_DIR``: evaluate a recorded run's
+"""``python -m tests.support.eval_checkpoint RUN_DIR WORKERS OUT_DIR``: evaluate a recorded run's
 checkpoint again, in this fresh process, with ``eval.workers=WORKERS``, and write the
 record's ``episodes.parquet`` to ``OUT_DIR`` by the runner's own code path (the same
 evaluation and controls as ``benchmark run``; the toy task is registered too)."""
@@ -17,7 +17,7 @@ def main(run_dir: str, workers: str, out_dir: str) -> int:
     from benchmark.core import config as c
     from benchmark.core.registry import TASKS, load_builtins
     from benchmark.core.runs import Run
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     load_builtins()
     register_toy()

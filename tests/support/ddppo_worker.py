@@ -1,6 +1,6 @@
 """One DD-PPO rank on the toy task; writes its final parameters for the test to compare.
 
-Run by tests/test_ddppo.py as ``torchrun --nproc_per_node=2 tests/ddppo_worker.py OUT``.
+Run by tests/test_ddppo.py as ``torchrun --nproc_per_node=2 tests/support/ddppo_worker.py OUT``.
 """
 
 from __future__ import annotations
@@ -9,13 +9,13 @@ import os
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import torch
 
 from benchmark.core import config as c
 from benchmark.core.registry import load_builtins
-from tests.toy_tasks import register_toy
+from tests.support.toy_tasks import register_toy
 
 
 def main(out: Path) -> None:

@@ -1,4 +1,4 @@
-"""``python -m tests.toy_cli ARGS``: the suite's command line with the test-only toy task
+"""``python -m tests.support.toy_cli ARGS``: the suite's command line with the test-only toy task
 registered, for tests that must run a command in a process of its own (signals, kills,
 resource limits), as a user would.
 
@@ -54,7 +54,7 @@ def _wrap(stage: str, nth: int) -> None:
 
 def main(argv: list[str]) -> int:
     from benchmark.core.registry import load_builtins
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     load_builtins()
     register_toy()

@@ -1,7 +1,8 @@
 """A workspace for tests that run commands as a user would: real recorded toy runs under
-``results/`` (tests/toy_tasks.py), their demos under ``data/``, the environment that points
-a command at them, and runners in this process or in a process of its own
-(``python -m tests.toy_cli``). Used by tests/bad_inputs.py and tests/kill_harness.py.
+``results/`` (tests/support/toy_tasks.py), their demos under ``data/``, the environment
+that points a command at them, and runners in this process or in a process of its own
+(``python -m tests.support.toy_cli``). Used by tests/support/bad_inputs.py and
+tests/support/kill_harness.py.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import pandas as pd
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 #: the toy task's small settings: every toy command shares them, so a resume matches
 TOY = (
     "--profile",
@@ -48,8 +49,8 @@ class Case:
     needles: tuple[str, ...]
     code: int = 2
     setup: Callable[[Path], None] | None = None
-    process: bool = False  # in a process of its own (``python -m tests.toy_cli``)
-    signal_at: tuple[str, int] | None = None  # (stage, signal): see tests/toy_cli.py
+    process: bool = False  # in a process of its own (``python -m tests.support.toy_cli``)
+    signal_at: tuple[str, int] | None = None  # (stage, signal): see tests/support/toy_cli.py
     limit_file_size: int = 0  # RLIMIT_FSIZE in bytes (a full disk), in its own process
     read_only_runs: bool = False  # results/runs made read-only; root's override dropped
     warn_ok: bool = False  # exit 0 with one warning line (a reader that skips a record)
@@ -64,15 +65,16 @@ def run_id_of(*argv: str) -> str:
 
     from benchmark.commands import run as run_cmd
     from benchmark.core.runs import run_id
+    from benchmark.validation import resolve_config
 
     parser = argparse.ArgumentParser()
     run_cmd.add_arguments(parser)
-    return run_id(run_cmd.resolve_config(parser.parse_args([a for a in argv if a != "run"])))
+    return run_id(resolve_config(parser.parse_args([a for a in argv if a != "run"])))
 
 
 def toy_id(agent: str, trainer: str = "bc") -> str:
     """The run id of a toy run of ``agent`` with :data:`TOY`'s settings."""
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     register_toy()
     trainer_args = ("--trainer", trainer) if trainer != "none" else ()
@@ -102,8 +104,8 @@ def _json(path: Path, edit: Callable[[dict], None]) -> None:
 def build_workspace(ws: Path) -> None:
     """Record real toy runs under ``ws/results`` (demos under ``ws/data``), then lay out the
     unfinished, mismatched and corrupt records that the cases above resume."""
-    from benchmark.commands.run import resolve_config
     from benchmark.core import config as c
+    from benchmark.validation import resolve_config
 
     (ws / "results" / "runs").mkdir(parents=True)
     for argv in (
@@ -165,7 +167,7 @@ def run_in_process(argv, ws: Path, env: dict[str, str] | None = None) -> tuple[i
     """``python -m benchmark ARGV`` in this process (toy task registered)."""
     from benchmark.cli import main
     from benchmark.core.registry import load_builtins
-    from tests.toy_tasks import register_toy
+    from tests.support.toy_tasks import register_toy
 
     load_builtins()
     register_toy()
@@ -191,7 +193,7 @@ NO_OVERRIDE = ("setpriv", "--bounding-set=-dac_override,-dac_read_search,-fowner
 
 
 def launch(args, ws: Path, env: dict[str, str], preexec=None, prefix=()) -> subprocess.Popen:
-    """``python -m tests.toy_cli ARGS`` in a process group of its own (so that a kill
+    """``python -m tests.support.toy_cli ARGS`` in a process group of its own (so that a kill
     reaches its workers too), stdout piped, stderr to ``ws/stderr.txt``."""
 
     def child() -> None:  # pragma: no cover - runs in the child
@@ -204,7 +206,7 @@ def launch(args, ws: Path, env: dict[str, str], preexec=None, prefix=()) -> subp
 
     with open(ws / "stderr.txt", "w") as err:  # a file: a chatty child never blocks on it
         return subprocess.Popen(
-            [*prefix, sys.executable, "-m", "tests.toy_cli", *args],
+            [*prefix, sys.executable, "-m", "tests.support.toy_cli", *args],
             cwd=REPO,
             env=env,
             stdin=subprocess.DEVNULL,

@@ -1,12 +1,12 @@
 """The paper's ImageNav ablation tables (Tables 4-7, supp. Tables 2-5): one agent variant
 per row (``python -m benchmark list``), SR and SPL, the claims each table makes.
 
-Registered through ``benchmark/table_defs.py``'s ``TABLES``.
+Registered through ``benchmark/report/table_defs.py``'s ``TABLES``.
 """
 
 from __future__ import annotations
 
-from benchmark.tables import Claim, Row, TableDef
+from benchmark.report.model import Claim, Row, TableDef
 
 _NAV = "imagenav"
 

@@ -42,8 +42,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from benchmark.core import graphics
 from benchmark.core.errors import UnknownNameError
-from benchmark.speed_rates import (
+from benchmark.core.progress import Progress
+from benchmark.diagnostics.speed_rates import (
     bc_step_rate,
     env_steps_per_s,
     eval_rate,
@@ -319,9 +321,6 @@ def measure(
     (default: a temporary one; pass the current one where subprocesses have run already:
     a forkserver keeps the environment it started with)."""
     import torch
-
-    from benchmark.core import graphics
-    from benchmark.core.progress import Progress
 
     figures = check_figures(figures)
     graphics.require("egl")  # fail before minutes of measuring, as `benchmark run` does

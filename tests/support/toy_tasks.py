@@ -111,16 +111,16 @@ class ToyGoalEnv(gymnasium.Env):
 
 def register_toy() -> TaskSpec:
     if GYM_ID not in gymnasium.registry:
-        gymnasium.register(GYM_ID, entry_point="tests.toy_tasks:ToyGoalEnv")
+        gymnasium.register(GYM_ID, entry_point="tests.support.toy_tasks:ToyGoalEnv")
     if "toy" not in TASKS:
         spec = TaskSpec(
             "toy",
-            "tests.toy_tasks:ToyGoalEnv",
+            "tests.support.toy_tasks:ToyGoalEnv",
             "test-only colour goal",
             GYM_ID,
             "none",
             eval_splits=(("toy", "val"),),
-            env_config="tests.toy_tasks:ToyEnvConfig",
+            env_config="tests.support.toy_tasks:ToyEnvConfig",
         )
         TASKS.register(spec)
     return TASKS.get("toy")

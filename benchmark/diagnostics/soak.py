@@ -25,7 +25,10 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+from benchmark.core import config as c
+from benchmark.core.registry import TASKS, load_builtins
 from benchmark.core.seeding import rng
+from tasks import contract
 
 #: the soak matrix: (task, dataset, split) -- navigation on every dataset, rearrange's layouts
 MATRIX = (
@@ -87,9 +90,6 @@ def rss_mb() -> float:
 
 
 def _env(task: str, dataset: str, split: str, resolution: int):
-    from benchmark.core import config as c
-    from benchmark.core.registry import TASKS, load_builtins
-    from tasks import contract
 
     load_builtins()
     spec = TASKS.get(task)
