@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from benchmark.core.config import EnvConfig
+from benchmark.core.errors import UnknownNameError
+from benchmark.core.registry import TASKS, load_entry_point
 
 
 @dataclass
@@ -51,7 +53,6 @@ class NavEnvConfig(EnvConfig):
         navigation dataset (``val-b`` included) that ``task`` can use: its env class's own
         ``check_split``, where it has one (instance ImageNav: multi-room houses, no split
         B; ``imagenav-nobg``: MiniWorld only)."""
-        from benchmark.core.registry import TASKS, load_entry_point
         from tasks.episodes import resolve_split
 
         resolve_split(dataset, split)
@@ -78,7 +79,6 @@ class RearrangeEnvConfig(EnvConfig):
 
     def check_split(self, dataset: str, split: str, task: str = "") -> None:
         """Raise a one-line error unless ``dataset/split`` is ``tabletop/train|val``."""
-        from benchmark.core.errors import UnknownNameError
 
         del task
         if dataset != self.train_dataset:
@@ -89,5 +89,8 @@ class RearrangeEnvConfig(EnvConfig):
             raise UnknownNameError("split", split, SPLITS, where="for task rearrange")
 
 
-SPLITS = ("train", "val")
-"""The layout streams of ``tabletop`` (tasks/rearrange_scene.py uses the same)."""
+SPLITS = ("train", "val", "val-hard")
+"""The layout streams of ``tabletop`` (tasks/rearrange_scene.py uses the same): ``train`` and
+``val`` move 1-3 of the 5 objects, ``val-hard`` (held-out, evaluation only) moves 4 or 5."""
+MOVED = {"train": (1, 3), "val": (1, 3), "val-hard": (4, 5)}
+"""How many objects each split's layouts move (inclusive range)."""

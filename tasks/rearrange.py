@@ -23,7 +23,7 @@ Every ``info`` (of ``reset`` and ``step``) carries ``action_mask``, a (2G + 1,) 
 of the decisions that can change the scene: picks of occupied cells with the hand empty,
 places on free cells with an object in hand except the cell it was just picked from (an
 undo), and *done*. Agents may act only among them; the suite's learned agents and the
-random agent do (README, "The `mini` protocol"): a memoryless policy otherwise repeats a
+random agent do (docs/mini-protocol.md): a memoryless policy otherwise repeats a
 no-op forever, since a no-op leaves the image unchanged.
 
 Episodes are fixed by ``(split, episode_index, seed)`` through
@@ -52,6 +52,7 @@ from tasks.contract import Metric
 from tasks.rearrange_control import CartesianController
 from tasks.rearrange_scene import (  # noqa: F401  (re-exported: the task's public names)
     CELLS,
+    MOVED,
     NUM_CELLS,
     PALETTE,
     PITCH,
@@ -160,13 +161,15 @@ class RearrangeEnv(gymnasium.Env):
 
     @classmethod
     def eval_plan(cls, dataset: str, split: str, per_level: int) -> list[dict[str, Any]]:
-        """Evaluation episodes: ``per_level`` per number of shuffled objects (1, 2, 3),
-        taken in index order with layout seed 0; ``reset`` holds the reset options."""
+        """Evaluation episodes: ``per_level`` per number of shuffled objects (1, 2, 3; the
+        ``val-hard`` split: 4, 5), taken in index order with layout seed 0; ``reset`` holds
+        the reset options."""
         cls._check_split(split)
         plan: list[dict[str, Any]] = []
         counts: dict[int, int] = {}
         index = 0
-        while min((counts.get(n, 0) for n in (1, 2, 3)), default=0) < per_level:
+        levels = range(MOVED[split][0], MOVED[split][1] + 1)
+        while min((counts.get(n, 0) for n in levels), default=0) < per_level:
             moved = len(sample_layout(split, index, 0)["misplaced"])
             if counts.get(moved, 0) < per_level:
                 counts[moved] = counts.get(moved, 0) + 1
@@ -322,7 +325,7 @@ class RearrangeEnv(gymnasium.Env):
         return cell if self._object_in(cell) == k else None
 
     def dart_action(self, gen: np.random.Generator) -> int:
-        """A random decision for DART-noised demonstrations (README, "The `mini` protocol"):
+        """A random decision for DART-noised demonstrations (docs/mini-protocol.md):
         a pick of a random cell when the hand is empty, a place on a random cell when holding."""
         cell = int(gen.integers(NUM_CELLS))
         return cell if self.held is None else NUM_CELLS + cell

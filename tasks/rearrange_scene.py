@@ -19,7 +19,7 @@ from benchmark.core.errors import UnknownNameError
 from benchmark.core.graphics import configure_vulkan_icd
 from benchmark.core.seeding import rng
 from tasks import rearrange_metrics as metrics
-from tasks.configs import SPLITS
+from tasks.configs import MOVED, SPLITS
 
 # A missing asset then raises (the download fails offline) instead of waiting on stdin,
 # and SAPIEN's Vulkan loader is pointed at lavapipe before SAPIEN first loads it.
@@ -74,7 +74,8 @@ def sample_layout(split: str, index: int, seed: int, num_objects: int = 5) -> di
     """The episode's objects, goal ("unshuffled") cells and shuffled start cells.
 
     Args:
-        split: ``train`` or ``val`` (same shapes and colours, disjoint random streams).
+        split: ``train``, ``val`` or ``val-hard`` (same shapes and colours, disjoint random
+            streams; ``val-hard`` moves 4-5 objects instead of 1-3: :data:`MOVED`).
         index: episode index within the split.
         seed: the evaluation seed (a third part of the episode's identity).
         num_objects: objects on the table (at most one per cell and colour).
@@ -89,7 +90,9 @@ def sample_layout(split: str, index: int, seed: int, num_objects: int = 5) -> di
     shapes = [list(SHAPES)[k] for k in r.integers(0, len(SHAPES), num_objects)]
     colours = r.choice(len(PALETTE), num_objects, replace=False).tolist()
     goal_cells = r.choice(NUM_CELLS, num_objects, replace=False).tolist()
-    moved = sorted(r.choice(num_objects, int(r.integers(1, min(3, num_objects) + 1)), False))
+    lo, hi = MOVED[split]
+    count = int(r.integers(min(lo, num_objects), min(hi, num_objects) + 1))
+    moved = sorted(r.choice(num_objects, count, False))
     # Shuffled objects go to cells that are nobody's goal, so that every move is possible
     # at once (no swap cycles needing a buffer cell).
     free = [c for c in range(NUM_CELLS) if c not in goal_cells]

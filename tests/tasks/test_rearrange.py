@@ -115,6 +115,17 @@ def test_rearrange_layout_is_deterministic_and_valid(rearrange):
         assert len(set(lay["start_cells"])) == 5
 
 
+def test_the_harder_split_moves_four_or_five_objects(rearrange):
+    counts = [len(rearrange.sample_layout("val-hard", i, 0)["misplaced"]) for i in range(60)]
+    assert set(counts) == {4, 5}
+    assert rearrange.sample_layout("val-hard", 3, 0) != rearrange.sample_layout("val", 3, 0)
+    plan = rearrange.RearrangeEnv.eval_plan("tabletop", "val-hard", 2)
+    assert [e["info"]["difficulty"] for e in plan] == ["4 moved"] * 2 + ["5 moved"] * 2
+    assert {e["reset"]["split"] for e in plan} == {"val-hard"}
+    val = rearrange.RearrangeEnv.eval_plan("tabletop", "val", 1)
+    assert [e["info"]["difficulty"] for e in val] == ["1 moved", "2 moved", "3 moved"]
+
+
 def test_rearrange_unknown_split_raises_usage_error(rearrange):
     with pytest.raises(UsageError, match=r"unknown split 'test'.*valid splits: train, val"):
         rearrange.sample_layout("test", 0, 0)
@@ -265,15 +276,15 @@ def test_rearrange_same_seed_same_images_and_infos(env):
 
 def test_rearrange_oracle_solves_episodes(env):
     infos = []
-    for index in range(3):
-        info, _, total = rollout(env, oracle, index)
+    for index, split in ((0, "val"), (1, "val"), (2, "val"), (0, "val-hard")):
+        info, _, total = rollout(env, oracle, index, split=split)
         infos.append(info)
         # The reward is the energy decrease, so it sums to start - end energy.
         assert total == pytest.approx(info["energy_start"] - info["energy_end"], abs=1e-9)
     assert np.mean([i["success"] for i in infos]) >= 0.95
     keys = {"success", "fixed_strict", "energy_start", "energy_end", "energy_remaining"}
     keys |= {"num_decisions", "num_misplaced_start", "num_physics_steps"}
-    assert keys <= set(infos[0])
+    assert keys <= set(infos[0]) and infos[-1]["num_misplaced_start"] >= 4
     assert all(i["num_decisions"] <= 2 * i["num_misplaced_start"] + 1 for i in infos)
     assert all(i["num_physics_steps"] > 0 for i in infos)
 
