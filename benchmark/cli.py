@@ -33,6 +33,7 @@ COMMANDS = (
     "benchmark.commands.activation_maps",
     "benchmark.commands.probe",
     "benchmark.commands.goal_views",
+    "benchmark.commands.imitation_gap",
     "benchmark.commands.budget",
     "benchmark.commands.speed",
     "benchmark.commands.soak",

@@ -17,6 +17,7 @@ import pytest
         "benchmark.core.argtypes",
         "benchmark.report.stats",
         "baselines.models",
+        "benchmark.diagnostics.imitation_gap",
     ],
 )
 def test_doctests(module):
