@@ -36,6 +36,26 @@ def tests(session: nox.Session) -> None:
 
 
 @nox.session
+def quick(session: nox.Session) -> None:
+    """The quick tier a developer runs on every change (under 2 minutes on 2 cores): the
+    default suite less the ``e2e`` tests (whole commands in processes of their own, the
+    fuzz suites, the shipped models' replays). CI runs the whole default suite (``tests``)."""
+    _env(session)
+    session.run(
+        PY,
+        "-m",
+        "pytest",
+        "-p",
+        "no:cacheprovider",
+        "-m",
+        "not slow and not gpu and not e2e",
+        "-q",
+        *session.posargs,
+        external=True,
+    )
+
+
+@nox.session
 def lint(session: nox.Session) -> None:
     """ruff check and ruff format --check."""
     _env(session)

@@ -10,6 +10,8 @@ from gymnasium import spaces
 from benchmark.core.errors import UsageError
 from benchmark.diagnostics.activation_maps import activation_maps, eigencam, fusion_layer
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 def test_eigencam_peaks_where_the_dominant_pattern_is_and_fixes_the_sign():
     gen = torch.Generator().manual_seed(0)

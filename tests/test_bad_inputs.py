@@ -11,6 +11,8 @@ import pytest
 from tests.support import bad_inputs as B
 from tests.support import workspace as W
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 @pytest.fixture(scope="module")
 def golden(tmp_path_factory):

@@ -6,7 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
+
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
 
 WORKER = Path(__file__).parent / "support" / "ddppo_worker.py"
 

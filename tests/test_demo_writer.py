@@ -61,7 +61,7 @@ def _write(root, episodes, **kw):
     return writer
 
 
-@pytest.mark.parametrize("flush_frames", [1, 4, 10_000])
+@pytest.mark.parametrize("flush_frames", [pytest.param(1, marks=pytest.mark.e2e), 4, 10_000])
 def test_fast_writer_matches_lerobot_writer(tmp_path, flush_frames):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

@@ -14,6 +14,8 @@ import pytest
 from tests.support import kill_harness as K
 from tests.support.workspace import REPO, env_for
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 def _evaluate_again(run_dir, workers: int, out) -> bytes:
     out.mkdir()

@@ -13,6 +13,8 @@ from benchmark.core.registry import TASKS, TaskSpec
 from tests.conftest import TOY_TRAINED as TOY
 from tests.support.toy_tasks import ToyGoalEnv
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 class WideToyEnv(ToyGoalEnv):
     """The toy task with one more action: a policy of the toy task cannot act in it."""

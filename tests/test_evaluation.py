@@ -10,6 +10,8 @@ from benchmark.core.config import RunConfig
 from benchmark.core.registry import TASKS, load_builtins
 from benchmark.evaluation import evaluate
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 #: Navigation's rows, in the order every recorded episodes.parquet has them.
 COLUMNS = (
     "task",

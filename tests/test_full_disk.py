@@ -24,7 +24,7 @@ import pytest
 
 from tests.support import workspace as W
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"), pytest.mark.e2e]
 
 
 def _cli(ws: Path, *argv: str, limit: int = 0) -> tuple[int, str, str]:

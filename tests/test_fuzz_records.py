@@ -40,6 +40,8 @@ from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, profile_config
 from tests.support import workspace as W
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 REPO = Path(__file__).resolve().parents[1]
 EF, BLIND, MF = (
     "imagenav__ef__dagger__mini__seed0",

@@ -15,6 +15,8 @@ from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run
 from benchmark.core.seeding import stable_seed
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 @pytest.fixture
 def toy(toy_task, monkeypatch, tmp_path):

@@ -92,6 +92,7 @@ def test_sr_by_group_splits_each_agents_seeds(tmp_path):
     assert sr.loc["shape=straight", "lo"] <= 75.0 <= sr.loc["shape=straight", "hi"]
 
 
+@pytest.mark.e2e
 def test_oracle_frames_of_the_mini_recipe_are_labelled_and_located():
     frames = gap.sample_frames(3)
     assert set(frames.columns) >= {"label", "executed", "in_fov", "line_of_sight", "shape"}

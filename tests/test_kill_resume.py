@@ -8,6 +8,8 @@ import pytest
 
 from tests.support import kill_harness as K
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 SHORT = (K.Kill("dagger", "fit", 2),)  # after BC's checkpoint: round, dataset, optimiser
 
 

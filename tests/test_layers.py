@@ -10,6 +10,7 @@ draws the diagram.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -161,21 +162,34 @@ def test_no_command_imports_another_command():
     assert bad == [], "commands share code through a module below them, not each other"
 
 
-def heavy(mod: str, seen: frozenset = frozenset()) -> bool:
-    """Whether importing ``mod`` imports a :data:`HEAVY` package at module level."""
+@functools.cache
+def top_level_names(mod: str) -> tuple[str, ...]:
+    """Every dotted name ``mod`` imports at module level."""
+    names = []
     for node in ast.parse(MODULES[mod].read_text()).body:
-        if not isinstance(node, ast.Import | ast.ImportFrom):
-            continue
-        names = targets(node) or ([node.module] if node.module else [])
-        for name in names + ([node.module] if isinstance(node, ast.ImportFrom) else []):
-            if not name:
-                continue
-            if name.split(".")[0] in HEAVY:
-                return True
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            names += targets(node) + ([node.module] if isinstance(node, ast.ImportFrom) else [])
+    return tuple(n for n in names if n)
+
+
+@functools.cache
+def heavy(mod: str) -> bool:
+    """Whether importing ``mod`` imports a :data:`HEAVY` package at module level (cycles
+    are refused by ``test_no_import_cycles``; the guard below only keeps this finite)."""
+    if mod in _VISITING:
+        return False
+    _VISITING.add(mod)
+    try:
+        for name in top_level_names(mod):
             dep = owner(name)
-            if dep and dep != mod and dep not in seen and heavy(dep, seen | {mod}):
+            if name.split(".")[0] in HEAVY or (dep and dep != mod and heavy(dep)):
                 return True
-    return False
+        return False
+    finally:
+        _VISITING.discard(mod)
+
+
+_VISITING: set[str] = set()
 
 
 def test_suite_modules_that_import_fast_are_imported_at_module_top():

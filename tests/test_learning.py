@@ -19,6 +19,8 @@ from baselines.trainers import demos as demo_io
 from baselines.trainers import imitation
 from benchmark.core import config as c
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 def _il(**over) -> c.ImitationConfig:
     il = c.ImitationConfig(lr=1e-3, batch_episodes=16, bptt=8)

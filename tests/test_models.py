@@ -10,6 +10,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 MODELS = Path(__file__).resolve().parent.parent / "results" / "models"
 
 

@@ -9,6 +9,8 @@ from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, run_id
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 @pytest.fixture
 def toy(toy_task, monkeypatch):

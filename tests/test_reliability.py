@@ -16,6 +16,8 @@ from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, release_lock
 from benchmark.validation import RANGES
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 
 def test_every_range_names_a_settable_key():
     from benchmark.core.registry import TASKS, load_builtins

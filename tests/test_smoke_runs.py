@@ -20,6 +20,8 @@ import pytest
 
 from tests.support.workspace import run_id_of
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 SMOKE = ["--profile", "smoke", "--no-progress"]
 
 

@@ -9,6 +9,8 @@ from baselines.agents import VARIANTS, build, nav_observation_space, parameter_c
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.registry import AGENTS, load_builtins
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 ACTIONS = gymnasium.spaces.Discrete(4)
 
 

@@ -45,7 +45,9 @@ def pair():
     return _pairs()
 
 
-@pytest.mark.parametrize("matcher_cls", [OpenCVSIFTMatcher, TorchSIFTMatcher])
+@pytest.mark.parametrize(
+    "matcher_cls", [OpenCVSIFTMatcher, pytest.param(TorchSIFTMatcher, marks=pytest.mark.e2e)]
+)
 def test_many_matches_on_a_shifted_crop_few_on_unrelated(matcher_cls, pair):
     images0, images1 = pair
     pos, desc = matcher_cls().match(images0, images1, return_descriptors=True)

@@ -8,6 +8,8 @@ import torch
 
 from baselines.agents import VARIANTS, build, nav_observation_space, sample_observation
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 ACTIONS = gymnasium.spaces.Discrete(4)
 ALL_VARIANTS = [(n, v) for n, vs in VARIANTS.items() for v in vs]
 FAMILIES = list(VARIANTS)

@@ -27,6 +27,8 @@ from tasks.imagenav import (
 from tasks.imagenav_variants import ImageNavPanoEnv, ImageNavPerturbedEnv
 from tasks.nav_metrics import soft_spl, spl
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 RES = 32
 
 

@@ -23,6 +23,8 @@ from tasks.houses import generate_house
 from tasks.imagenav import ImageNavEnv
 from tasks.instance_imagenav import InstanceImageNavEnv
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 RES = 32
 
 

@@ -12,6 +12,8 @@ from tasks.geometry import wall_segments
 from tasks.houses import dataset, generate_house
 from tasks.imagenav import FORWARD, LEFT, ImageNavEnv
 
+pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
+
 RES = 48
 
 

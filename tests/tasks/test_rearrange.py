@@ -19,7 +19,10 @@ from benchmark.core.errors import GraphicsUnavailableError, UsageError
 from tasks import rearrange_metrics as m
 
 # ManiSkill 3.0.1 calls np.isnan on a torch action every control step (numpy 2 deprecation).
-pytestmark = pytest.mark.filterwarnings("ignore:__array_wrap__:DeprecationWarning")
+pytestmark = [
+    pytest.mark.filterwarnings("ignore:__array_wrap__:DeprecationWarning"),
+    pytest.mark.e2e,  # ManiSkill/SAPIEN scenes: left out of the quick tier
+]
 
 CUBE = (0.0, 0.0, 0.0, 0.04, 0.04, 0.04)
 
