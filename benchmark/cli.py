@@ -21,6 +21,7 @@ from benchmark.core.errors import UsageError, one_line
 COMMANDS = (
     "benchmark.commands.list_cmd",
     "benchmark.commands.run",
+    "benchmark.commands.config_cmd",
     "benchmark.commands.eval_cmd",
     "benchmark.commands.export",
     "benchmark.commands.runs_cmd",
@@ -116,6 +117,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UsageError as err:
         print(f"error: {one_line(str(err))}", file=sys.stderr)
         return err.exit_code
+    except BrokenPipeError:  # the reader went away (``... | head``): stop quietly, as cat does
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (the interpreter closes it at exit)
+        return 141
     except OSError as err:
         line = os_error(err)
         if line is None:

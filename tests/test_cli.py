@@ -106,3 +106,36 @@ def test_a_second_sigterm_does_not_interrupt_the_first_ones_cleanup():
         time.sleep(0.1)
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_config_prints_the_resolved_config_and_creates_nothing(cli, results_dir):
+    import json
+
+    from benchmark.core import config as config_mod
+    from benchmark.core.identity import run_id
+
+    code, out, err = cli("config", "--task", "imagenav", "--agent", "ef", "--profile", "mini")
+    assert code == 0, err
+    body, last = out.rsplit("\n# run id ", 1)
+    data = json.loads(body)
+    cfg = config_mod.from_dict(data)
+    assert cfg.env.resolution == 64 and cfg.trainer == "dagger"  # the mini profile's
+    assert last.startswith(f"{run_id(cfg)}; overrides: none")
+    code, out, _ = cli(
+        "config", "--task", "imagenav", "--agent", "ef", "--flat", "--set", "ppo.lr=1e-3"
+    )
+    assert code == 0 and "ppo.lr = 0.001" in out.splitlines() and "__set-" in out
+    assert not (results_dir / "runs").exists() or not any((results_dir / "runs").iterdir())
+    code, _, err = cli("config", "--task", "imagenav", "--agent", "nope")
+    assert code == 2 and "unknown agent 'nope'" in err
+
+
+def test_ddppo_without_torchrun_is_refused_before_a_run_directory(cli, results_dir, monkeypatch):
+    monkeypatch.delenv("RANK", raising=False)
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    args = ("run", "--task", "imagenav", "--agent", "ef", "--trainer", "ddppo", "--profile")
+    code, _, err = cli(*args, "smoke")
+    assert code == 2 and "needs torchrun" in err and len(err.strip().splitlines()) == 1
+    assert not (results_dir / "runs").exists() or not any((results_dir / "runs").iterdir())
+    code, out, _ = cli(*args, "smoke", "--dry-run")  # the plan is still printed
+    assert code == 0 and "imagenav__ef__ddppo__smoke__seed0" in out

@@ -1,0 +1,53 @@
+"""``benchmark config``: the resolved config of a run, as ``benchmark run`` would train it.
+
+The same arguments as ``run`` (task, agent, trainer, profile, seed, ``--set``), every
+check included; nothing is created. Prints the config as JSON (the layout of a record's
+``config.json``), or with ``--flat`` one ``key = value`` line per setting, which diffs
+line by line against the paper's YAML (``docs/reference.md``) or another profile's.
+
+Example: ``python -m benchmark config --task imagenav --agent ef --profile paper --flat``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from benchmark.core import config as config_mod
+from benchmark.core.identity import overrides, run_id
+from benchmark.validation import resolve_config
+
+NAME = "config"
+HELP = "print the resolved config of a run (task, agent, profile, --set) without running it"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
+    parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
+    parser.add_argument("--trainer", default=None, help="as for 'benchmark run'")
+    parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field (repeatable)",
+    )
+    parser.add_argument("--flat", action="store_true", help="one 'key = value' line per setting")
+
+
+def main(args: argparse.Namespace) -> int:
+    args.resume = args.overwrite = args.skip_recorded = False
+    cfg = resolve_config(args)
+    data = config_mod.to_dict(cfg)
+    if args.flat:
+        for key, value in sorted(config_mod.flatten(data).items()):
+            print(f"{key} = {json.dumps(value)}")
+    else:
+        print(json.dumps(data, indent=2, sort_keys=True))
+    changed = overrides(cfg)
+    sets = ", ".join(f"{k}={v}" for k, v in changed.items()) or "none (the profile's run)"
+    print(f"# run id {run_id(cfg)}; overrides: {sets}")
+    return 0
