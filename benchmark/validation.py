@@ -300,3 +300,26 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
     check_values(cfg, task)
     return cfg
+
+
+def add_identity_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments that name a run (what :func:`resolve_config` reads): task, agent,
+    trainer, profile, seed and ``--set``; ``benchmark run`` and ``benchmark config``."""
+    parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
+    parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
+    parser.add_argument(
+        "--trainer",
+        default=None,
+        help="ppo, ddppo, bc or dagger (default: the profile's for the task, else the task's: "
+        "ppo for navigation, dagger for rearrange; the mini profile uses dagger everywhere)",
+    )
+    parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config field, e.g. --set ppo.lr=1e-4 (repeatable)",
+    )

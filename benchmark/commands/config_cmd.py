@@ -15,26 +15,14 @@ import json
 
 from benchmark.core import config as config_mod
 from benchmark.core.identity import overrides, run_id
-from benchmark.validation import resolve_config
+from benchmark.validation import add_identity_arguments, resolve_config
 
 NAME = "config"
 HELP = "print the resolved config of a run (task, agent, profile, --set) without running it"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
-    parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
-    parser.add_argument("--trainer", default=None, help="as for 'benchmark run'")
-    parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config field (repeatable)",
-    )
+    add_identity_arguments(parser)
     parser.add_argument("--flat", action="store_true", help="one 'key = value' line per setting")
 
 

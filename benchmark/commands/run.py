@@ -21,31 +21,14 @@ from benchmark.core.registry import (
     TRAINERS,
     resolve_agent,
 )
-from benchmark.validation import resolve_config
+from benchmark.validation import add_identity_arguments, resolve_config
 
 NAME = "run"
 HELP = "train and/or evaluate one (task, agent[:variant], trainer, profile, seed) and record it"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--task", required=True, help="task name (see 'benchmark list')")
-    parser.add_argument("--agent", required=True, help="agent[:variant] (see 'benchmark list')")
-    parser.add_argument(
-        "--trainer",
-        default=None,
-        help="ppo, ddppo, bc or dagger (default: the profile's for the task, else the task's: "
-        "ppo for navigation, dagger for rearrange; the mini profile uses dagger everywhere)",
-    )
-    parser.add_argument("--profile", default="paper", help="smoke, mini or paper (default: paper)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a config field, e.g. --set ppo.lr=1e-4 (repeatable)",
-    )
+    add_identity_arguments(parser)
     parser.add_argument("--resume", action="store_true", help="continue an interrupted run")
     parser.add_argument(
         "--overwrite",
