@@ -16,12 +16,12 @@ from typing import Any
 from benchmark.core import config as config_mod
 from benchmark.core import records
 from benchmark.core.errors import UsageError, reason
-from benchmark.core.runs import EXECUTION_KEYS, overrides_tag, provenance, results_root
-from benchmark.report.loading import stale_reason
 
 
 def source_run(text: str) -> Path:
     """The run directory named by ``--run``: a path, or an id under ``results/runs/``."""
+    from benchmark.core.runs import results_root
+
     if not text.strip():
         raise UsageError("--run is empty; name a run id or a run directory ('benchmark runs')")
     path = Path(text).resolve() if Path(text).is_dir() else Path(text)
@@ -102,6 +102,8 @@ def record_name(
 ) -> str:
     """``<run>__on__<task>__<splits>``, and ``__set-<hash>`` for an evaluation with
     ``eval.*`` overrides other than its splits (``changed``: :func:`own_overrides`)."""
+    from benchmark.core.runs import overrides_tag
+
     tag = "+".join(f"{d}-{s}" for d, s in splits)
     extra = overrides_tag(changed or {})
     return f"{src_id}__on__{cfg.task}__{tag}" + (f"__{extra}" if extra else "")
@@ -114,6 +116,8 @@ def own_overrides(
     give (``base``: the evaluation without ``--set``), less ``eval.splits`` (its name holds
     them) and execution keys, with their resolved values: what makes it another
     evaluation."""
+    from benchmark.core.runs import EXECUTION_KEYS
+
     flat, then = (
         config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
     )
@@ -133,6 +137,8 @@ def covered(
     made with the same ``eval.*`` overrides of their own as ``own`` (the tables keep
     evaluations of other settings apart). A new record may not repeat them (the tables
     would count those episodes twice)."""
+    from benchmark.core.runs import provenance
+
     summaries = [path / "summary.json"] if task == src_task and not own else []
     prefix = f"{path.name}__on__{task}__"
     # what every record of the run carries (its own overrides), then this evaluation's
@@ -156,6 +162,8 @@ def covered(
 def stale_record(record: Path) -> bool:
     """Whether an evaluation record is of an earlier training of its run (the tables skip
     it, so it covers nothing)."""
+    from benchmark.report.loading import stale_reason
+
     try:
         source = json.loads((record / "source.json").read_text())
     except (OSError, ValueError):

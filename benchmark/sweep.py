@@ -25,6 +25,7 @@ from benchmark.core import records
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import default_trainer, resolve_agent
 from benchmark.core.runs import provenance, results_root
+from benchmark.eval_records import covered, record_name
 
 
 @dataclass(frozen=True)
@@ -75,8 +76,6 @@ class Step:
         return ""
 
     def _covered(self) -> bool:
-        from benchmark.eval_records import covered
-
         run = self.argv[self.argv.index("--run") + 1]
         path = self.record.parent.parent / "runs" / run
         if not path.is_dir() or not self.splits:
@@ -98,7 +97,6 @@ def _with_seed(cmd: tuple[str, ...], seed: int) -> tuple[str, ...]:
 
 def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     from benchmark.core.runs import profile_config, run_id
-    from benchmark.eval_records import record_name
     from benchmark.report.fill import evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))

@@ -32,7 +32,6 @@ from benchmark.core.registry import (
     load_builtins,
     resolve_agent,
 )
-from tasks.houses import DATASETS
 
 #: The largest integer a setting may hold: JSON numbers are exact up to 2**53.
 MAX_INT = 2**53
@@ -102,6 +101,7 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
     from baselines.policy import MEMORIES
     from baselines.trainers.imitation import LR_SCHEDULES
     from benchmark.evaluation import CONTROLS, eval_splits
+    from tasks.houses import DATASETS
 
     keys = config_mod.settable_keys(cfg)
     _check_lists(cfg, keys)

@@ -180,6 +180,11 @@ def heavy(mod: str) -> bool:
         return False
     _VISITING.add(mod)
     try:
+        # importing a.b.c runs a/__init__.py and a/b/__init__.py first (tasks/__init__.py
+        # registers the tasks with gymnasium)
+        parents = [".".join(mod.split(".")[:k]) for k in range(1, mod.count(".") + 1)]
+        if any(p in MODULES and heavy(p) for p in parents):
+            return True
         for name in top_level_names(mod):
             dep = owner(name)
             if name.split(".")[0] in HEAVY or (dep and dep != mod and heavy(dep)):

@@ -14,6 +14,7 @@ from benchmark.core import graphics
 from benchmark.core.argtypes import at_least, new_file
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import TASKS, load_builtins, resolve_agent
+from benchmark.eval_records import source_run, stored_config
 
 NAME = "activation-maps"
 HELP = "EigenCAM heat maps of trained EF/MF runs on held-out frames (results/figures/)"
@@ -69,7 +70,6 @@ def main(args: argparse.Namespace) -> int:
     from baselines.policy_agent import load_agent
     from benchmark.core.runs import results_root
     from benchmark.diagnostics.activation_maps import activation_maps, fusion_layer, held_out_frames
-    from benchmark.eval_records import source_run, stored_config
 
     load_builtins()
     runs = []

@@ -11,7 +11,6 @@ import time
 
 from benchmark.core.argtypes import at_least, new_dir
 from benchmark.core.errors import UsageError
-from tasks.houses import dataset
 
 NAME = "episodes"
 HELP = "generate ImageNav episodes for a dataset split (json.gz, habitat ImageNav fields)"
@@ -39,6 +38,7 @@ def main(args: argparse.Namespace) -> int:
     import math
 
     from tasks import episodes as E
+    from tasks.houses import dataset
 
     scene_split, _ = E.resolve_split(args.dataset, args.split)
     n_scenes = dataset(args.dataset).splits[scene_split]

@@ -20,6 +20,7 @@ from pathlib import Path
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import load_builtins, resolve_agent
+from benchmark.eval_records import checkpoint_sha256, read_json, source_run, stored_config
 
 NAME = "export"
 HELP = "export a finished learned run's policy as model.safetensors + config.json (results/models/)"
@@ -53,7 +54,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from baselines import checkpoint as ckpt
     from benchmark.core.runs import results_root
-    from benchmark.eval_records import read_json, source_run, stored_config
 
     load_builtins()
     if args.check_episodes < 0:
@@ -117,7 +117,6 @@ def main(args: argparse.Namespace) -> int:
 
 def _provenance(path: Path, ckpt_path: Path, read_json) -> dict:
     from benchmark.core.runs import provenance
-    from benchmark.eval_records import checkpoint_sha256
 
     meta = read_json(path / "meta.json") if (path / "meta.json").exists() else {}
     sessions = meta.get("sessions") or [{}]

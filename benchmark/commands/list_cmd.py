@@ -13,7 +13,6 @@ from benchmark.core.registry import (
     load_builtins,
     load_entry_point,
 )
-from tasks.houses import DATASETS
 
 NAME = "list"
 HELP = "list tasks, agents (with variants and parameter counts), trainers and profiles"
@@ -30,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from tasks.houses import DATASETS
+
     load_builtins()
     print("tasks:")
     for t in TASKS:

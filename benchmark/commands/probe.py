@@ -15,7 +15,6 @@ import sys
 from benchmark.core.argtypes import at_least, resolution
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import AGENTS, load_builtins, resolve_agent
-from tasks.houses import dataset as dataset_spec
 
 NAME = "probe"
 HELP = "a static test of goal prompting: predict goal bearing/distance/stop from (view, goal)"
@@ -61,6 +60,8 @@ def _agents(names: list[str]) -> list[str]:
 
 
 def main(args: argparse.Namespace) -> int:
+    from tasks.houses import dataset as dataset_spec
+
     agents = _agents(args.agent)
 
     spec = dataset_spec(args.dataset)

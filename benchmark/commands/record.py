@@ -28,7 +28,6 @@ from benchmark.core.registry import (
     resolve_agent,
 )
 from benchmark.core.seeding import stable_seed
-from tasks.configs import NavEnvConfig
 
 NAME = "record"
 HELP = "record agent episodes (images, poses, actions, rewards) to an MCAP file"
@@ -181,6 +180,8 @@ def _write(f: BinaryIO, env, agent, episodes: int, seed: int, progress: bool) ->
 
 
 def main(args: argparse.Namespace) -> int:
+
+    from tasks.configs import NavEnvConfig
 
     load_builtins()
     spec = TASKS.get(args.task)
