@@ -232,7 +232,8 @@ those whose goals :func:`goal_wall_distance` measures."""
 
 
 @functools.lru_cache(maxsize=128)
-def _walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
+def walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
+    """The wall segments of a scene (``tasks.geometry.wall_segments``), cached per scene."""
     return wall_segments(generate_house(dataset_name, scene_split, index))
 
 
@@ -245,7 +246,7 @@ def goal_wall_distance(dataset_name: str, split: str, episode: dict) -> float:
     goal = episode["goals"][0]
     x, _, z = goal["position"]
     return view_wall_distance(
-        _walls(source, scene_split, index), (x, z), quaternion_yaw(goal["rotation"])
+        walls(source, scene_split, index), (x, z), quaternion_yaw(goal["rotation"])
     )
 
 

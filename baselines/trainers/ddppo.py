@@ -13,16 +13,11 @@ from collections.abc import Callable
 from typing import Any
 
 from baselines.trainers import ppo
-from baselines.trainers.distributed import init_from_env, launched_by_torchrun
+from baselines.trainers.distributed import init_from_env, require_torchrun
 from benchmark.core import config as config_mod
-from benchmark.core.errors import UsageError
 
 
 def train(cfg: config_mod.RunConfig, run: Any, *, progress: bool = True) -> Callable[[], Any]:
-    if not launched_by_torchrun():
-        raise UsageError(
-            "trainer 'ddppo' needs torchrun: torchrun --nproc_per_node=N -m benchmark run ... "
-            "--trainer ddppo (or use --trainer ppo for one process)"
-        )
+    require_torchrun()
     ctx = init_from_env()
     return ppo.train(cfg, run if ctx.is_main else None, progress=progress, dist_ctx=ctx)

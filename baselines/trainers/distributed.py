@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import torch
 import torch.distributed as dist
 
+from benchmark.core.errors import UsageError
+
 #: habitat-baselines DD-PPO: a preempted rollout still collects >= 25% of num_steps.
 SHORT_ROLLOUT_THRESHOLD = 0.25
 
@@ -36,6 +38,15 @@ class DistContext:
 
 def launched_by_torchrun() -> bool:
     return "RANK" in os.environ and "WORLD_SIZE" in os.environ
+
+
+def require_torchrun() -> None:
+    """One line and exit code 2 unless torchrun started this process (DD-PPO's ranks)."""
+    if not launched_by_torchrun():
+        raise UsageError(
+            "trainer 'ddppo' needs torchrun: torchrun --nproc_per_node=N -m benchmark run ... "
+            "--trainer ddppo (or use --trainer ppo for one process)"
+        )
 
 
 def init_from_env() -> DistContext:

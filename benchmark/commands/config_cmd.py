@@ -27,7 +27,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    args.resume = args.overwrite = args.skip_recorded = False
     cfg = resolve_config(args)
     data = config_mod.to_dict(cfg)
     if args.flat:

@@ -96,15 +96,10 @@ def _describe(cfg: config_mod.RunConfig, run, action: str) -> None:
 
 def main(args: argparse.Namespace) -> int:
     cfg = resolve_config(args)
-    if (
-        cfg.trainer == "ddppo"
-        and not args.dry_run
-        and not ("RANK" in os.environ and "WORLD_SIZE" in os.environ)
-    ):
-        raise UsageError(
-            "trainer 'ddppo' needs torchrun: torchrun --nproc_per_node=N -m benchmark run ... "
-            "--trainer ddppo (or use --trainer ppo for one process)"
-        )
+    if cfg.trainer == "ddppo" and not args.dry_run:
+        from baselines.trainers.distributed import require_torchrun
+
+        require_torchrun()  # before a run directory exists
     task = TASKS.get(cfg.task)
     agent_spec, _ = resolve_agent(cfg.agent)
     # Fail on anything missing before a run directory exists.

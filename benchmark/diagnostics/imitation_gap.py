@@ -19,7 +19,7 @@ only (no agent sees it):
 
 from __future__ import annotations
 
-import argparse
+import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,10 +30,9 @@ import pandas as pd
 from baselines.reference import OracleAgent
 from benchmark.core.registry import TASKS, load_builtins
 from benchmark.core.seeding import rng, stable_seed
+from benchmark.diagnostics.speed_rates import mini_config
 from benchmark.report import stats
-from benchmark.validation import resolve_config
 from tasks.house_specs import parse_scene_id
-from tasks.houses import generate_house
 
 #: An episode is *straight* when its geodesic distance is within this factor of the
 #: straight line (habitat's ``geodesic/euclidean < 1.1`` rule), else a *detour*.
@@ -70,20 +69,14 @@ def goal_visibility(
 
 
 def _walls(scene_id: str) -> np.ndarray:
-    from tasks.geometry import wall_segments
+    from tasks.episodes import walls
 
-    name, split, index = parse_scene_id(scene_id)
-    return wall_segments(generate_house(name, split, index))
+    return walls(*parse_scene_id(scene_id))
 
 
 def _shape(geodesic: float, start: Sequence[float], goal: Sequence[float]) -> str:
     euclid = math.hypot(goal[0] - start[0], goal[1] - start[1])
     return "straight" if geodesic <= STRAIGHT_RATIO * max(euclid, 1e-6) else "detour"
-
-
-def mini_config(task: str = "imagenav", agent: str = "ef"):
-    args = dict(task=task, agent=agent, trainer=None, overrides=[], resume=False)
-    return resolve_config(argparse.Namespace(profile="mini", seed=0, **args))
 
 
 def sample_frames(
@@ -114,7 +107,7 @@ def sample_frames(
             goal = planner.goal_pose()[:2]
             start = planner.agent_pose()[:2]
             shape = _shape(episode["info"]["geodesic_distance"], start, goal)
-            for step in range(10_000):
+            for step in itertools.count():
                 label = oracle.act(obs, info)
                 act = label
                 if noise > 0 and mix.random() < noise:
