@@ -184,13 +184,12 @@ def load_agent(
     seed: int = 0,
     temperature: float = 1.0,
     undo_class_weighting: bool = False,
+    compute: dict | None = None,
 ):
     """A model folder's policy behind the evaluator's Agent protocol (a picklable factory
     for evaluation workers, as ``baselines.policy_agent.load_agent`` for a checkpoint)."""
-    from baselines.policy_agent import PolicyAgent, class_weight_offset
+    from baselines.policy_agent import agent_in, class_weight_offset
 
     policy, config = load_policy(Path(model_dir))
     offset = class_weight_offset(config.get("class_weights")) if undo_class_weighting else None
-    return PolicyAgent(
-        policy, deterministic=deterministic, seed=seed, temperature=temperature, logit_offset=offset
-    )
+    return agent_in(policy, compute, deterministic, seed, temperature, offset)

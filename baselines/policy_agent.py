@@ -10,7 +10,8 @@ overstates the rare actions by their weights (the weighted loss is minimised by
 p(a|x) proportional to w_a p(a|x)); ``logit_offset = -log w`` undoes that at decoding
 (``eval.undo_class_weighting``; the logit adjustment of Menon et al., ICLR 2021). Where the
 task's ``info`` carries an ``action_mask`` (rearrange: the decisions that can change the
-scene), the agent chooses only among the allowed actions.
+scene), the agent chooses only among the allowed actions. It computes as the run's
+``train.precision`` / ``channels_last`` / ``compile`` say (``baselines/compute.py``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ import numpy as np
 import torch
 
 from baselines import checkpoint as ckpt
+from baselines.compute import Compute
+from baselines.compute import resolve as resolve_compute
+from baselines.compute import settings as compute_settings
 from benchmark.core.registry import load_builtins, resolve_agent
 from benchmark.core.seeding import stable_seed
 
@@ -59,10 +63,12 @@ class BatchPolicyAgent:
         seed: int = 0,
         temperature: float = 1.0,
         logit_offset=None,
+        compute: Compute | None = None,
     ):
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature}")
         self.policy = policy.eval()
+        self.compute = compute or Compute(policy.device)
         self.deterministic, self.temperature, self.seed = deterministic, float(temperature), seed
         self.offset = None
         if logit_offset is not None:
@@ -92,13 +98,15 @@ class BatchPolicyAgent:
             k: torch.as_tensor(np.stack([np.asarray(o[k]) for o in obs])).to(dev) for k in obs[0]
         }
         goal = None if self._goal is None else tuple(g[idx] for g in self._goal)
-        out = self.policy(batch, self._hidden[:, idx], self._prev[idx], self._mask[idx], goal)
+        with self.compute.autocast():
+            out = self.policy(batch, self._hidden[:, idx], self._prev[idx], self._mask[idx], goal)
         if self._goal is None:  # every slot starts an episode at the first call
             self._goal = tuple(g.new_zeros((len(self._gens), *g.shape[1:])) for g in out.goal_cache)
         for full, new in zip(self._goal, out.goal_cache, strict=True):
             full[idx] = new.to(full.dtype)
-        self._hidden[:, idx] = out.hidden
-        logits = out.logits if self.offset is None else out.logits + self.offset
+        self._hidden[:, idx] = out.hidden.to(self._hidden.dtype)
+        logits = out.logits.float()
+        logits = logits if self.offset is None else logits + self.offset
         actions = []
         for j, slot in enumerate(slots):
             row = masked_logits(logits[j : j + 1], infos[j].get("action_mask"))
@@ -128,8 +136,9 @@ class PolicyAgent(BatchPolicyAgent):
         seed: int = 0,
         temperature: float = 1.0,
         logit_offset=None,
+        compute: Compute | None = None,
     ):
-        super().__init__(policy, 1, deterministic, seed, temperature, logit_offset)
+        super().__init__(policy, 1, deterministic, seed, temperature, logit_offset, compute)
 
     def reset(self, env: Any, seed: int) -> None:  # type: ignore[override]
         super().reset(0, seed)
@@ -148,6 +157,7 @@ def decoding(cfg: Any) -> dict[str, Any]:
         "deterministic": cfg.eval.deterministic,
         "temperature": cfg.eval.temperature,
         "undo_class_weighting": cfg.eval.undo_class_weighting,
+        "compute": compute_settings(cfg),
     }
 
 
@@ -164,6 +174,7 @@ def load_agent(
     seed: int = 0,
     temperature: float = 1.0,
     undo_class_weighting: bool = False,
+    compute: dict[str, Any] | None = None,
 ) -> PolicyAgent:
     """Rebuild the policy recorded in a checkpoint (picklable factory for eval workers).
     ``undo_class_weighting`` applies the checkpoint's ``class_weights`` offset, if any."""
@@ -177,6 +188,18 @@ def load_agent(
     policy = build(spec.name, variant, obs_space, action_space, **payload.get("build_kwargs", {}))
     ckpt.load_policy_state(policy, payload["policy"], path)
     offset = class_weight_offset(payload.get("class_weights")) if undo_class_weighting else None
+    return agent_in(policy, compute, deterministic, seed, temperature, offset)
+
+
+def agent_in(policy, compute, deterministic, seed, temperature, offset) -> PolicyAgent:
+    """A :class:`PolicyAgent` of ``policy`` computing as ``compute`` says (the keywords of
+    :func:`baselines.compute.resolve`; None: fp32), resolved on the policy's device."""
+    setting = resolve_compute(policy.device, **(compute or {}))
     return PolicyAgent(
-        policy, deterministic=deterministic, seed=seed, temperature=temperature, logit_offset=offset
+        setting.prepare(policy),
+        deterministic=deterministic,
+        seed=seed,
+        temperature=temperature,
+        logit_offset=offset,
+        compute=setting,
     )

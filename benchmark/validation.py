@@ -98,6 +98,7 @@ def _field(cfg: config_mod.RunConfig, key: str):
 def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None:
     """Range and membership checks that a field's type cannot express (one-line errors);
     ``training=False`` (``benchmark eval``): the training dataset is not the task's to use."""
+    from baselines.compute import PRECISIONS
     from baselines.policy import MEMORIES
     from baselines.trainers.imitation import LR_SCHEDULES
     from benchmark.evaluation import CONTROLS, eval_splits
@@ -140,6 +141,18 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
             ("none", "inv_sqrt"),
             where="in il.class_weighting",
         )
+    if cfg.train.precision not in PRECISIONS:
+        raise UnknownNameError(
+            "precision", cfg.train.precision, PRECISIONS, where="in train.precision"
+        )
+    if cfg.train.precision == "fp16":
+        from baselines.agents import pick_device
+
+        if pick_device(cfg.device).type != "cuda":
+            raise UsageError(
+                "--set train.precision=fp16 needs a CUDA device (fp16 autocast scales the "
+                "loss on a GPU); on a CPU use bf16 or fp32"
+            )
     if cfg.il.lr_schedule not in LR_SCHEDULES:
         raise UnknownNameError(
             "learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES, where="in il.lr_schedule"

@@ -38,6 +38,7 @@ def test_every_range_names_a_settable_key():
         ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
         ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
         ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
+        ("mini", "train.precision=fp64", "unknown precision 'fp64'"),
         ("mini", "il.demo_noise=2", "il.demo_noise=2.0: must be in [0, 1]"),
         ("mini", "il.record_workers=0", "il.record_workers=0: must be in [1, 1024]"),
         ("mini", "env.train_difficulties=hard", "unknown bin 'hard' of dataset 'rooms'"),

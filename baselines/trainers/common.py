@@ -23,6 +23,7 @@ from typing import Any
 import torch
 
 from baselines import checkpoint as ckpt
+from baselines import compute
 from baselines.agents import pick_device
 from baselines.policy_agent import class_weight_offset, decoding, load_agent
 from baselines.trainers import demos as demo_io
@@ -146,7 +147,10 @@ class ImitationSession:
         spec, variant = resolve_agent(cfg.agent)
         self.build_kwargs = {"prev_action": cfg.il.prev_action_input, "memory": cfg.il.memory}
         self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
-        self.policy.to(pick_device(cfg.device))
+        self.setting = compute.from_config(cfg, pick_device(cfg.device))
+        self.setting.prepare(self.policy.to(self.setting.device))
+        if run is not None:
+            run.write_json("compute.json", self.setting.describe())  # auto, resolved
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.il.lr)
         self.round = 0
         self.class_weights: list[float] | None = None  # of the last fit (il.class_weighting)
@@ -227,6 +231,7 @@ class ImitationSession:
             stage=stage,
             progress=self.progress,
             optimizer=self.optimizer,
+            setting=self.setting,
         )
         self.class_weights = result["class_weights"]
         if next_round is not None:

@@ -30,6 +30,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from baselines.compute import Compute, clipped_step, to_device
 from baselines.trainers import demos as demo_io
 from baselines.trainers.recorders import drain, record_shard, record_shard_queued
 from benchmark.core import config as config_mod
@@ -134,7 +135,7 @@ def _batch(data, chunks: np.ndarray, bptt: int, device):
     valid = idx < ep_end
     idx = torch.minimum(idx, ep_end - 1)
     prev_idx = (idx - 1).clamp_min(0)
-    obs = {"rgb": data.rgb[idx].to(device), "imagegoal": data.goal[idx].to(device)}
+    obs = {"rgb": to_device(data.rgb[idx], device), "imagegoal": to_device(data.goal[idx], device)}
     masks = (idx != ep_start).float()
     prev = data.executed[prev_idx] * masks.long()
     return obs, prev.to(device), masks.to(device), data.action[idx].to(device), valid.to(device)
@@ -205,12 +206,24 @@ def learning_rate(il, update: int, updates: int) -> float:
 
 
 def _pass(
-    policy, data, chunks, il, device, optimizer=None, gen=None, weights=None, lr=None, on_batch=None
+    policy,
+    data,
+    chunks,
+    il,
+    setting: Compute,
+    optimizer=None,
+    gen=None,
+    weights=None,
+    lr=None,
+    on_batch=None,
+    scaler=None,
 ):
     """One epoch (train when ``optimizer`` is given): mean loss, accuracy, frames. Training
     passes shuffle the chunks and apply ``il.shift_px`` augmentation; ``weights`` weights
     the training loss per class (the reported loss is unweighted); ``lr(batch)`` sets the
-    learning rate of each update; ``on_batch(batches done)`` follows the pass."""
+    learning rate of each update; ``on_batch(batches done)`` follows the pass. The forward
+    runs in ``setting``'s precision, the loss in fp32 (``scaler``: fp16's loss scaling)."""
+    device = setting.device
     order = torch.randperm(len(chunks), generator=gen).numpy() if gen is not None else None
     chunks = chunks[order] if order is not None else chunks
     total_loss, correct, frames = 0.0, 0, 0
@@ -225,7 +238,9 @@ def _pass(
             obs = with_matches(policy, obs)
         with torch.set_grad_enabled(optimizer is not None):
             hidden = policy.initial_hidden(labels.shape[1])
-            logits, _, _ = policy.sequence_forward(obs, hidden, prev, masks)
+            with setting.autocast():
+                logits, _, _ = policy.sequence_forward(obs, hidden, prev, masks)
+            logits = logits.float()
             loss = F.cross_entropy(logits[valid], labels[valid])
             train_loss = loss if w is None else F.cross_entropy(logits[valid], labels[valid], w)
         if optimizer is not None:
@@ -233,9 +248,7 @@ def _pass(
                 for group in optimizer.param_groups:
                     group["lr"] = lr(i // il.batch_episodes)
             optimizer.zero_grad(set_to_none=True)
-            train_loss.backward()
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
-            optimizer.step()
+            clipped_step(policy, optimizer, train_loss, 1.0, scaler)
         n = int(valid.sum())
         total_loss += float(loss.detach()) * n
         correct += int((logits.argmax(-1)[valid] == labels[valid]).sum())
@@ -276,9 +289,12 @@ def fit(
     stage: str = "bc",
     progress: bool = True,
     optimizer: torch.optim.Optimizer | None = None,
+    setting: Compute | None = None,
 ) -> dict[str, float]:
-    """Train on ``data``; keep the parameters with the best held-out accuracy."""
-    device = policy.device
+    """Train on ``data``; keep the parameters with the best held-out accuracy. ``setting``:
+    how the policy computes (default fp32 on its device; ``baselines/compute.py``)."""
+    setting = setting or Compute(policy.device)
+    scaler = setting.scaler()
     gen = torch.Generator().manual_seed(stable_seed("il-fit", seed, stage))
     n_ep = len(data.starts)
     perm = rng("il-split", seed).permutation(n_ep)
@@ -300,11 +316,11 @@ def fit(
         lr = functools.partial(_epoch_lr, il, epoch * per_epoch, epochs * per_epoch)
         tick = functools.partial(lambda base, k: bar.update(base + k), epoch * per_epoch)
         loss, acc, frames = _pass(
-            policy, data, train_chunks, il, device, optimizer, gen, weights, lr, tick
+            policy, data, train_chunks, il, setting, optimizer, gen, weights, lr, tick, scaler
         )
         policy.eval()
         val_loss, val_acc, _ = (
-            _pass(policy, data, val_chunks, il, device) if n_val else (loss, acc, 0)
+            _pass(policy, data, val_chunks, il, setting) if n_val else (loss, acc, 0)
         )
         row = {
             "stage": stage,

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from baselines import checkpoint as ckpt
+from baselines import compute
 from baselines.agents import pick_device
 from baselines.policy_agent import decoding, load_agent, obs_to_tensors
 from baselines.trainers import ppo_math as pm
@@ -129,7 +130,11 @@ def train_policy(
     init = init_source(cfg, spaces) if p.init_from and payload is None else None
     source = payload if payload is not None else init[1] if init is not None else {}
     build_kwargs: dict[str, Any] = dict(source.get("build_kwargs", {}))
-    policy = build(spec.name, variant, *spaces, **build_kwargs).to(device)
+    setting = compute.from_config(cfg, device)
+    policy = setting.prepare(build(spec.name, variant, *spaces, **build_kwargs).to(device))
+    scaler = setting.scaler()
+    if run is not None and rank == 0:
+        run.write_json("compute.json", setting.describe())  # auto, resolved
     optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
 
     step, update = 0, 0
@@ -177,18 +182,18 @@ def train_policy(
             stop = None  # DD-PPO: the stragglers' rollouts end early
             if preempt is not None:
                 stop = functools.partial(preempt.should_stop, update, num_steps=p.num_steps)
-            roll = collect_rollout(policy, envs, carry, p.num_steps, recent, stop)
+            roll = collect_rollout(policy, envs, carry, p.num_steps, recent, stop, setting)
             if preempt is not None:
                 preempt.finished(update)
             T = roll.seq["r"].shape[0]
-            with torch.no_grad():
+            with torch.no_grad(), setting.autocast():
                 next_value = policy(
                     obs_to_tensors(carry.obs, device),
                     carry.hidden,
                     carry.prev,
                     carry.masks,
                     carry.goal,
-                ).value
+                ).value.float()
             returns, adv = pm.gae(
                 roll.seq["r"],
                 roll.seq["v"],
@@ -212,6 +217,8 @@ def train_policy(
                 gen,
                 world,
                 critic_only=warmup,
+                setting=setting,
+                scaler=scaler,
             )
             if world > 1:
                 sync_running_stats(policy, world)
@@ -259,11 +266,14 @@ def collect_rollout(
     num_steps: int,
     recent: deque,
     stop: Callable[[int], bool] | None = None,
+    setting: compute.Compute | None = None,
 ) -> Rollout:
     """Step the vector env ``envs`` ``num_steps`` times with the policy's sampled actions
     (fewer when ``stop(t)`` says so: DD-PPO's preemption), from ``carry``, which it
-    advances; finished episodes' infos go into ``recent``."""
+    advances; finished episodes' infos go into ``recent``. The policy computes as
+    ``setting`` says (default fp32); log-probabilities and values are kept in fp32."""
     policy.eval()
+    setting = setting or compute.Compute(carry.hidden.device)
     device = carry.hidden.device
     buf: dict[str, list] = {k: [] for k in ("obs", "prev", "masks", "act", "logp", "v", "r")}
     hidden0 = carry.hidden.clone()
@@ -271,10 +281,11 @@ def collect_rollout(
         if stop is not None and stop(t):
             break
         obs_t = obs_to_tensors(carry.obs, device)
-        with torch.no_grad():
-            actions, logp, value, carry.hidden, carry.goal = policy.act(
+        with torch.no_grad(), setting.autocast():
+            actions, logp, value, hidden, carry.goal = policy.act(
                 obs_t, carry.hidden, carry.prev, carry.masks, goal_cache=carry.goal
             )
+        carry.hidden, logp, value = hidden.float(), logp.float(), value.float()
         carry.obs, reward, term, trunc, infos = envs.step(actions.cpu().numpy())
         done = np.logical_or(term, trunc)
         r = torch.as_tensor(reward, dtype=torch.float32, device=device)
@@ -321,23 +332,39 @@ def init_source(
 
 
 def _update(
-    policy, optimizer, p, seq_obs, seq, hidden0, returns, adv, gen, world, critic_only: bool = False
+    policy,
+    optimizer,
+    p,
+    seq_obs,
+    seq,
+    hidden0,
+    returns,
+    adv,
+    gen,
+    world,
+    critic_only: bool = False,
+    setting: compute.Compute | None = None,
+    scaler: torch.amp.GradScaler | None = None,
 ):
     """``ppo_epoch`` epochs of environment-wise mini-batches; mean losses over them.
-    ``critic_only``: only the critic head learns, from the value loss (a critic warm-up)."""
+    ``critic_only``: only the critic head learns, from the value loss (a critic warm-up).
+    The forward runs in ``setting``'s precision, the losses in fp32."""
     policy.train()
+    setting = setting or compute.Compute(hidden0.device)
     totals: dict[str, float] = {}
     count = 0
     for _ in range(p.ppo_epoch):
         for idx in pm.minibatch_env_indices(seq["r"].shape[1], p.num_mini_batch, gen):
             idx = idx.to(seq["r"].device)
-            log_probs, entropy, values = policy.evaluate_actions(
-                {k: v[:, idx] for k, v in seq_obs.items()},
-                hidden0[:, idx],
-                seq["prev"][:, idx],
-                seq["masks"][:, idx],
-                seq["act"][:, idx],
-            )
+            with setting.autocast():
+                log_probs, entropy, values = policy.evaluate_actions(
+                    {k: v[:, idx] for k, v in seq_obs.items()},
+                    hidden0[:, idx],
+                    seq["prev"][:, idx],
+                    seq["masks"][:, idx],
+                    seq["act"][:, idx],
+                )
+            log_probs, entropy, values = log_probs.float(), entropy.float(), values.float()
             out = pm.ppo_losses(
                 log_probs,
                 seq["logp"][:, idx],
@@ -351,14 +378,16 @@ def _update(
                 p.entropy_coef,
             )
             optimizer.zero_grad(set_to_none=True)
-            (out.value if critic_only else out.total).backward()
-            if world > 1:
-                average_gradients(policy, world)
-            for name, param in policy.named_parameters() if critic_only else ():
-                if not name.startswith("critic."):
-                    param.grad = None  # Adam skips parameters without a gradient
-            torch.nn.utils.clip_grad_norm_(policy.parameters(), p.max_grad_norm)
-            optimizer.step()
+
+            def before_clip() -> None:
+                if world > 1:
+                    average_gradients(policy, world)
+                for name, param in policy.named_parameters() if critic_only else ():
+                    if not name.startswith("critic."):
+                        param.grad = None  # Adam skips parameters without a gradient
+
+            loss = out.value if critic_only else out.total
+            compute.clipped_step(policy, optimizer, loss, p.max_grad_norm, scaler, before_clip)
             for k, v in out._asdict().items():
                 totals[k] = totals.get(k, 0.0) + float(v.detach())
             count += 1

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines import compute
 from baselines.policy_agent import BatchPolicyAgent
 from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
@@ -153,8 +154,14 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         spaces, kwargs = learner[2]
         policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
         policy.load_state_dict(learner[1])
+        setting = compute.from_config(cfg, "cpu")  # the run's precision, on this CPU
         agent = BatchPolicyAgent(
-            policy, len(envs), deterministic=False, seed=cfg.seed, logit_offset=learner[3]
+            setting.prepare(policy),
+            len(envs),
+            deterministic=False,
+            seed=cfg.seed,
+            logit_offset=learner[3],
+            compute=setting,
         )
     space = envs[0].observation_space
     writer = demo_io.DemoWriter(

@@ -129,6 +129,14 @@ class TrainConfig:
     """Environment steps (paper: 500M for the main table, 50M for ablations)."""
     checkpoint_interval: int = 10_000_000
     log_interval: int = 10
+    precision: str = "fp32"
+    """How the policy computes, in training and evaluation (``baselines/compute.py``):
+    ``fp32``, ``bf16`` / ``fp16`` autocast (fp32 weights, optimizer and loss; fp16 on CUDA
+    only), or ``auto`` (bf16 where the GPU or CPU computes it natively, else fp32)."""
+    channels_last: bool = False
+    """Convolutions in NHWC memory order."""
+    compile: bool = False
+    """``torch.compile`` the fusion block (its first calls take a minute or more on a CPU)."""
 
 
 @dataclass

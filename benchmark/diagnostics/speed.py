@@ -11,7 +11,10 @@ is compared with a limit (``ratio`` = rate / limit):
   recorders (limit 2 x env 64 px) and 1 (limit env 64 px).
 * ``dagger``: ``record`` with a freshly built EF policy acting (beta 0), 2 recorders.
 * ``bc``: one epoch of ``imitation.fit`` on those demos, beside the policy's own BC step
-  (forward, cross-entropy, backward, Adam) on random frames at the same batch.
+  (forward, cross-entropy, backward, Adam) on random frames at the same batch; then that
+  step for EF, MF and late fusion in each compute mode (``baselines/compute.py``: bf16
+  autocast, channels-last, and for EF ``torch.compile``), each beside the same agent's
+  fp32 eager rate measured in the same call (``ratio``: the mode's speed-up).
 * ``eval``: ``evaluation.evaluate`` of a fresh EF policy on rooms/val with 1 worker and with
   2 (limit: 2 x the 1-worker rate), the same episodes.
 * ``rearrange``: DART-noised oracle decisions at 128 px recorded by 1 recorder, beside the
@@ -19,7 +22,8 @@ is compared with a limit (``ratio`` = rate / limit):
 * ``ppo``: ``ppo.train_policy`` for EF, late fusion and MF (mini PPO settings); limits env
   64 px and the model's own bound: a rollout forward at ``num_envs`` per step plus
   ``ppo_epoch`` training steps per sample (``speed_rates.ppo_model_bound``); on 2 CPU
-  cores the model, not the env, is what PPO can approach.
+  cores the model, not the env, is what PPO can approach. EF again with
+  ``train.precision=bf16`` (``ppo ef bf16``; not in ``--quick``).
 * ``matchers``: the same PPO loop for skip fusion with OpenCV SIFT (``sf``) and with
   kornia's batched SIFT (``sf:torch``, on the GPU when there is one): the training frames/s
   of supp. Table 1 (``benchmark tables`` puts them beside the paper's).
@@ -45,6 +49,7 @@ from typing import Any
 from benchmark.core import graphics
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.progress import Progress
+from benchmark.core.registry import resolve_agent
 from benchmark.diagnostics.speed_rates import (
     bc_step_rate,
     env_steps_per_s,
@@ -55,6 +60,22 @@ from benchmark.diagnostics.speed_rates import (
     rearrange_env_rate,
     record_rate,
 )
+
+#: Agents whose BC step the report times in every compute mode (``baselines/compute.py``).
+BC_AGENTS = ("ef", "mf", "baseline")
+#: The compute modes timed for each (fp32 eager first: the others' reference).
+MODES: tuple[dict[str, object], ...] = (
+    {},
+    {"precision": "bf16"},
+    {"channels_last": True},
+    {"precision": "bf16", "channels_last": True},
+)
+COMPILED: tuple[dict[str, object], ...] = (
+    {"compile": True},
+    {"precision": "bf16", "compile": True},
+)
+"""Compiled modes, timed only for ``Sizes.compile``'s agents (a compilation takes a minute
+or more on a CPU)."""
 
 FIGURES = ("env", "demos", "dagger", "bc", "eval", "rearrange", "ppo", "matchers")
 PPO_AGENTS = ("ef", "baseline", "mf")
@@ -76,6 +97,8 @@ class Sizes:
     eval_episodes: int = 48  # evaluation hands out jobs of 4 episodes
     rearrange_episodes: int = 10
     ppo_updates: int = 10
+    compile: tuple[str, ...] = ("ef",)  # agents whose compiled BC step is timed
+    ppo_modes: tuple[str, ...] = ("bf16",)  # EF's PPO loop also in these precisions
 
 
 DEFAULT = Sizes()
@@ -87,6 +110,8 @@ QUICK = Sizes(
     eval_episodes=24,
     rearrange_episodes=4,
     ppo_updates=3,
+    compile=(),
+    ppo_modes=(),
 )
 
 
@@ -234,6 +259,33 @@ class _Report:
         step = f"bc step b{il.batch_episodes}"
         self.add(f"{step} (random frames)", limit, "samples/s", limit_of="(a limit)")
         self.add("bc fit", fit["samples_per_s"], "samples/s", limit, step)
+        self.bc_modes(s)
+
+    def bc_modes(self, s) -> None:
+        """Each agent's BC step (random frames, the mini batch) in each compute mode, beside
+        its fp32 eager rate measured here: the speed-up a setting buys (``bc ef bf16``...)."""
+        from baselines.agents import build
+        from baselines.compute import cpu_has_bf16, resolve
+
+        il, device = self.nav.il, s.policy.device
+        bf16 = "native bf16" if cpu_has_bf16() else "bf16 emulated: no AVX512-BF16/AMX"
+        for agent in BC_AGENTS:
+            spec, variant = resolve_agent(agent)
+            policy = build(spec.name, variant, *s.spaces, **s.build_kwargs).to(device)
+            modes = MODES + (COMPILED if agent in self.sizes.compile else ())
+            fp32 = None
+            for mode in modes:
+                setting = resolve(device, **mode)
+                args = (policy, s.spaces[0], il.batch_episodes, il.lr, self.sizes.bc_steps)
+                rate = bc_step_rate(*args, setting)
+                name, note = f"bc {agent} {setting.label}", ""
+                if setting.precision == "bf16":
+                    note = bf16
+                if fp32 is None:
+                    fp32 = rate
+                    self.add(name, rate, "samples/s", limit_of="(fp32 eager)", note=note)
+                else:
+                    self.add(name, rate, "samples/s", fp32, f"bc {agent} fp32", note=note)
 
     def fig_eval(self) -> None:
         cfg = mini_config(overrides=["eval.splits=rooms/val"])
@@ -283,14 +335,19 @@ class _Report:
     def fig_ppo(self, agents: Sequence[str] = PPO_AGENTS, device: str = "") -> None:
         env, base = self.env(64), mini_config(trainer="ppo")
         total = self.sizes.ppo_updates * base.ppo.num_steps * base.ppo.num_envs
-        for agent in agents:
+        runs = [(agent, "") for agent in agents]
+        if device == "":  # the main PPO figure: EF also in the other precisions
+            runs += [("ef", mode) for mode in self.sizes.ppo_modes if "ef" in agents]
+        for agent, mode in runs:
             sets = [f"train.total_steps={total}", "train.log_interval=1"]
+            sets += [f"train.precision={mode}"] if mode else []
             cfg = mini_config(agent=agent, trainer="ppo", overrides=sets)
+            name = f"ppo {agent}" + (f" {mode}" if mode else "")
             bound = ppo_model_bound(cfg, self.sizes.ppo_updates * 10)
-            self.add(f"ppo {agent} model bound", bound, "steps/s", limit_of="(a limit)")
+            self.add(f"{name} model bound", bound, "steps/s", limit_of="(a limit)")
             rate, overhead = ppo_rate(cfg, self.scratch / "ppo")
             note = f"{rate / bound:.2f} of its model bound" + (f"; {device}" if device else "")
-            self.add(f"ppo {agent}", rate, "steps/s", env, "env 64px", overhead, note)
+            self.add(name, rate, "steps/s", env, "env 64px", overhead, note)
 
 
 @contextlib.contextmanager

@@ -88,31 +88,37 @@ def record_rate(cfg, root: Path, episodes: int, **record_kwargs: Any):
     return (*ticks.steady(envs), ticks.counts[1] / ticks.counts[0])
 
 
-def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int) -> float:
+def bc_step_rate(policy, obs_space, batch: int, lr: float, steps: int, setting=None) -> float:
     """Samples/s of the policy's own BC step on random uint8 frames: forward, cross-entropy,
     backward, gradient clipping and Adam, on a copy (what ``fit`` would reach if batching,
-    augmentation and bookkeeping were free). One untimed warm-up step."""
+    augmentation and bookkeeping were free), computing as ``setting`` says (a
+    ``baselines.compute.Compute``; default fp32). Untimed warm-up steps first (two: a
+    compiled block compiles again for the backward's shapes)."""
     import torch
     import torch.nn.functional as F
 
     from baselines.agents import sample_observation
+    from baselines.compute import Compute, clipped_step
 
     policy = copy.deepcopy(policy).train()
+    setting = setting or Compute(policy.device)
+    setting.prepare(policy)
     optimizer, device = torch.optim.Adam(policy.parameters(), lr=lr), policy.device
+    scaler = setting.scaler()
     obs = {k: v[None].to(device) for k, v in sample_observation(obs_space, batch, "bc").items()}
     labels = torch.tensor(rng("speed-bc").integers(0, policy.num_actions, (1, batch)))
     labels = labels.to(device)
     prev, masks = torch.zeros_like(labels), torch.ones(1, batch, device=device)  # (T=1, B)
 
     def step() -> None:
-        logits, _, _ = policy.sequence_forward(obs, policy.initial_hidden(batch), prev, masks)
-        loss = F.cross_entropy(logits.flatten(0, 1), labels.flatten())
+        with setting.autocast():
+            logits, _, _ = policy.sequence_forward(obs, policy.initial_hidden(batch), prev, masks)
+        loss = F.cross_entropy(logits.float().flatten(0, 1), labels.flatten())
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
-        optimizer.step()
+        clipped_step(policy, optimizer, loss, 1.0, scaler)
 
-    step()
+    for _ in range(2 if setting.compile else 1):
+        step()
     start = time.perf_counter()
     for _ in range(steps):
         step()
@@ -165,9 +171,11 @@ def rearrange_env_rate(cfg, episodes: int, tag: str = "demos") -> float:
 def ppo_model_bound(cfg, steps: int) -> float:
     """Env steps/s PPO could reach if only its model cost time: per step, one rollout
     forward at batch ``num_envs`` (per env) and ``ppo_epoch`` BC-style training steps (per
-    sample, at the minibatch's size), for the policy PPO builds (GRU, previous action)."""
+    sample, at the minibatch's size), for the policy PPO builds (GRU, previous action), in
+    the config's compute setting (``train.precision``, ...)."""
     import torch
 
+    from baselines import compute
     from baselines.agents import build, sample_observation
     from baselines.trainers.envs import make_env
 
@@ -176,19 +184,21 @@ def ppo_model_bound(cfg, steps: int) -> float:
     spaces = (env.observation_space, env.action_space)
     env.close()
     spec, variant = resolve_agent(cfg.agent)
+    setting = compute.from_config(cfg, "cpu")
     policy = build(spec.name, variant, *spaces, device="cpu").eval()
     n = p.num_envs
     obs = sample_observation(spaces[0], n, "ppo-bound")
     hidden, prev = policy.initial_hidden(n), torch.zeros(n, dtype=torch.long)
     masks = torch.ones(n)
-    with torch.no_grad():
+    batch = max(p.num_steps * n // p.num_mini_batch, 1)
+    train = bc_step_rate(policy, spaces[0], batch, p.lr, max(steps // 10, 2), setting)
+    setting.prepare(policy)
+    with torch.no_grad(), setting.autocast():
         policy.act(obs, hidden, prev, masks)
         start = time.perf_counter()
         for _ in range(steps):
             policy.act(obs, hidden, prev, masks)
     forward = steps * n / (time.perf_counter() - start)
-    batch = max(p.num_steps * n // p.num_mini_batch, 1)
-    train = bc_step_rate(policy, spaces[0], batch, p.lr, max(steps // 10, 2))
     return 1.0 / (1.0 / forward + p.ppo_epoch / train)
 
 

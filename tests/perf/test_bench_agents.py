@@ -109,3 +109,37 @@ def test_matcher_throughput_b32(benchmark, matcher_cls):
     obs, goal = _textures(BATCH, 0), _textures(BATCH, 8)
     benchmark.pedantic(matcher.match, args=(obs, goal), rounds=3, iterations=1, warmup_rounds=1)
     _rate(benchmark, BATCH)
+
+
+MODES = ("fp32", "bf16", "channels-last", "bf16+channels-last")
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("name", ["ef", "mf", "baseline"])
+def test_bc_step_by_compute_mode_b128_64px(benchmark, name, mode):
+    """The mini profile's BC step (batch 128, 64 px, Adam) in each compute mode of
+    ``baselines/compute.py`` (compare a mode's ``samples_per_s`` with fp32's)."""
+    import torch.nn.functional as F
+
+    from baselines.compute import clipped_step, resolve
+
+    batch, space = 128, nav_observation_space(64)
+    torch.manual_seed(0)
+    policy = build(name, "default", space, gymnasium.spaces.Discrete(4), memory="none")
+    setting = resolve(
+        "cpu", "bf16" if "bf16" in mode else "fp32", channels_last="channels-last" in mode
+    )
+    setting.prepare(policy.train())
+    optimizer = torch.optim.Adam(policy.parameters(), lr=5e-4)
+    obs = {k: v[None] for k, v in sample_observation(space, batch, "bench-bc", name).items()}
+    labels = torch.zeros(1, batch, dtype=torch.long)
+    masks = torch.ones(1, batch)
+
+    def step():
+        with setting.autocast():
+            logits, _, _ = policy.sequence_forward(obs, policy.initial_hidden(batch), labels, masks)
+        optimizer.zero_grad(set_to_none=True)
+        clipped_step(policy, optimizer, F.cross_entropy(logits.float()[0], labels[0]), 1.0)
+
+    benchmark.pedantic(step, rounds=3, iterations=1, warmup_rounds=1)
+    _rate(benchmark, batch)

@@ -208,6 +208,11 @@ CASES: tuple[Case, ...] = (
     ),
     Case("--set choice", (*RUN, "--set", "il.memory=lstm"), ("unknown policy memory 'lstm'",)),
     Case(
+        "--set precision",
+        (*RUN, "--set", "train.precision=bf61"),
+        ("unknown precision 'bf61'", "did you mean 'bf16'"),
+    ),
+    Case(
         "--set another task's key",
         (*RUN, "--set", "env.max_decisions=3"),
         ("for task 'imagenav'", "env.max_episode_steps"),
