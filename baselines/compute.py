@@ -29,9 +29,9 @@ from pathlib import Path
 
 import torch
 
+from benchmark.core.config import PRECISIONS
 from benchmark.core.errors import UnknownNameError, UsageError
 
-PRECISIONS = ("fp32", "bf16", "fp16", "auto")
 _DTYPES = {"bf16": torch.bfloat16, "fp16": torch.float16}
 
 

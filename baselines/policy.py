@@ -36,13 +36,13 @@ from torch import Tensor, nn
 from torch.distributions import Categorical
 
 from baselines.fusion import Fusion, GoalCache
+from benchmark.core.config import MEMORIES
 from benchmark.core.errors import UnknownNameError
 
 #: docs/reference.md §1: 2-layer GRU, hidden 128; previous-action embedding of size 32.
 HIDDEN_SIZE = 128
 NUM_LAYERS = 2
 ACTION_EMBED_SIZE = 32
-MEMORIES = ("gru", "none")
 
 Obs = dict[str, Tensor]
 

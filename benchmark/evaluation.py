@@ -22,14 +22,11 @@ from typing import Any, NamedTuple
 
 import pandas as pd
 
-from benchmark.core.config import RunConfig
+from benchmark.core.config import CONTROLS, RunConfig
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.registry import TaskSpec, load_entry_point
 from benchmark.core.seeding import stable_seed
 from tasks import contract
-
-#: Controls a learned agent can be evaluated under (``eval.controls``).
-CONTROLS = ("shuffled-goal",)
 
 
 class TaskRef(NamedTuple):

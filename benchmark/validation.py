@@ -8,9 +8,11 @@ training run, or as a traceback) is one line and exit code 2 now. What it checks
 the field's type (``benchmark.core.config.parse_value``, which also refuses NaN and
 infinities):
 
-- ranges (:data:`RANGES`; every other integer is at most :data:`MAX_INT`);
-- membership: controls, policy memory, class weighting, learning-rate schedule, the
-  training dataset and its bins, every evaluation split and every evaluation bin;
+- each field's own rules, written on the field (``benchmark.core.config.setting``): its
+  range (every other integer is at most :data:`MAX_INT`) and the names it may take
+  (controls, policy memory, class weighting, learning-rate schedule, precision);
+- membership that depends on other fields: the training dataset and its bins, every
+  evaluation split and every evaluation bin;
 - no repeated item in a list value;
 - cross-field rules: a learned agent's image side is a multiple of its encoders'
   downsampling (32), PPO's ``num_envs >= num_mini_batch``;
@@ -22,7 +24,6 @@ from __future__ import annotations
 import argparse
 
 from benchmark.core import config as config_mod
-from benchmark.core.argtypes import RESOLUTION
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.registry import (
     PROFILES,
@@ -35,57 +36,8 @@ from benchmark.core.registry import (
 
 #: The largest integer a setting may hold: JSON numbers are exact up to 2**53.
 MAX_INT = 2**53
-#: Worker processes and lockstep environments: more than this is a typo, not a machine.
-MAX_PROCS = 1024
 #: ``device`` values: ``auto``, or a torch device of these types (``cuda:N`` included).
 DEVICE_TYPES = ("cpu", "cuda")
-
-#: ``--set`` key -> (lowest, highest) allowed value (None = unbounded); the type is the
-#: field's own (checked by ``config.parse_value``). A value outside fails before anything runs.
-RANGES: dict[str, tuple[float | None, float | None]] = {
-    "seed": (0, MAX_INT),
-    "env.resolution": RESOLUTION,
-    "env.max_episode_steps": (1, None),
-    "env.eval_max_episode_steps": (1, None),
-    "env.train_episodes_per_scene": (1, None),
-    "env.train_scenes": (1, None),
-    "env.train_scene_repeat_episodes": (1, None),
-    "env.max_decisions": (1, None),
-    "ppo.lr": (1e-12, None),
-    "ppo.eps": (1e-12, None),
-    "ppo.clip_param": (1e-12, None),
-    "ppo.ppo_epoch": (1, None),
-    "ppo.num_mini_batch": (1, None),
-    "ppo.num_steps": (1, None),
-    "ppo.value_loss_coef": (0, None),
-    "ppo.entropy_coef": (0, None),
-    "ppo.max_grad_norm": (1e-12, None),
-    "ppo.gamma": (0, 1),
-    "ppo.tau": (0, 1),
-    "ppo.sync_frac": (0, 1),
-    "ppo.num_envs": (1, MAX_PROCS),
-    "ppo.critic_warmup_updates": (0, None),
-    "train.total_steps": (1, None),
-    "train.checkpoint_interval": (1, None),
-    "train.log_interval": (1, None),
-    "il.demos": (1, None),
-    "il.lr": (1e-12, None),
-    "il.batch_episodes": (1, None),
-    "il.bptt": (1, None),
-    "il.epochs": (1, None),
-    "il.dagger_epochs": (0, None),
-    "il.dagger_iterations": (0, None),
-    "il.dagger_episodes": (1, None),
-    "il.dagger_beta0": (0, 1),
-    "il.dagger_beta_decay": (0, 1),
-    "il.demo_noise": (0, 1),
-    "il.shift_px": (0, None),
-    "il.record_workers": (1, MAX_PROCS),
-    "il.record_envs": (1, MAX_PROCS),
-    "eval.episodes_per_difficulty": (1, None),
-    "eval.workers": (1, MAX_PROCS),
-    "eval.temperature": (1e-3, 100.0),
-}
 
 
 def _field(cfg: config_mod.RunConfig, key: str):
@@ -98,21 +50,21 @@ def _field(cfg: config_mod.RunConfig, key: str):
 def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None:
     """Range and membership checks that a field's type cannot express (one-line errors);
     ``training=False`` (``benchmark eval``): the training dataset is not the task's to use."""
-    from baselines.compute import PRECISIONS
-    from baselines.policy import MEMORIES
-    from baselines.trainers.imitation import LR_SCHEDULES
-    from benchmark.evaluation import CONTROLS, eval_splits
+    from benchmark.evaluation import eval_splits
     from tasks.houses import DATASETS
 
     keys = config_mod.settable_keys(cfg)
+    rules = config_mod.field_rules(cfg)
     _check_lists(cfg, keys)
     ints = {k for k, hint in keys.items() if hint is int} | {"seed"}
     bounds = {k: (None, MAX_INT) for k in ints}
-    for key, (lo, hi) in RANGES.items():  # every integer also within the JSON bound
-        bounds[key] = (lo, MAX_INT if key in ints and (hi is None or hi > MAX_INT) else hi)
+    for key, rule in rules.items():  # every integer also within the JSON bound
+        lo, hi = rule.get("bounds", bounds.get(key, (None, None)))
+        if key in ints and (hi is None or hi > MAX_INT):
+            hi = MAX_INT
+        if lo is not None or hi is not None:
+            bounds[key] = (lo, hi)
     for key, (lo, hi) in bounds.items():
-        if key.startswith("env.") and key not in keys:  # another task's env section
-            continue
         value = _field(cfg, key)
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             if hi == MAX_INT:  # the JSON bound, not a setting's own: name the side broken
@@ -129,22 +81,14 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
             )
             flag = "--seed " if key == "seed" else f"--set {key}="
             raise UsageError(f"{flag}{value}: must be {rule}")
-    for control in cfg.eval.controls:
-        if control not in CONTROLS:
-            raise UnknownNameError("control", control, CONTROLS, where="in eval.controls")
-    if cfg.il.memory not in MEMORIES:
-        raise UnknownNameError("policy memory", cfg.il.memory, MEMORIES, where="in il.memory")
-    if cfg.il.class_weighting not in ("none", "inv_sqrt"):
-        raise UnknownNameError(
-            "class weighting",
-            cfg.il.class_weighting,
-            ("none", "inv_sqrt"),
-            where="in il.class_weighting",
-        )
-    if cfg.train.precision not in PRECISIONS:
-        raise UnknownNameError(
-            "precision", cfg.train.precision, PRECISIONS, where="in train.precision"
-        )
+    for key, rule in rules.items():  # names: each field's own choices
+        if "choices" not in rule:
+            continue
+        names, noun = rule["choices"]
+        value = _field(cfg, key)
+        for item in value if isinstance(value, tuple) else (value,):
+            if item not in names:
+                raise UnknownNameError(noun, item, names, where=f"in {key}")
     if cfg.train.precision == "fp16":
         from baselines.agents import pick_device
 
@@ -153,10 +97,6 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
                 "--set train.precision=fp16 needs a CUDA device (fp16 autocast scales the "
                 "loss on a GPU); on a CPU use bf16 or fp32"
             )
-    if cfg.il.lr_schedule not in LR_SCHEDULES:
-        raise UnknownNameError(
-            "learning-rate schedule", cfg.il.lr_schedule, LR_SCHEDULES, where="in il.lr_schedule"
-        )
     train = getattr(cfg.env, "train_dataset", None)
     if train in DATASETS and cfg.trainer != "none" and training:
         try:

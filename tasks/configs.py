@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
-from benchmark.core.config import EnvConfig
+from benchmark.core.config import DIFFICULTIES, EnvConfig, setting
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.registry import TASKS, load_entry_point
 
@@ -20,17 +20,17 @@ class NavEnvConfig(EnvConfig):
     """Navigation's ``env`` section (imagenav, imagenav-pano, imagenav-perturbed):
     observation and episode settings (docs/reference.md §1; docs/architecture.md "Tasks")."""
 
-    max_episode_steps: int = 1000
+    max_episode_steps: int = setting(1000, bounds=(1, None))
     """Step cap while training (FGPrompt ppo config: 1000)."""
-    eval_max_episode_steps: int = 500
+    eval_max_episode_steps: int = setting(500, bounds=(1, None))
     """Step cap while evaluating (FGPrompt eval config: 500)."""
     train_dataset: str = "houses"
     """Procedural scene dataset for training (the Gibson analog)."""
-    train_episodes_per_scene: int = 9000
+    train_episodes_per_scene: int = setting(9000, bounds=(1, None))
     """Training episodes sampled per scene (paper: 9k per Gibson training scene)."""
-    train_scenes: int = 72
+    train_scenes: int = setting(72, bounds=(1, None))
     """Training scenes used (houses has 72, as Gibson's ImageNav training split)."""
-    train_difficulties: tuple[str, ...] = ()
+    train_difficulties: tuple[str, ...] = setting((), choices=DIFFICULTIES, noun="bin")
     """Training episodes only of these difficulty bins (easy, medium, hard); () = all, as
     the paper. A curriculum of short goals for CPU-scale imitation (docs/reference.md §8)."""
     train_goal_min_wall: float = 0.0
@@ -38,7 +38,7 @@ class NavEnvConfig(EnvConfig):
     wall (``tasks.episodes.goal_wall_distance``); 0 keeps all, as the paper. Only for goal
     images taken with the agent's camera (imagenav, -pano, -nobg). Evaluation splits are
     never filtered; ``benchmark goal-views`` reports them by wall distance."""
-    train_scene_repeat_episodes: int = 10
+    train_scene_repeat_episodes: int = setting(10, bounds=(1, None))
     """Consecutive training episodes drawn from one scene before switching. habitat's
     episode iterator also groups episodes by scene (it switches after
     ``max_scene_repeat_steps: 10000`` steps, i.e. hundreds of episodes); a scene switch here
@@ -67,7 +67,7 @@ class RearrangeEnvConfig(EnvConfig):
     """Rearrangement's ``env`` section (tasks/rearrange.py): decision-level episodes on the
     ``tabletop`` layouts, the same decision cap when training and evaluating."""
 
-    max_decisions: int = 12
+    max_decisions: int = setting(12, bounds=(1, None))
     """Decisions per episode, training and evaluating, before it is truncated (an oracle
     needs at most 7: a pick and a place per misplaced object, then done)."""
     train_dataset: ClassVar[str] = "tabletop"

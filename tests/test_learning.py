@@ -178,7 +178,7 @@ def test_class_weights_favour_rare_labels():
 
 
 def test_policy_memory_is_checked():
-    with pytest.raises(KeyError, match="valid policy memorys: gru, none"):
+    with pytest.raises(KeyError, match="valid policy memories: gru, none"):
         build(
             "ef",
             "default",

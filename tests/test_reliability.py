@@ -10,21 +10,48 @@ import sys
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run, release_lock
-from benchmark.validation import RANGES
 
 pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
 
 
-def test_every_range_names_a_settable_key():
-    from benchmark.core.registry import TASKS, load_builtins
+def _bounded(task: str) -> list[tuple[str, float | None, float | None]]:
+    cfg = c.RunConfig(task=task, agent="ef", trainer="dagger", profile="smoke")
+    rules = c.field_rules(cfg)
+    return [(k, *r["bounds"]) for k, r in sorted(rules.items()) if "bounds" in r]
 
-    load_builtins()  # env keys are per task: a range must name a key of some task's section
-    keys = set().union(*(c.settable_keys(c.RunConfig(task=t, agent="ef")) for t in TASKS.names()))
-    assert set(RANGES) <= keys | {"seed"}
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), task=st.sampled_from(["imagenav", "rearrange"]))
+def test_every_fields_own_bounds_are_enforced(data, task):
+    """Each bound written on a field (``config.setting``) refuses a value beyond it, with
+    a one-line error naming the key and the rule."""
+    from benchmark.core.registry import TASKS, load_builtins
+    from benchmark.validation import check_values
+
+    load_builtins()
+    key, lo, hi = data.draw(st.sampled_from(_bounded(task)))
+    cfg = c.RunConfig(task=task, agent="ef", trainer="dagger", profile="smoke")
+    hint = c.settable_keys(cfg).get(key, int)
+    side = data.draw(st.sampled_from([s for s, b in (("lo", lo), ("hi", hi)) if b is not None]))
+    step = data.draw(st.integers(1, 1000))
+    bad = (lo - step if side == "lo" else hi + step) if hint is int else None
+    if hint is float:
+        bad = lo - step * max(abs(lo), 1e-6) if side == "lo" else hi * (1 + step)
+    if key == "seed":
+        cfg.seed = bad
+    else:
+        section, name = key.split(".")
+        setattr(getattr(cfg, section), name, bad)
+    with pytest.raises(UsageError) as err:
+        check_values(cfg, TASKS.get(task))
+    assert "must be" in str(err.value) and key.split(".")[-1] in str(err.value)
+    assert len(str(err.value).splitlines()) == 1
 
 
 @pytest.mark.parametrize(

@@ -34,6 +34,7 @@ from baselines.compute import Compute, clipped_step, to_device
 from baselines.trainers import demos as demo_io
 from baselines.trainers.recorders import drain, record_shard, record_shard_queued
 from benchmark.core import config as config_mod
+from benchmark.core.config import CLASS_WEIGHTINGS
 from benchmark.core.errors import UnknownNameError
 from benchmark.core.progress import Progress
 from benchmark.core.seeding import rng, stable_seed
@@ -188,14 +189,11 @@ def class_weights(labels: torch.Tensor, num_actions: int, mode: str) -> torch.Te
     labels; ``none`` = None. Most oracle actions are FORWARD (docs/mini-protocol.md)."""
     if mode == "none":
         return None
-    if mode != "inv_sqrt":
-        raise UnknownNameError("class weighting", mode, ("inv_sqrt", "none"))
+    if mode not in CLASS_WEIGHTINGS:
+        raise UnknownNameError("class weighting", mode, CLASS_WEIGHTINGS)
     freq = torch.bincount(labels, minlength=num_actions).float() + 1.0
     w = freq.rsqrt()
     return w / (w[labels].mean())
-
-
-LR_SCHEDULES = ("constant", "cosine")
 
 
 def learning_rate(il, update: int, updates: int) -> float:

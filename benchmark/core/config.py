@@ -25,7 +25,52 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from benchmark.core import registry
+from benchmark.core.argtypes import RESOLUTION
 from benchmark.core.errors import UnknownNameError, UsageError
+
+#: Worker processes and lockstep environments: more than this is a typo, not a machine.
+MAX_PROCS = 1024
+# The names a setting may take: their one home (the modules that act on them read them here).
+LR_SCHEDULES = ("constant", "cosine")
+MEMORIES = ("gru", "none")
+CLASS_WEIGHTINGS = ("none", "inv_sqrt")
+PRECISIONS = ("fp32", "bf16", "fp16", "auto")
+CONTROLS = ("shuffled-goal",)
+"""Controls a learned agent can be evaluated under (``eval.controls``)."""
+DIFFICULTIES = ("easy", "medium", "hard")
+
+
+def setting(
+    default: Any,
+    *,
+    bounds: tuple[float | None, float | None] | None = None,
+    choices: tuple[str, ...] | None = None,
+    noun: str = "value",
+) -> Any:
+    """A config field with its rules, the one place they are written: ``bounds`` =
+    (lowest, highest) allowed (None: that side open), ``choices`` = the names it may take
+    (each item's, for a list), ``noun`` what an error calls one. ``--set`` checks a list's
+    items as it parses them; ``benchmark.validation.check_values`` checks the rest, and
+    every integer is also at most 2**53 (JSON's exact range)."""
+    metadata: dict[str, Any] = {}
+    if bounds is not None:
+        metadata["bounds"] = bounds
+    if choices is not None:
+        metadata["choices"] = (tuple(choices), noun)
+    return field(default=default, metadata=metadata)
+
+
+def field_rules(cfg: Any, prefix: str = "") -> dict[str, dict[str, Any]]:
+    """Every field of ``cfg`` (a config or a section) that has rules (:func:`setting`):
+    dotted key -> its metadata (``bounds``, ``choices``); ``env`` keys are its task's."""
+    rules: dict[str, dict[str, Any]] = {}
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(value):
+            rules.update(field_rules(value, prefix + f.name + "."))
+        elif f.metadata:
+            rules[prefix + f.name] = dict(f.metadata)
+    return rules
 
 
 @dataclass
@@ -36,7 +81,7 @@ class EnvConfig:
     adds what the trainers read: ``train_dataset`` and ``train_step_cap`` (the step or
     decision cap of a training episode)."""
 
-    resolution: int = 128
+    resolution: int = setting(128, bounds=RESOLUTION)
     """Square image side in pixels; the paper uses 128 (FGPrompt sensors.yaml)."""
 
     def check_split(self, dataset: str, split: str, task: str = "") -> None:
@@ -50,23 +95,23 @@ class EnvConfig:
 class PPOConfig:
     """PPO / DD-PPO hyper-parameters (FGPrompt's ppo config; docs/reference.md §1)."""
 
-    lr: float = 2.5e-4
-    eps: float = 1e-5
-    clip_param: float = 0.2
-    ppo_epoch: int = 2
-    num_mini_batch: int = 2
-    num_steps: int = 128
+    lr: float = setting(2.5e-4, bounds=(1e-12, None))
+    eps: float = setting(1e-5, bounds=(1e-12, None))
+    clip_param: float = setting(0.2, bounds=(1e-12, None))
+    ppo_epoch: int = setting(2, bounds=(1, None))
+    num_mini_batch: int = setting(2, bounds=(1, None))
+    num_steps: int = setting(128, bounds=(1, None))
     """Rollout length per environment."""
-    value_loss_coef: float = 0.5
-    entropy_coef: float = 0.01
-    max_grad_norm: float = 0.2
-    gamma: float = 0.99
-    tau: float = 0.95
+    value_loss_coef: float = setting(0.5, bounds=(0, None))
+    entropy_coef: float = setting(0.01, bounds=(0, None))
+    max_grad_norm: float = setting(0.2, bounds=(1e-12, None))
+    gamma: float = setting(0.99, bounds=(0, 1))
+    tau: float = setting(0.95, bounds=(0, 1))
     """GAE lambda."""
     use_linear_lr_decay: bool = False
-    sync_frac: float = 0.6
+    sync_frac: float = setting(0.6, bounds=(0, 1))
     """DD-PPO preemption threshold."""
-    num_envs: int = 10
+    num_envs: int = setting(10, bounds=(1, MAX_PROCS))
     """Environments per process (the README command: 10 per GPU)."""
     init_from: str = ""
     """Fine-tune: start from this imitation run's policy (a run id under ``results/runs/``
@@ -74,7 +119,7 @@ class PPOConfig:
     a random init, as the paper (trainer ``ppo-ft``: the same agent's run of the profile's
     imitation trainer). The source's agent and observation/action spaces must be this
     run's."""
-    critic_warmup_updates: int = 20
+    critic_warmup_updates: int = setting(20, bounds=(0, None))
     """Fine-tunes only (``init_from`` set): the first updates train the critic head alone
     (the actor's and trunk's weights stay as loaded; the running observation statistics
     keep accumulating, as in every update): an imitation policy has no value function, and
@@ -85,39 +130,39 @@ class PPOConfig:
 class ImitationConfig:
     """BC / DAgger settings (no paper default for navigation; rearrangement: DAgger)."""
 
-    demos: int = 1000
+    demos: int = setting(1000, bounds=(1, None))
     """Oracle demonstration episodes recorded before training."""
-    lr: float = 3e-4
-    lr_schedule: str = "constant"
+    lr: float = setting(3e-4, bounds=(1e-12, None))
+    lr_schedule: str = setting("constant", choices=LR_SCHEDULES, noun="learning-rate schedule")
     """``constant`` or ``cosine``: the learning rate of each fit (BC, every DAgger refit)
     falls from ``lr`` to 0 along a half cosine over that fit's updates (Loshchilov &
     Hutter 2017, SGDR without restarts within a fit)."""
-    batch_episodes: int = 16
-    bptt: int = 16
+    batch_episodes: int = setting(16, bounds=(1, None))
+    bptt: int = setting(16, bounds=(1, None))
     """Truncated back-propagation length (steps per chunk)."""
-    epochs: int = 10
-    dagger_epochs: int = 0
+    epochs: int = setting(10, bounds=(1, None))
+    dagger_epochs: int = setting(0, bounds=(0, None))
     """Epochs of each DAgger refit over the aggregate; 0 = ``epochs``."""
-    dagger_iterations: int = 10
-    dagger_episodes: int = 150
-    dagger_beta0: float = 0.5
+    dagger_iterations: int = setting(10, bounds=(0, None))
+    dagger_episodes: int = setting(150, bounds=(1, None))
+    dagger_beta0: float = setting(0.5, bounds=(0, 1))
     """Initial oracle mixing probability; decays geometrically."""
-    dagger_beta_decay: float = 0.5
+    dagger_beta_decay: float = setting(0.5, bounds=(0, 1))
     prev_action_input: bool = False
     """Feed the previous action to the policy. Off for imitation by default: with it the
     policy learns to copy its last action (Wen et al., NeurIPS 2020), not to use the goal."""
-    memory: str = "gru"
+    memory: str = setting("gru", choices=MEMORIES, noun="policy memory")
     """Policy memory: ``gru`` (the paper's 2-layer GRU) or ``none`` (feedforward head)."""
-    demo_noise: float = 0.0
+    demo_noise: float = setting(0.0, bounds=(0, 1))
     """DART (Laskey et al. 2017): probability that a demonstration step executes a random
     non-STOP action instead of the oracle's; the oracle still labels every state."""
-    class_weighting: str = "none"
+    class_weighting: str = setting("none", choices=CLASS_WEIGHTINGS, noun="class weighting")
     """``none`` or ``inv_sqrt``: cross-entropy weighted by 1/sqrt(label frequency)."""
-    shift_px: int = 0
+    shift_px: int = setting(0, bounds=(0, None))
     """Random-shift augmentation: the same +-shift_px translation of view and goal."""
-    record_workers: int = 1
+    record_workers: int = setting(1, bounds=(1, MAX_PROCS))
     """Processes that record demonstrations / DAgger rollouts (one dataset shard each)."""
-    record_envs: int = 1
+    record_envs: int = setting(1, bounds=(1, MAX_PROCS))
     """Envs each recording process steps in lockstep when a policy acts: a DAgger rollout
     asks the policy once per step for all of them (``baselines/trainers/recorders.py``);
     the episodes and their order do not depend on it. Oracle demos step one env."""
@@ -125,11 +170,11 @@ class ImitationConfig:
 
 @dataclass
 class TrainConfig:
-    total_steps: int = 500_000_000
+    total_steps: int = setting(500_000_000, bounds=(1, None))
     """Environment steps (paper: 500M for the main table, 50M for ablations)."""
-    checkpoint_interval: int = 10_000_000
-    log_interval: int = 10
-    precision: str = "fp32"
+    checkpoint_interval: int = setting(10_000_000, bounds=(1, None))
+    log_interval: int = setting(10, bounds=(1, None))
+    precision: str = setting("fp32", choices=PRECISIONS, noun="precision")
     """How the policy computes, in training and evaluation (``baselines/compute.py``):
     ``fp32``, ``bf16`` / ``fp16`` autocast (fp32 weights, optimizer and loss; fp16 on CUDA
     only), or ``auto`` (bf16 where the GPU or CPU computes it natively, else fp32)."""
@@ -141,23 +186,23 @@ class TrainConfig:
 
 @dataclass
 class EvalConfig:
-    episodes_per_difficulty: int = 1000
+    episodes_per_difficulty: int = setting(1000, bounds=(1, None))
     """Episodes per difficulty level and split (paper: 1k per level)."""
     deterministic: bool = True
     """Greedy actions (True) or seeded sampling (False)."""
-    temperature: float = 1.0
+    temperature: float = setting(1.0, bounds=(0.001, 100.0))
     """Sampling (deterministic=False): the policy's logits are divided by this (< 1 sharpens
     towards greedy while still breaking the loops greedy decoding falls into)."""
     undo_class_weighting: bool = False
     """Decode a policy trained with ``il.class_weighting`` from its unweighted probabilities:
     logits - log(class weight) (``baselines/policy_agent.py``); also how DAgger's rollout
     policy acts. A no-op for policies trained without class weights (PPO)."""
-    workers: int = 1
+    workers: int = setting(1, bounds=(1, MAX_PROCS))
     splits: tuple[str, ...] = ()
     """Override the task's evaluation splits, as 'dataset/split' strings; () = the task's."""
     difficulties: tuple[str, ...] = ()
     """Navigation: evaluate only these geodesic bins (easy/medium/hard); () = every bin."""
-    controls: tuple[str, ...] = ()
+    controls: tuple[str, ...] = setting((), choices=CONTROLS, noun="control")
     """Learned agents: also evaluate each control on the same episodes ('shuffled-goal':
     the goal image of another episode of the same split, from another scene)."""
 
@@ -170,7 +215,7 @@ class RunConfig:
     agent: str
     trainer: str = "ppo"
     profile: str = "paper"
-    seed: int = 0
+    seed: int = setting(0, bounds=(0, 2**53))
     device: str = "auto"
     """'auto' picks CUDA when present, else CPU."""
     env: EnvConfig = field(default=None)  # type: ignore[assignment]
@@ -190,9 +235,6 @@ def env_config_class(task: str) -> type[EnvConfig]:
     registry.load_builtins()
     return registry.load_entry_point(registry.TASKS.get(task).env_config)
 
-
-#: Keys whose (tuple) values must come from a fixed set.
-CHOICES = {"env.train_difficulties": ("easy", "medium", "hard")}
 
 # Fields fixed by the command line itself, not by --set.
 RUN_FIELDS = ("task", "agent", "trainer", "profile", "seed")
@@ -216,8 +258,9 @@ def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
     return keys
 
 
-def parse_value(key: str, raw: Any, hint: Any) -> Any:
-    """Parse a command-line string (or check a typed value) against the field type."""
+def parse_value(key: str, raw: Any, hint: Any, rules: dict[str, Any] | None = None) -> Any:
+    """Parse a command-line string (or check a typed value) against the field type, and a
+    list's items against the field's ``choices`` (``rules``: its :func:`setting` metadata)."""
     is_tuple = typing.get_origin(hint) is tuple
     if isinstance(raw, str):
         value = _parse_str(key, raw, hint, is_tuple)
@@ -228,9 +271,10 @@ def parse_value(key: str, raw: Any, hint: Any) -> Any:
     for item in value if isinstance(value, tuple) else ():
         if not isinstance(item, str) or any(not ch.isprintable() for ch in item):
             raise UsageError(f"invalid value {raw!r} for --set {key}: expected a list of names")
-    for item in value if key in CHOICES and isinstance(value, tuple) else ():
-        if item not in CHOICES[key]:
-            raise UnknownNameError("bin", item, CHOICES[key], where=f"in --set {key}")
+    names, noun = (rules or {}).get("choices", (None, ""))
+    for item in value if names is not None and isinstance(value, tuple) else ():
+        if item not in names:
+            raise UnknownNameError(noun, item, names, where=f"in --set {key}")
     expected = tuple if is_tuple else hint
     if not isinstance(value, expected) or (hint in (int, float) and isinstance(value, bool)):
         raise UsageError(f"invalid value {raw!r} for --set {key}: expected {expected.__name__}")
@@ -273,13 +317,13 @@ def _parse_str(key: str, raw: str, hint: Any, is_tuple: bool) -> Any:
 
 def apply_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
     """Return a copy of ``cfg`` with dotted-key overrides applied and type-checked."""
-    keys = settable_keys(cfg)
+    keys, rules = settable_keys(cfg), field_rules(cfg)
     new = _deepcopy(cfg)
     for key, raw in overrides.items():
         if key not in keys:
             where = f"for task '{cfg.task}'" if key.startswith("env.") else ""
             raise UnknownNameError("--set key", key, keys, where=where)
-        value = parse_value(key, raw, keys[key])
+        value = parse_value(key, raw, keys[key], rules.get(key))
         *path, leaf = key.split(".")
         target = new
         for part in path:

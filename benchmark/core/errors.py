@@ -26,10 +26,19 @@ class UnknownNameError(UsageError, KeyError):
         did_you_mean = f" (did you mean '{hint[0]}'?)" if hint else ""
         listing = ", ".join(self.valid) or "(none)"
         where = f" {where}" if where else ""
-        super().__init__(f"unknown {kind} '{name}'{where}{did_you_mean}; valid {kind}s: {listing}")
+        super().__init__(
+            f"unknown {kind} '{name}'{where}{did_you_mean}; valid {plural(kind)}: {listing}"
+        )
 
     def __str__(self) -> str:  # KeyError would otherwise quote the message
         return str(self.args[0])
+
+
+def plural(noun: str) -> str:
+    """``bin`` -> ``bins``, ``policy memory`` -> ``policy memories``."""
+    if noun.endswith("y") and noun[-2:-1] not in "aeiou":
+        return noun[:-1] + "ies"
+    return noun + "s"
 
 
 class DuplicateNameError(ValueError):
