@@ -133,7 +133,7 @@ def test_a_failed_attempt_is_moved_aside(cli, results_dir, monkeypatch):
 def test_tables_skip_a_corrupt_record(results_dir, cli, capsys):
     import shutil
 
-    from tests.test_tables import PAPER, fake_run
+    from tests.report.test_tables import PAPER, fake_run
 
     shutil.copytree(PAPER, results_dir / "paper")
     fake_run("ef", [1.0, 0.0])

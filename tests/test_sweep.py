@@ -9,7 +9,7 @@ import pytest
 
 from benchmark import sweep
 from benchmark.report.table_defs import CAMERA_PERTURBED, FUSION, TABLES
-from tests.test_tables import fake_run
+from tests.report.test_tables import fake_run
 
 
 def test_plan_has_every_seed_runs_first_and_knows_what_is_recorded(results_dir):

@@ -17,7 +17,7 @@ from benchmark.report.table_defs import FUSION
 from benchmark.report.tables import build_all
 from tests.support.workspace import complete_episodes
 
-PAPER = Path(__file__).resolve().parent.parent / "results" / "paper"
+PAPER = Path(__file__).resolve().parents[2] / "results" / "paper"
 
 
 def fake_run(

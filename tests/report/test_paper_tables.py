@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PAPER_DIR = REPO / "results" / "paper"
 MANIFEST = PAPER_DIR / "tables.json"
 COLUMNS = ["method", "setting", "metric", "value", "unit", "notes"]
