@@ -51,9 +51,10 @@ def cpu_has_bf16() -> bool:
 
 
 def native_precision(device: torch.device) -> str:
-    """What ``auto`` resolves to on ``device``: bf16 where it is native, else fp32."""
+    """What ``auto`` resolves to on ``device``: bf16 where it is native (a CUDA device of
+    compute capability 8.0 or more, Ampere on; a CPU with AVX512-BF16 or AMX), else fp32."""
     if device.type == "cuda":
-        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+        return "bf16" if torch.cuda.get_device_capability(device) >= (8, 0) else "fp32"
     return "bf16" if device.type == "cpu" and cpu_has_bf16() else "fp32"
 
 
@@ -77,12 +78,14 @@ class Compute:
         return torch.autocast(self.device.type, dtype=_DTYPES[self.precision])
 
     def prepare(self, policy: torch.nn.Module) -> torch.nn.Module:
-        """``policy`` (in place) in this setting's memory layout, its fusion compiled."""
+        """``policy`` (in place) in this setting's memory layout, its fusion compiled.
+        Copy a policy before preparing it, not after: a deep copy of a compiled module
+        would call the original's compiled forward (``nn.Module.compile`` keeps it as a
+        function, which ``copy.deepcopy`` shares)."""
         if self.channels_last:
             policy.to(memory_format=torch.channels_last)
-        if self.compile and not getattr(policy, "_fgbench_compiled", False):
+        if self.compile and getattr(policy.fusion, "_compiled_call_impl", None) is None:
             policy.fusion.compile()
-            policy._fgbench_compiled = True
         return policy
 
     def scaler(self) -> torch.amp.GradScaler:
@@ -157,15 +160,49 @@ def resolve(
             f"train.precision=fp16 needs a CUDA device (this run's is {device}); on a CPU "
             "use bf16 or fp32"
         )
-    if device.type == "cuda":
-        torch.backends.cudnn.benchmark = True  # fixed shapes: the fastest kernels, once
-    return Compute(device, precision, bool(channels_last), bool(compile))
+    setting = Compute(device, precision, bool(channels_last), bool(compile))
+    if device.type == "cuda" and setting.label != "fp32":
+        # cuDNN picks its kernels by timing them: the fastest, but not the same ones on
+        # every run, so the fp32 default keeps torch's deterministic choice
+        torch.backends.cudnn.benchmark = True
+    return setting
 
 
 def from_config(cfg, device: torch.device | str) -> Compute:
     """The :class:`Compute` of a run config's ``train`` section on ``device``."""
     t = cfg.train
     return resolve(device, t.precision, t.channels_last, t.compile)
+
+
+def for_recorders(cfg) -> Compute:
+    """How DAgger's recording processes (CPU, one thread each) compute with a run config:
+    bf16 only where the CPU computes it natively and the run asks for bf16 or ``auto``,
+    else fp32 (fp16 needs CUDA; emulated bf16 would be ~25x slower), and uncompiled (each
+    round's recorders build a fresh policy: a compilation each would cost more than it
+    saves). The rollouts' actions are sampled, so this changes no label."""
+    t = cfg.train
+    native = t.precision in ("bf16", "auto") and cpu_has_bf16()
+    return resolve("cpu", "bf16" if native else "fp32", t.channels_last, False)
+
+
+def record(run, setting: Compute) -> None:
+    """Write ``setting`` as the run's ``compute.json``; on a resume whose setting resolved
+    differently (``auto`` on another machine), say so on stderr first."""
+    import json
+    import sys
+
+    path = run.path / "compute.json"
+    now = setting.describe()
+    try:
+        before = json.loads(path.read_text()) if path.exists() else None
+    except (OSError, ValueError):
+        before = None
+    if isinstance(before, dict) and before != now:
+        print(
+            f"warning: {run.path.name} was computed as {before}, and resumes as {now}",
+            file=sys.stderr,
+        )
+    run.write_json("compute.json", now)
 
 
 def settings(cfg) -> dict[str, object]:

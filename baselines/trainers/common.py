@@ -150,7 +150,7 @@ class ImitationSession:
         self.setting = compute.from_config(cfg, pick_device(cfg.device))
         self.setting.prepare(self.policy.to(self.setting.device))
         if run is not None:
-            run.write_json("compute.json", self.setting.describe())  # auto, resolved
+            compute.record(run, self.setting)  # auto, resolved
         self.optimizer = torch.optim.Adam(self.policy.parameters(), lr=cfg.il.lr)
         self.round = 0
         self.class_weights: list[float] | None = None  # of the last fit (il.class_weighting)

@@ -134,7 +134,7 @@ def train_policy(
     policy = setting.prepare(build(spec.name, variant, *spaces, **build_kwargs).to(device))
     scaler = setting.scaler()
     if run is not None and rank == 0:
-        run.write_json("compute.json", setting.describe())  # auto, resolved
+        compute.record(run, setting)  # auto, resolved
     optimizer = torch.optim.Adam(policy.parameters(), lr=p.lr, eps=p.eps)
 
     step, update = 0, 0
@@ -142,6 +142,8 @@ def train_policy(
         ckpt.load_policy_state(policy, payload["policy"], path)
         optimizer.load_state_dict(payload["optimizer"])
         step, update = payload["step"], payload["update"]
+        if scaler.is_enabled() and payload.get("scaler"):
+            scaler.load_state_dict(payload["scaler"])  # fp16: the loss scale it had reached
     elif init is not None:
         ckpt.load_policy_state(policy, init[1]["policy"], init[0])
     if dist_ctx is not None:
@@ -163,6 +165,7 @@ def train_policy(
             update=update,
             spaces=spaces,
             build_kwargs=build_kwargs,
+            **({"scaler": scaler.state_dict()} if scaler.is_enabled() else {}),
         )
 
     n = p.num_envs

@@ -154,7 +154,7 @@ def _record(cfg, root, tag, indices, learner, beta, noise, envs):
         spaces, kwargs = learner[2]
         policy = build(spec.name, variant, *spaces, **{**kwargs, "device": "cpu"})
         policy.load_state_dict(learner[1])
-        setting = compute.from_config(cfg, "cpu")  # the run's precision, on this CPU
+        setting = compute.for_recorders(cfg)
         agent = BatchPolicyAgent(
             setting.prepare(policy),
             len(envs),

@@ -269,6 +269,8 @@ class _Report:
 
         il, device = self.nav.il, s.policy.device
         bf16 = "native bf16" if cpu_has_bf16() else "bf16 emulated: no AVX512-BF16/AMX"
+        if device.type != "cpu":
+            bf16 = f"on {device}"
         for agent in BC_AGENTS:
             spec, variant = resolve_agent(agent)
             policy = build(spec.name, variant, *s.spaces, **s.build_kwargs).to(device)

@@ -186,3 +186,52 @@ def test_compile_keeps_the_checkpoint_names_and_the_numbers_close():
         out = compiled(obs, h, prev, masks).logits
     assert list(compiled.state_dict()) == names
     assert (out - ref).abs().max() < 1e-4
+
+
+def test_auto_on_cuda_is_bf16_from_ampere_on(monkeypatch):
+    cuda = torch.device("cuda", 0)
+    monkeypatch.setattr(torch.cuda, "get_device_capability", lambda device=None: (7, 0))
+    assert compute.native_precision(cuda) == "fp32"  # V100: bf16 only emulated
+    monkeypatch.setattr(torch.cuda, "get_device_capability", lambda device=None: (8, 0))
+    assert compute.native_precision(cuda) == "bf16"
+
+
+def test_cudnn_autotuning_only_outside_the_fp32_default(monkeypatch):
+    monkeypatch.setattr(torch.backends.cudnn, "benchmark", False)
+    compute.resolve("cuda", "fp32")
+    assert torch.backends.cudnn.benchmark is False  # the default keeps its kernels
+    compute.resolve("cuda", "bf16")
+    assert torch.backends.cudnn.benchmark is True
+
+
+@pytest.mark.parametrize(
+    ("precision", "native", "expected"),
+    [
+        ("fp16", True, "fp32"),
+        ("bf16", False, "fp32"),
+        ("bf16", True, "bf16"),
+        ("auto", True, "bf16"),
+    ],
+)
+def test_dagger_recorders_compute_natively_on_their_cpu(monkeypatch, precision, native, expected):
+    monkeypatch.setattr(compute, "cpu_has_bf16", lambda: native)
+    cfg = c.RunConfig(task="imagenav", agent="ef")
+    cfg = c.apply_overrides(cfg, {"train.precision": precision, "train.compile": True})
+    setting = compute.for_recorders(cfg)
+    assert setting.precision == expected and not setting.compile
+    assert setting.device.type == "cpu"
+
+
+def test_a_resume_that_resolves_otherwise_is_said(tmp_path, capsys):
+    class Run:
+        path = tmp_path
+
+        def write_json(self, name, obj):
+            (tmp_path / name).write_text(__import__("json").dumps(obj))
+
+    compute.record(Run(), compute.resolve("cpu", "fp32"))
+    compute.record(Run(), compute.resolve("cpu", "fp32"))
+    assert capsys.readouterr().err == ""
+    compute.record(Run(), compute.resolve("cpu", "bf16"))
+    err = capsys.readouterr().err
+    assert err.startswith("warning:") and "'bf16'" in err and len(err.splitlines()) == 1
