@@ -17,7 +17,9 @@ learned sample is computed, in training (BC, DAgger, PPO) and evaluation alike:
 Each changes the floating-point results, so each is part of a run's identity (another
 value is another run). The defaults are fp32, no compilation, contiguous NCHW: on the
 CPUs this suite is tested on they are also the fastest (``benchmark speed --only bc``).
-On CUDA, :func:`resolve` also turns on ``cudnn.benchmark``.
+On CUDA, :func:`resolve` also turns on ``cudnn.benchmark`` for any setting but the fp32
+default (autotuned kernels differ from run to run). DAgger's CPU recorders compute as
+:func:`for_recorders` says.
 """
 
 from __future__ import annotations
