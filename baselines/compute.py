@@ -6,9 +6,9 @@ learned sample is computed, in training (BC, DAgger, PPO) and evaluation alike:
 * ``train.precision``: ``fp32``; ``bf16`` or ``fp16`` autocast (mixed precision: the
   parameters, the optimizer state and the loss stay fp32, the convolutions and matrix
   products run in the lower precision; fp16 also scales the loss, CUDA only); ``auto``
-  picks bf16 where the hardware computes it natively (a CUDA GPU that supports it, a CPU
-  with AVX512-BF16 or AMX) and fp32 elsewhere. bf16 on a CPU without it is emulated and
-  much slower (docs/performance.md has the measurements).
+  picks bf16 where the hardware computes it natively (a CUDA device of compute
+  capability 8.0 or more, a CPU with AVX512-BF16 or AMX) and fp32 elsewhere. bf16 on a
+  CPU without it is emulated and much slower (docs/performance.md has the measurements).
 * ``train.channels_last``: convolution weights (and so activations) in NHWC memory order.
 * ``train.compile``: the fusion block (the convolutional trunk, where the time goes)
   compiled by ``torch.compile`` in place (``nn.Module.compile``: the parameter names and
@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -95,7 +97,7 @@ class Compute:
         return torch.amp.GradScaler(self.device.type, enabled=self.precision == "fp16")
 
     def describe(self) -> dict[str, object]:
-        """What a record says of it (``summary.json``'s ``compute``)."""
+        """What a record says of it (a run folder's ``compute.json``)."""
         return {
             "device": str(self.device),
             "precision": self.precision,
@@ -159,8 +161,8 @@ def resolve(
         precision = native_precision(device)
     if precision == "fp16" and device.type != "cuda":
         raise UsageError(
-            f"train.precision=fp16 needs a CUDA device (this run's is {device}); on a CPU "
-            "use bf16 or fp32"
+            f"--set train.precision=fp16 needs a CUDA device (this run's is {device}; fp16 "
+            "autocast scales the loss on a GPU); on a CPU use bf16 or fp32"
         )
     setting = Compute(device, precision, bool(channels_last), bool(compile))
     if device.type == "cuda" and setting.label != "fp32":
@@ -172,8 +174,7 @@ def resolve(
 
 def from_config(cfg, device: torch.device | str) -> Compute:
     """The :class:`Compute` of a run config's ``train`` section on ``device``."""
-    t = cfg.train
-    return resolve(device, t.precision, t.channels_last, t.compile)
+    return resolve(device, **settings(cfg))
 
 
 def for_recorders(cfg) -> Compute:
@@ -190,9 +191,6 @@ def for_recorders(cfg) -> Compute:
 def record(run, setting: Compute) -> None:
     """Write ``setting`` as the run's ``compute.json``; on a resume whose setting resolved
     differently (``auto`` on another machine), say so on stderr first."""
-    import json
-    import sys
-
     path = run.path / "compute.json"
     now = setting.describe()
     try:

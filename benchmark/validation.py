@@ -89,14 +89,11 @@ def check_values(cfg: config_mod.RunConfig, task, training: bool = True) -> None
         for item in value if isinstance(value, tuple) else (value,):
             if item not in names:
                 raise UnknownNameError(noun, item, names, where=f"in {key}")
-    if cfg.train.precision == "fp16":
+    if cfg.train.precision == "fp16":  # fp16 needs CUDA: the trainers' own check, now
         from baselines.agents import pick_device
+        from baselines.compute import resolve
 
-        if pick_device(cfg.device).type != "cuda":
-            raise UsageError(
-                "--set train.precision=fp16 needs a CUDA device (fp16 autocast scales the "
-                "loss on a GPU); on a CPU use bf16 or fp32"
-            )
+        resolve(pick_device(cfg.device), cfg.train.precision)
     train = getattr(cfg.env, "train_dataset", None)
     if train in DATASETS and cfg.trainer != "none" and training:
         try:
