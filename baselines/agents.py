@@ -43,7 +43,10 @@ _FUSION: dict[str, type[Fusion]] = {
     "mf": MidFusion,
     "sf": SkipFusion,
 }
-# Overrides each family accepts besides prev_action and device.
+#: Families whose fusion block takes a frame stack (``frames`` > 1; baselines/policy.py).
+FRAME_STACKS = ("ef",)
+
+# Overrides each family accepts besides prev_action, memory, frames and device.
 _FUSION_OVERRIDES = {
     "baseline": ("backbone",),
     "tied": ("backbone",),
@@ -108,9 +111,9 @@ def build(
         obs_space: ``rgb`` (H, W, 3) or (V, H, W, 3) and ``imagegoal`` (H, W, 3).
         action_space: ``Discrete(n)``; n sets the actor's width.
         **overrides: ``prev_action`` (bool, default True), ``memory`` (``gru``, default,
-            or ``none``: feedforward), ``device`` (default: CUDA when
-            present), and per family ``backbone``, ``layers`` (mf), ``matcher`` and
-            ``representation`` (sf).
+            or ``none``: feedforward), ``frames`` (views stacked as channels, default 1;
+            early fusion only), ``device`` (default: CUDA when present), and per family
+            ``backbone``, ``layers`` (mf), ``matcher`` and ``representation`` (sf).
 
     Raises:
         UnknownNameError: unknown family, variant or override.
@@ -119,15 +122,21 @@ def build(
         raise UnknownNameError("learned agent", name, VARIANTS)
     if variant not in VARIANTS[name]:
         raise UnknownNameError(f"variant of agent '{name}'", variant, VARIANTS[name])
-    allowed = {"prev_action", "memory", "device", *_FUSION_OVERRIDES[name]}
+    allowed = {"prev_action", "memory", "device", "frames", *_FUSION_OVERRIDES[name]}
     for key in overrides:
         if key not in allowed:
             raise UnknownNameError(f"override of agent '{name}'", key, allowed)
     prev_action = bool(overrides.pop("prev_action", True))
     memory = str(overrides.pop("memory", "gru"))
     device = overrides.pop("device", None)
+    frames = int(overrides.pop("frames", 1))
+    if frames != 1 and name not in FRAME_STACKS:
+        raise ValueError(
+            f"a stack of {frames} frames is built for {', '.join(FRAME_STACKS)} only, "
+            f"not agent '{name}'"
+        )
     image_hw, views = _image_geometry(obs_space)
-    kwargs = {**VARIANTS[name][variant], **overrides}
+    kwargs = {**VARIANTS[name][variant], **overrides, **({"frames": frames} if frames > 1 else {})}
     fusion = _FUSION[name](image_hw=image_hw, num_views=views, **kwargs)
     policy = Policy(fusion, int(action_space.n), prev_action=prev_action, memory=memory)
     return policy.to(pick_device("auto" if device is None else device))

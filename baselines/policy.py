@@ -13,6 +13,12 @@ batched rollout encodes each goal once. Results equal the uncached ones up to fl
 round-off when the policy is in eval mode (in train mode the goal normaliser's running
 statistics move on every encoding, so cached and uncached calls see different statistics).
 
+A frame stack (``fusion.frames`` = k > 1, early fusion only) gives a memoryless head a short
+memory: each step sees its last k views, oldest first, as 3k channels. In a rollout the
+k - 1 previous views ride at the end of the goal cache (so every caller that carries the
+cache carries them; an episode start fills them with its first view); in training
+:meth:`sequence_forward` takes them already stacked, ``rgb`` (T, B, k, [V,] H, W, 3).
+
 PPO's losses live in the trainer; :meth:`Policy.evaluate_actions` provides what they need.
 
 Example:
@@ -85,6 +91,7 @@ class Policy(nn.Module):
             raise UnknownNameError("policy memory", memory, MEMORIES)
         self.memory = memory
         self.fusion = fusion
+        self.frame_stack = int(getattr(fusion, "frames", 1))
         self.num_actions = num_actions
         self.hidden_size, self.num_layers = hidden_size, num_layers
         self.prev_action_embedding = (
@@ -137,6 +144,33 @@ class Policy(nn.Module):
             out.append(old)
         return tuple(out)
 
+    # --- frame stack ------------------------------------------------------------------
+    def _split_cache(self, cache: GoalCache | None) -> tuple[GoalCache | None, Tensor | None]:
+        if cache is None or self.frame_stack == 1:
+            return cache, None
+        return cache[:-1], cache[-1]
+
+    def _stack_step(
+        self, rgb: Tensor, masks: Tensor, history: Tensor | None
+    ) -> tuple[Tensor, Tensor]:
+        """This step's stack (B, k, [V,] H, W, 3) and the next step's history (the last
+        k - 1 views); where ``masks`` is 0 (or without a history) the history is this view."""
+        first = rgb[:, None].expand(-1, self.frame_stack - 1, *rgb.shape[1:])
+        if history is None:
+            history = first
+        else:
+            start = (masks == 0).reshape(-1, *([1] * (rgb.dim())))
+            history = torch.where(start, first, history.to(rgb.device, rgb.dtype))
+        stack = torch.cat((history, rgb[:, None]), dim=1)
+        return stack, stack[:, 1:].contiguous()
+
+    def _channels(self, stack: Tensor) -> Tensor:
+        """(N, k, [V,] H, W, 3) -> (N, [V,] H, W, 3k), frames oldest first."""
+        if self.frame_stack == 1:
+            return stack
+        moved = stack.movedim(1, -2)  # (N, [V,] H, W, k, 3)
+        return moved.reshape(*moved.shape[:-2], 3 * self.frame_stack)
+
     # --- one step ---------------------------------------------------------------------
     def _views(self, rgb: Tensor) -> Tensor:
         # (N, H, W, 3) or (N, V, H, W, 3) -> (N, V, H, W, 3)
@@ -170,8 +204,14 @@ class Policy(nn.Module):
         """
         dev = self.device
         masks = masks.to(dev).reshape(-1).float()
+        goal_cache, history = self._split_cache(goal_cache)
         goal_cache = self.refresh_goal_cache(obs, masks, goal_cache)
-        features = self.fusion(self._views(obs["rgb"]), goal_cache)
+        rgb = obs["rgb"].to(dev)
+        if self.frame_stack > 1:
+            stack, history = self._stack_step(rgb, masks, history)
+            rgb = self._channels(stack)
+            goal_cache = (*goal_cache, history)
+        features = self.fusion(self._views(rgb), self._split_cache(goal_cache)[0])
         x = self._rnn_input(features, prev_actions.to(dev).reshape(-1), masks)
         if self.rnn is None:
             logits, value = self._heads(self.feedforward(x))
@@ -207,8 +247,9 @@ class Policy(nn.Module):
     ) -> tuple[Tensor, Tensor, Tensor]:
         """Logits (T, B, n), values (T, B) and the final hidden over a (T, B) rollout.
 
-        ``obs`` tensors have leading (T, B) axes; ``goal_cache``, if given, is flat (T*B, ...);
-        otherwise each episode's goal is encoded once (:meth:`sequence_goal_cache`).
+        ``obs`` tensors have leading (T, B) axes (with a frame stack ``rgb`` is
+        (T, B, k, [V,] H, W, 3), stacked by the caller); ``goal_cache``, if given, is flat
+        (T*B, ...); otherwise each episode's goal is encoded once (:meth:`sequence_goal_cache`).
         The GRU runs over the spans between episode starts, as habitat's masked GRU.
         """
         t, b = masks.shape[:2]
@@ -219,7 +260,15 @@ class Policy(nn.Module):
             goal_cache = self.sequence_goal_cache(flat["imagegoal"], masks)
         # SF trained with a random shift: its unshifted pair's matches (imitation.augment)
         extra = {"matches": flat["matches"]} if "matches" in flat else {}
-        features = self.fusion(self._views(flat["rgb"]), goal_cache, **extra).reshape(t, b, -1)
+        rgb = flat["rgb"]
+        if self.frame_stack > 1:
+            if rgb.dim() < 5 or rgb.shape[1] != self.frame_stack:
+                raise ValueError(
+                    f"a policy with a stack of {self.frame_stack} frames trains on rgb shaped "
+                    f"(T, B, {self.frame_stack}, [V,] H, W, 3), got {tuple(obs['rgb'].shape)}"
+                )
+            rgb = self._channels(rgb)
+        features = self.fusion(self._views(rgb), goal_cache, **extra).reshape(t, b, -1)
         x = self._rnn_input(features, prev_actions.to(dev), masks)
         if self.rnn is None:
             logits, value = self._heads(self.feedforward(x))

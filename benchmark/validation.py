@@ -158,9 +158,10 @@ def _check_lists(cfg: config_mod.RunConfig, keys: dict) -> None:
 
 
 def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
+    from baselines.agents import FRAME_STACKS, VARIANTS
     from baselines.encoders import SPATIAL_COMPRESS
 
-    spec, _ = resolve_agent(cfg.agent)
+    spec, variant = resolve_agent(cfg.agent)
     side = cfg.env.resolution
     if spec.trainable and side % SPATIAL_COMPRESS:
         near = sorted(
@@ -173,6 +174,14 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
             f"--set env.resolution={side}: agent '{cfg.agent}' needs a multiple of "
             f"{SPATIAL_COMPRESS} (its encoders downsample by {SPATIAL_COMPRESS}); "
             f"e.g. {' or '.join(map(str, near))}"
+        )
+    channel = VARIANTS.get(spec.name, {}).get(variant, {}).get("mode") == "channel"
+    stackable = spec.name in FRAME_STACKS and channel and cfg.trainer in ("bc", "dagger")
+    if cfg.il.frame_stack > 1 and not stackable:
+        raise UsageError(
+            f"--set il.frame_stack={cfg.il.frame_stack}: a frame stack is built for agent "
+            f"{' and '.join(FRAME_STACKS)} in channel mode with trainer bc or dagger, "
+            f"not agent '{cfg.agent}' with trainer '{cfg.trainer}'"
         )
     if cfg.trainer in ("ppo", "ddppo", "ppo-ft") and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
         raise UsageError(

@@ -38,6 +38,8 @@ class Fusion(nn.Module):
 
     out_features: int
     num_views: int
+    frames: int = 1
+    """Observation frames per view, stacked on the channel axis (3 * frames channels)."""
 
     def encode_goal(self, goal: Tensor) -> GoalCache:  # pragma: no cover - abstract
         """Goal images uint8 (B, H, W, 3) -> goal cache (tuple of (B, ...) tensors)."""
@@ -57,7 +59,7 @@ def per_view(cache: GoalCache, num_views: int) -> GoalCache:
 
 def check_views(views: Tensor, num_views: int) -> None:
     """Raise a clear error when the view axis does not match the block's build."""
-    if views.dim() != 5 or views.shape[1] != num_views:
+    if views.dim() != 5 or views.shape[1] != num_views or views.shape[-1] % 3:
         raise ValueError(
             f"expected views shaped (B, {num_views}, H, W, 3), got {tuple(views.shape)}"
         )

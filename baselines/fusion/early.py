@@ -10,6 +10,10 @@ Three ways to combine the two images (paper Table "How to perform early fusion?"
 The goal cache holds the normalised goal image, so early fusion saves only the goal's
 preprocessing per step: the whole point of EF is that the goal passes through the trunk
 together with each observation.
+
+A frame stack (``frames`` = k > 1, the mini protocol's cheap memory, issue 36): the last k
+observations arrive as 3k channels (oldest first, :class:`baselines.policy.Policy` keeps
+them) and enter the trunk together with the goal as 3k + 3 channels (``channel`` mode).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ class EarlyFusion(Fusion):
         num_views: observation views V; each view is combined with the same goal.
         backbone: ``resnet9`` (paper), ``resnet18`` or ``resnet50`` (2D modes only).
         mode: ``channel``, ``edge`` or ``stack3d``.
+        frames: observation frames per view stacked on the channel axis (``channel`` only).
     """
 
     def __init__(
@@ -39,18 +44,21 @@ class EarlyFusion(Fusion):
         num_views: int = 1,
         backbone: str = "resnet9",
         mode: str = "channel",
+        frames: int = 1,
     ):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"early-fusion mode must be one of {MODES}, got '{mode}'")
-        self.mode, self.num_views = mode, num_views
+        if frames < 1 or (frames > 1 and mode != "channel"):
+            raise ValueError(f"a stack of {frames} frames needs early fusion's channel mode")
+        self.mode, self.num_views, self.frames = mode, num_views, frames
         # Per-channel statistics: two 3-channel normalisers equal the released code's one
         # 6-channel RunningMeanAndVar, and let the goal's be computed once per episode.
         self.obs_norm = ImageNormalizer(3)
         self.goal_norm = ImageNormalizer(3)
         h, w = image_hw
         if mode == "channel":
-            self.trunk = ResNetTrunk(6, backbone, image_hw)
+            self.trunk = ResNetTrunk(3 * frames + 3, backbone, image_hw)
         elif mode == "edge":
             self.trunk = ResNetTrunk(3, backbone, (h, 2 * w))
         else:
@@ -72,7 +80,12 @@ class EarlyFusion(Fusion):
     def forward(self, views: Tensor, goal_cache: GoalCache) -> Tensor:
         check_views(views, self.num_views)
         b = views.shape[0]
-        obs = self.obs_norm(views.flatten(0, 1))
+        if self.frames > 1:  # (N, H, W, 3k) -> each frame normalised as one image
+            n, h, w, _ = views.flatten(0, 1).shape
+            frames = views.reshape(n, h, w, self.frames, 3).permute(0, 3, 1, 2, 4)
+            obs = self.obs_norm(frames.flatten(0, 1)).reshape(n, 3 * self.frames, h, w)
+        else:
+            obs = self.obs_norm(views.flatten(0, 1))
         (goal,) = per_view(goal_cache, self.num_views)
         x = self.trunk(self.combine(obs, goal))
         return self.visual_fc(x.reshape(b, -1))

@@ -146,6 +146,8 @@ class ImitationSession:
         self.views = rgb_shape[0] if len(rgb_shape) == 4 else 1
         spec, variant = resolve_agent(cfg.agent)
         self.build_kwargs = {"prev_action": cfg.il.prev_action_input, "memory": cfg.il.memory}
+        if cfg.il.frame_stack > 1:  # only when set: older records' build_kwargs stay as stored
+            self.build_kwargs["frames"] = cfg.il.frame_stack
         self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
         self.setting = compute.from_config(cfg, pick_device(cfg.device))
         self.setting.prepare(self.policy.to(self.setting.device))

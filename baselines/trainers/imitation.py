@@ -127,8 +127,11 @@ def _chunks(data: demo_io.DemoTensors, episodes: np.ndarray, bptt: int) -> np.nd
     return np.array(out, dtype=np.int64).reshape(-1, 3)
 
 
-def _batch(data, chunks: np.ndarray, bptt: int, device):
-    """(T, B) tensors for a batch of chunks (start, episode start, episode end)."""
+def _batch(data, chunks: np.ndarray, bptt: int, device, frames: int = 1):
+    """(T, B) tensors for a batch of chunks (start, episode start, episode end). With a
+    frame stack (``frames`` k > 1) ``rgb`` is (T, B, k, ...): each frame's last k views of
+    its episode, oldest first, the episode's first view repeated before it (as a rollout
+    fills the stack, baselines/policy.py)."""
     t = torch.arange(bptt)[:, None]
     start = torch.as_tensor(chunks[:, 0])[None]
     ep_start, ep_end = torch.as_tensor(chunks[:, 1])[None], torch.as_tensor(chunks[:, 2])[None]
@@ -136,7 +139,12 @@ def _batch(data, chunks: np.ndarray, bptt: int, device):
     valid = idx < ep_end
     idx = torch.minimum(idx, ep_end - 1)
     prev_idx = (idx - 1).clamp_min(0)
-    obs = {"rgb": to_device(data.rgb[idx], device), "imagegoal": to_device(data.goal[idx], device)}
+    rgb_idx = idx
+    if frames > 1:
+        back = torch.arange(frames - 1, -1, -1)  # k-1 .. 0 steps back
+        rgb_idx = torch.maximum(idx[..., None] - back, ep_start[..., None])
+    rgb, goal = data.rgb[rgb_idx], data.goal[idx]
+    obs = {"rgb": to_device(rgb, device), "imagegoal": to_device(goal, device)}
     masks = (idx != ep_start).float()
     prev = data.executed[prev_idx] * masks.long()
     return obs, prev.to(device), masks.to(device), data.action[idx].to(device), valid.to(device)
@@ -228,7 +236,7 @@ def _pass(
     w = weights.to(device) if weights is not None and optimizer is not None else None
     for i in range(0, len(chunks), il.batch_episodes):
         obs, prev, masks, labels, valid = _batch(
-            data, chunks[i : i + il.batch_episodes], il.bptt, device
+            data, chunks[i : i + il.batch_episodes], il.bptt, device, policy.frame_stack
         )
         if optimizer is not None and gen is not None:
             obs = augment(policy, obs, il.shift_px, gen)

@@ -130,6 +130,11 @@ def train_policy(
     init = init_source(cfg, spaces) if p.init_from and payload is None else None
     source = payload if payload is not None else init[1] if init is not None else {}
     build_kwargs: dict[str, Any] = dict(source.get("build_kwargs", {}))
+    if build_kwargs.get("frames", 1) > 1:  # the rollout storage keeps single views
+        raise UsageError(
+            f"PPO trains single-view policies; this one stacks {build_kwargs['frames']} "
+            "frames (il.frame_stack is for the imitation trainers bc and dagger)"
+        )
     setting = compute.from_config(cfg, device)
     policy = setting.prepare(build(spec.name, variant, *spaces, **build_kwargs).to(device))
     scaler = setting.scaler()

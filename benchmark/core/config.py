@@ -134,6 +134,10 @@ class ImitationConfig:
     policy learns to copy its last action (Wen et al., NeurIPS 2020), not to use the goal."""
     memory: str = setting("gru", choices=MEMORIES, noun="policy memory")
     """Policy memory: ``gru`` (the paper's 2-layer GRU) or ``none`` (feedforward head)."""
+    frame_stack: int = setting(1, bounds=(1, 4))
+    """Cheap memory (issue 36 item 3): the policy sees its last k views, oldest first, as
+    3k channels beside the goal (early fusion, imitation trainers; an episode's first
+    view fills the stack at its start). 1 = the current view only."""
     demo_noise: float = setting(0.0, bounds=(0, 1))
     """DART (Laskey et al. 2017): probability that a demonstration step executes a random
     non-STOP action instead of the oracle's; the oracle still labels every state."""

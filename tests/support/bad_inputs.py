@@ -469,6 +469,16 @@ CASES: tuple[Case, ...] = (
         ("ppo.num_mini_batch=5", "<= ppo.num_envs"),
     ),
     Case(
+        "--set a frame stack with PPO",
+        (*RUN, "--trainer", "ppo", "--set", "il.frame_stack=3"),
+        ("il.frame_stack=3", "trainer bc or dagger"),
+    ),
+    Case(
+        "--set a frame stack for mid fusion",
+        (*RUN, "--agent", "mf", "--trainer", "dagger", "--set", "il.frame_stack=2"),
+        ("il.frame_stack=2", "agent ef in channel mode", "not agent 'mf'"),
+    ),
+    Case(
         "--skip-recorded with --overwrite",
         (*RUN, "--skip-recorded", "--overwrite"),
         ("--overwrite and --skip-recorded exclude each other",),
