@@ -1,4 +1,4 @@
-"""nox sessions of the suite: tests, fuzz, smoke, demo, ablations, tables, bench, lint.
+"""nox sessions of the suite: tests, fuzz, smoke, demo, ablations, tables, report, bench, lint.
 
 All sessions share the one environment in ``.venv`` that ``scripts/bootstrap.sh``
 creates (torch and its CUDA libraries are ~9 GB; installing them per session would cost
@@ -219,3 +219,11 @@ def tables(session: nox.Session) -> None:
     """Rebuild results/tables/ from recorded runs."""
     _env(session)
     _bench(session, "tables", *session.posargs)
+
+
+@nox.session
+def report(session: nox.Session) -> None:
+    """The browsable HTML report of the recorded results: ``nox -s report [-- --profile
+    mini]`` writes results/report/[PROFILE/]index.html (open it from the file system)."""
+    _env(session)
+    _bench(session, "report", *session.posargs)

@@ -38,6 +38,8 @@ COMMANDS = (
     "benchmark.commands.budget",
     "benchmark.commands.speed",
     "benchmark.commands.soak",
+    "benchmark.commands.videos",
+    "benchmark.commands.report",
 )
 
 

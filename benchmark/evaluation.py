@@ -81,19 +81,26 @@ def check_spaces(cfg: RunConfig, task_spec: TaskSpec, spaces: tuple, *, source: 
 
 
 def run_episode(
-    env: Any, agent: Any, index: int, seed: int, options=None, goal=None
+    env: Any, agent: Any, index: int, seed: int, options=None, goal=None, observe=None
 ) -> dict[str, Any]:
     """Roll out episode ``index`` of ``env``; returns the end-of-episode info plus return.
-    ``goal``, if given, replaces the agent's ``imagegoal`` (the shuffled-goal control)."""
+    ``goal``, if given, replaces the agent's ``imagegoal`` (the shuffled-goal control).
+    ``observe(obs, action, info)``, if given, sees each observation with the action taken
+    on it, and the last one with ``None`` (``benchmark videos``)."""
     obs, info = env.reset(seed=seed, options=options or {"episode_index": index})
     agent.reset(env.unwrapped, seed)
     total, done = 0.0, False
     while not done:
         if goal is not None:
             obs = {**obs, "imagegoal": goal}
-        obs, reward, terminated, truncated, info = env.step(agent.act(obs, info))
+        action = agent.act(obs, info)
+        if observe is not None:
+            observe(obs, action, info)
+        obs, reward, terminated, truncated, info = env.step(action)
         total += reward
         done = terminated or truncated
+    if observe is not None:
+        observe(obs if goal is None else {**obs, "imagegoal": goal}, None, info)
     return {**info, "return": total}
 
 

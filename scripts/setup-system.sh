@@ -12,6 +12,9 @@
 #     package is new enough.
 #   * The tests run one command without root's permission override (setpriv, from
 #     util-linux: essential on Debian, checked here all the same).
+#   * The HTML report's browser test (tests/report/test_report.py) opens the page in
+#     Debian's Chromium (package chromium: /usr/bin/chromium), driven by Playwright; no
+#     browser is downloaded.
 # Nothing else on the system is changed. Re-running it installs nothing new.
 set -euo pipefail
 
@@ -22,6 +25,7 @@ export DEBIAN_FRONTEND=noninteractive
 GL_PKGS="libegl1 libegl-mesa0 libgl1-mesa-dri libglu1-mesa libgl1 libglx-mesa0"
 VK_PKGS="mesa-vulkan-drivers libvulkan1"
 TOOL_PKGS="util-linux"
+BROWSER_PKGS="chromium"
 
 mesa_vk_ok() {
     local v
@@ -35,8 +39,8 @@ all_installed() {
     done
 }
 
-if all_installed $GL_PKGS $VK_PKGS $TOOL_PKGS && mesa_vk_ok; then
-    say "Mesa EGL/GL and lavapipe $(dpkg-query -W -f='${Version}' mesa-vulkan-drivers) already installed; nothing to do"
+if all_installed $GL_PKGS $VK_PKGS $TOOL_PKGS $BROWSER_PKGS && mesa_vk_ok; then
+    say "Mesa EGL/GL, lavapipe $(dpkg-query -W -f='${Version}' mesa-vulkan-drivers) and Chromium already installed; nothing to do"
     exit 0
 fi
 
@@ -85,5 +89,8 @@ apt-get install -y -qq --no-install-recommends $GL_PKGS $TOOL_PKGS >/dev/null
 say "installing the lavapipe Vulkan driver for ManiSkill/SAPIEN: $VK_PKGS ${VK_TARGET}"
 # shellcheck disable=SC2086
 apt-get install -y -qq --no-install-recommends $VK_TARGET $VK_PKGS >/dev/null
+say "installing the browser of the report's test: $BROWSER_PKGS"
+# shellcheck disable=SC2086
+apt-get install -y -qq --no-install-recommends $BROWSER_PKGS >/dev/null
 mesa_vk_ok || die "mesa-vulkan-drivers is $(dpkg-query -W -f='${Version}' mesa-vulkan-drivers) but Mesa >= 23 is needed"
 say "done: lavapipe $(dpkg-query -W -f='${Version}' mesa-vulkan-drivers)"

@@ -11,6 +11,7 @@ directory holds:
 ``episodes.parquet`` one row per evaluation episode
 ``summary.json``    aggregates; written last, so its presence means "finished"
 ``checkpoint.pt``   trainer state for ``--resume`` (git-ignored, like other large files)
+``tb/``             the curve as TensorBoard event files (git-ignored)
 
 Every file is written atomically (``benchmark/core/atomic.py``), so an interrupted run
 never leaves a half-written record. A finished run is never replaced unless the caller
@@ -53,6 +54,7 @@ from benchmark.core.identity import (
     run_id,
 )
 from benchmark.core.locks import hold_lock, rekey_lock, release_lock
+from benchmark.core.training_log import log_row
 
 #: What other modules import from here (run identity and atomic writes live in their own
 #: modules: ``benchmark/core/identity.py``, ``benchmark/core/atomic.py``).
@@ -418,11 +420,13 @@ class Run:
         return self.path / "episodes.parquet"
 
     def append_curve(self, row: dict[str, Any]) -> None:
-        """Append a training-curve row (rewrites the small CSV atomically)."""
+        """Append a training-curve row (rewrites the small CSV atomically) and log it to
+        TensorBoard (``benchmark/core/training_log.py``)."""
         path = self.path / "curve.csv"
         old = pd.read_csv(path) if path.exists() else pd.DataFrame()
         new = pd.concat([old, pd.DataFrame([row])], ignore_index=True)
         atomic_write_bytes(path, new.to_csv(index=False).encode())
+        log_row(self.path, row, len(new) - 1, self.id)  # TensorBoard: <run dir>/tb/
 
     def finish(self, summary: dict[str, Any]) -> None:
         """Write ``summary.json`` (with the run's :func:`overrides` unless ``summary``

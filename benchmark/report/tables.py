@@ -218,6 +218,27 @@ def admitted(
     return episodes[keep]
 
 
+def table_episodes(
+    root: Path,
+    profile: str | None = None,
+    include: frozenset[str] = frozenset(),
+    echo: Callable[[str], None] = print,
+) -> pd.DataFrame:
+    """The recorded episodes the tables of ``profile`` read (None: every profile's but
+    smoke's), :func:`admitted`."""
+    episodes = load_runs(root)
+    if profile is None and not episodes.empty:
+        episodes = episodes[episodes["run_profile"] != "smoke"]
+    if profile is not None and not episodes.empty:
+        episodes = episodes[episodes["run_profile"] == profile]
+    return admitted(episodes, include, echo)
+
+
+def tables_dir(root: Path, profile: str | None) -> Path:
+    """Where :func:`build_all` writes the tables of ``profile``."""
+    return root / "tables" if profile is None else root / "tables" / profile
+
+
 def build_all(
     tables: tuple[TableDef, ...],
     root: Path | None = None,
@@ -231,13 +252,8 @@ def build_all(
     Records made from an uncommitted tree or with ``--set`` overrides are left out unless
     ``include`` names them (``"dirty"``, ``"overrides"``; :func:`admitted`)."""
     root = root or results_root()
-    episodes = load_runs(root)
-    if profile is None and not episodes.empty:
-        episodes = episodes[episodes["run_profile"] != "smoke"]
-    if profile is not None and not episodes.empty:
-        episodes = episodes[episodes["run_profile"] == profile]
-    episodes = admitted(episodes, include, echo)
-    out_dir = root / "tables" if profile is None else root / "tables" / profile
+    episodes = table_episodes(root, profile, include, echo)
+    out_dir = tables_dir(root, profile)
     from benchmark.report.figures import curve_figure, sr_vs_params
 
     written = []
