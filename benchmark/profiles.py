@@ -13,10 +13,24 @@ from types import MappingProxyType
 
 from benchmark.core.registry import PROFILES, ProfileSpec
 
+#: The navigation tasks, which the paper trains with DD-PPO (paper supp. "Training &
+#: validation details": 8 x RTX 3090, 20 envs; habitat-baselines' DD-PPO recipe via ZER).
+NAVIGATION = (
+    "imagenav",
+    "imagenav-pano",
+    "imagenav-perturbed",
+    "imagenav-nobg",
+    "instance-imagenav",
+)
+
 PROFILES.register(
     ProfileSpec(
         name="paper",
-        description="the paper's protocol: PPO, 500M steps (ablations 50M), 128x128, 500-step eval",
+        description=(
+            "the paper's protocol: DD-PPO (one rank per GPU; torchrun or sweep --launcher "
+            "slurm), 500M steps (ablations 50M), 128x128, 500-step eval"
+        ),
+        trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
     )
 )
 
@@ -86,18 +100,7 @@ PROFILES.register(
                 )
             }
         ),
-        trainers=MappingProxyType(
-            {
-                t: "dagger"
-                for t in (
-                    "imagenav",
-                    "imagenav-pano",
-                    "imagenav-perturbed",
-                    "imagenav-nobg",
-                    "instance-imagenav",
-                )
-            }
-        ),
+        trainers=MappingProxyType({t: "dagger" for t in NAVIGATION}),
         task_overrides=MappingProxyType(
             {
                 # Instance ImageNav needs multi-room houses (a same-category distractor in

@@ -42,6 +42,15 @@ class Step:
     (another agent's time) or ``eval task``."""
     splits: tuple[str, ...] = ()
     """An evaluation's 'dataset/split's (its task is ``kind``'s third word)."""
+    trainer: str = ""
+    """A run's trainer (``ddppo`` runs start one rank per GPU; ``benchmark/launch.py``)."""
+    steps: int = 0
+    """A learned run's environment steps (``train.total_steps``; 0 for imitation and
+    evaluations), for the GPU-hour estimate."""
+
+    @property
+    def distributed(self) -> bool:
+        return self.trainer == "ddppo"
 
     @property
     def recorded(self) -> bool:
@@ -111,11 +120,15 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
             seed=int(args.get("--seed", 0)),
         )
         pool = "learned" if spec.trainable else "reference"  # blind takes seconds, EF minutes
+        resolved = profile_config(cfg)
+        rl = trainer in ("ppo", "ddppo", "ppo-ft")
         return Step(
             cmd,
-            root / "runs" / run_id(profile_config(cfg)),
+            root / "runs" / run_id(resolved),
             f"run {args['--task']} {args['--agent']}",
             f"run {args['--task']} {pool}",
+            trainer=trainer,
+            steps=int(resolved.train.total_steps) if rl else 0,
         )
     source = args["--run"]
     src_task = source.split("__")[0]
@@ -171,6 +184,48 @@ def estimate(steps: list[Step]) -> tuple[float, int]:
     return total, unknown
 
 
+def gpu_rate(root: Path) -> tuple[float, str] | None:
+    """A per-GPU PPO rate (env steps/s) that ``benchmark speed`` recorded on a CUDA device,
+    with where it comes from; None when no GPU has been measured."""
+    import pandas as pd
+
+    for path in sorted((root / "speed").glob("*.csv")):
+        try:
+            frame = pd.read_csv(path)
+        except (OSError, ValueError):
+            continue
+        if not {"name", "rate", "note"} <= set(frame.columns):
+            continue
+        rows = frame[
+            frame["name"].astype(str).str.fullmatch(r"ppo ef")
+            & frame["note"].astype(str).str.contains("cuda")
+        ]
+        if len(rows):
+            return float(rows["rate"].iloc[0]), f"{path.name}: {rows['note'].iloc[0]}"
+    return None
+
+
+def gpu_hours(steps: list[Step], root: Path) -> str:
+    """The labelled GPU-hour line of a plan's reinforcement-learning runs ("" if none)."""
+    todo = [s for s in steps if s.steps and not s.recorded]
+    if not todo:
+        return ""
+    total = sum(s.steps for s in todo)
+    head = f"GPU time: {len(todo)} PPO/DD-PPO runs to do, {total:.3g} environment steps; "
+    rate = gpu_rate(root)
+    if rate is None:
+        return head + (
+            "no estimate: no per-GPU rate is recorded (the paper reports 8 x RTX 3090 and "
+            "500M steps per main run but no training time; `python -m benchmark speed --only "
+            "ppo` on a GPU machine records one in results/speed/)"
+        )
+    per_gpu, source = rate
+    return head + (
+        f"estimated {total / per_gpu / 3600:,.0f} GPU-hours at {per_gpu:.0f} steps/s per GPU "
+        f"(an estimate from {source}; DD-PPO's scaling across GPUs not included)"
+    )
+
+
 def describe(steps: list[Step]) -> str:
     done = sum(s.recorded for s in steps)
     seconds, unknown = estimate(steps)
@@ -178,9 +233,11 @@ def describe(steps: list[Step]) -> str:
         f"sweep: {len(steps)} steps ({sum(s.argv[0] == 'run' for s in steps)} runs, "
         f"{sum(s.argv[0] == 'eval' for s in steps)} evaluations), {done} recorded, "
         f"{len(steps) - done} to do; estimated {seconds / 60:.0f} min for "
-        f"{len(steps) - done - unknown} of them"
+        f"{len(steps) - done - unknown} of them (from the recorded steps' wall times here)"
         + (f" ({unknown} never measured here)" if unknown else "")
     ]
+    gpu = gpu_hours(steps, steps[0].record.parent.parent) if steps else ""
+    lines += [gpu] if gpu else []
     lines += [
         f"  {'recorded' if s.recorded else 'to do   '}  {s.command()}{_why(s)}" for s in steps
     ]
@@ -203,15 +260,31 @@ def _why(step: Step) -> str:
     return ""
 
 
+def local_ranks() -> int:
+    """DD-PPO ranks of a local sweep: one per CUDA device, else one (gloo on the CPU)."""
+    import torch
+
+    return max(1, torch.cuda.device_count())
+
+
 def run(steps: list[Step], flag: str, echo=print) -> int:
-    """Run the steps not yet recorded, each in a child process; report failures and go
-    on. Returns the number of failed steps."""
+    """Run the steps not yet recorded, each in a child process (a DD-PPO run under torchrun,
+    :func:`local_ranks` ranks); report failures and go on. Returns the number of failed
+    steps."""
+    from benchmark.launch import torchrun
+
     failed = []
     todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
     for k, step in enumerate(todo, 1):
         echo(f"[{k}/{len(todo)}] {step.command()} {flag}")
         start = time.perf_counter()
-        code = subprocess.call([sys.executable, "-m", "benchmark", *step.argv, flag])
+        argv = [*step.argv, flag]
+        cmd = (
+            torchrun(argv, local_ranks())
+            if step.distributed
+            else [sys.executable, "-m", "benchmark", *argv]
+        )
+        code = subprocess.call(cmd)
         took = time.perf_counter() - start
         if code != 0:
             failed.append((step, code))
@@ -223,9 +296,44 @@ def run(steps: list[Step], flag: str, echo=print) -> int:
     return len(failed)
 
 
-def run_step(argv: list[str]) -> int:
-    """One step as a job (submitit pickles this): ``python -m benchmark ARGV``."""
-    return subprocess.call([sys.executable, "-m", "benchmark", *argv])
+def _arrays(steps: list[Step], flag: str) -> list[tuple[str, bool, list[list[str]]]]:
+    """The job arrays a submission makes, in order: (what, distributed, argvs): DD-PPO
+    runs, other runs, then evaluations (which wait for the runs)."""
+    todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
+    extra = [flag] if flag else []
+    groups = (
+        ("DD-PPO runs", True, [s for s in todo if s.argv[0] == "run" and s.distributed]),
+        ("runs", False, [s for s in todo if s.argv[0] == "run" and not s.distributed]),
+        ("evaluations", False, [s for s in todo if s.argv[0] == "eval"]),
+    )
+    return [
+        (what, dist, [[*s.argv, *extra] for s in group]) for what, dist, group in groups if group
+    ]
+
+
+def describe_jobs(steps: list[Step], flag: str, slurm) -> str:
+    """What ``--launcher slurm`` would submit (``sweep --dry-run --launcher slurm``)."""
+    lines = ["slurm: job arrays through submitit (sbatch; srun starts each task)"]
+    for what, dist, argvs in _arrays(steps, flag):
+        p = slurm.parameters(dist)
+        sbatch = ", ".join(f"{k}={v}" for k, v in p.items())
+        lines.append(f"  array of {len(argvs)} {what}: {sbatch}")
+        if dist:
+            ranks = p["nodes"] * p["tasks_per_node"]
+            lines.append(
+                f"    each job: {ranks} tasks = DD-PPO ranks (one per GPU), each exporting "
+                "MASTER_ADDR/MASTER_PORT/RANK/WORLD_SIZE/LOCAL_RANK "
+                "(torch.distributed env:// rendezvous; submitit TorchDistributedEnvironment)"
+            )
+        if what == "evaluations" and len(lines) > 2:
+            lines.append("    after the runs (--dependency=afterany:<runs' array>)")
+        lines.append(
+            "    on timeout or preemption: checkpointed and requeued (--skip-recorded resumes)"
+        )
+        lines += [f"    python -m benchmark {' '.join(a)}" for a in argvs[:3]]
+        if len(argvs) > 3:
+            lines.append(f"    ... and {len(argvs) - 3} more")
+    return "\n".join(lines)
 
 
 def submit(
@@ -234,70 +342,57 @@ def submit(
     *,
     cluster: str,
     folder: Path,
-    timeout_min: int,
-    gpus: int,
-    cpus: int,
-    partition: str | None,
+    slurm=None,
     echo=print,
 ) -> int:
-    """Submit the unrecorded steps through submitit as two job arrays, runs then
-    evaluations (on SLURM the second waits for the first: ``--dependency=afterany``; on
-    submitit's local executor, for testing, this waits for the runs). Returns the number of
-    failed jobs where it waited for them (local), else 0."""
+    """Submit the unrecorded steps through submitit as job arrays (:func:`_arrays`): DD-PPO
+    runs as multi-task jobs (``benchmark/launch.py``), other runs, then evaluations (on
+    SLURM these wait for the runs: ``--dependency=afterany``; on submitit's local executor,
+    for testing, this waits for the runs). Every job is requeued on timeout or preemption.
+    Returns the number of failed jobs where it waited for them (local), else 0."""
+    from benchmark.launch import Job, Slurm
+
+    slurm = slurm or Slurm()
     try:
         import submitit
     except ImportError:
         raise UsageError("--launcher needs submitit: pip install submitit") from None
-    todo = [s for s in steps if not s.recorded or flag == "--overwrite"]
-    extra = [flag] if flag else []
-    runs = [[*s.argv, *extra] for s in todo if s.argv[0] == "run"]
-    evals = [[*s.argv, *extra] for s in todo if s.argv[0] == "eval"]
     try:
         executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
     except RuntimeError as err:  # e.g. 'Could not detect "srun"': not a SLURM node
         raise UsageError(f"submission to {cluster} failed: {err}") from None
-    executor.update_parameters(
-        timeout_min=timeout_min,
-        gpus_per_node=gpus,
-        cpus_per_task=cpus,
-        nodes=1,
-        tasks_per_node=1,
-        name="fgbench-sweep",
-    )
-    if partition:
-        executor.update_parameters(slurm_partition=partition)
-    failed, jobs = 0, []
-    if runs:
-        jobs = _map(executor, runs, cluster)
-        echo(
-            f"submitted {len(jobs)} runs as job array {jobs[0].job_id.split('_')[0]} "
-            f"(logs in {folder})"
-        )
-    if evals:
-        if jobs and cluster == "slurm":
+    failed, run_jobs, jobs = 0, [], []
+    for what, dist, argvs in _arrays(steps, flag):
+        executor.update_parameters(**slurm.parameters(dist))
+        if what == "evaluations" and run_jobs and cluster == "slurm":
+            after = ":".join(sorted({j.job_id.split("_")[0] for j in run_jobs}))
             executor.update_parameters(
-                slurm_additional_parameters={
-                    "dependency": f"afterany:{jobs[0].job_id.split('_')[0]}"
-                }
+                slurm_additional_parameters={"dependency": f"afterany:{after}"}
             )
-        elif jobs:
-            failed += _failures(jobs)
-            jobs = []
-        more = _map(executor, evals, cluster)
+        elif what == "evaluations" and run_jobs:
+            failed += _failures(run_jobs)
+            jobs = [j for j in jobs if j not in run_jobs]
+        new = _map(executor, Job(dist), argvs, cluster)
         echo(
-            f"submitted {len(more)} evaluations as job array {more[0].job_id.split('_')[0]}"
-            + (" (after the runs)" if cluster == "slurm" and runs else "")
+            f"submitted {len(new)} {what} as job array {new[0].job_id.split('_')[0]}"
+            + (f" (logs in {folder})" if what != "evaluations" else "")
+            + (
+                " (after the runs)"
+                if what == "evaluations" and run_jobs and cluster == "slurm"
+                else ""
+            )
         )
-        jobs += more
+        jobs += new
+        if what != "evaluations":
+            run_jobs += new
     if cluster != "slurm":
         failed += _failures(jobs)
     return failed
 
 
-def _map(executor, argvs: list[list[str]], cluster: str) -> list:
-
+def _map(executor, job, argvs: list[list[str]], cluster: str) -> list:
     try:
-        return executor.map_array(run_step, argvs)
+        return executor.map_array(job, argvs)
     except FileNotFoundError as err:  # no sbatch here
         raise UsageError(
             f"cannot submit to {cluster}: {err.filename or err} not found; "

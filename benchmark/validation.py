@@ -183,6 +183,12 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
             f"{' and '.join(FRAME_STACKS)} in channel mode with trainer bc or dagger, "
             f"not agent '{cfg.agent}' with trainer '{cfg.trainer}'"
         )
+    if cfg.trainer == "ddppo" and cfg.ppo.sync_frac < 1 and cfg.ppo.num_steps < 4:
+        raise UsageError(
+            f"--set ppo.num_steps={cfg.ppo.num_steps}: DD-PPO preempts a straggler's rollout "
+            "after a quarter of it (ppo.sync_frac < 1), which needs ppo.num_steps >= 4; "
+            "raise it or set ppo.sync_frac=1"
+        )
     if cfg.trainer in ("ppo", "ddppo", "ppo-ft") and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
         raise UsageError(
             f"--set ppo.num_mini_batch={cfg.ppo.num_mini_batch}: PPO splits "

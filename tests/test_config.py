@@ -83,12 +83,13 @@ def test_paper_defaults_match_reference():
 
     load_builtins()
     paper = PROFILES.get("paper")
-    assert paper.resolved("imagenav") == {} and not paper.trainers  # overrides nothing
+    assert paper.resolved("imagenav") == {}  # overrides nothing
+    assert set(paper.trainers.values()) == {"ddppo"}  # the paper's trainer for navigation
     ns = argparse.Namespace(
         task="imagenav", agent="ef", trainer=None, profile="paper", seed=0, overrides=[]
     )
     cfg = resolve_config(ns)
-    assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ppo", profile="paper")
+    assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ddppo", profile="paper")
     have = c.flatten(c.to_dict(cfg))
     reference = _reference_defaults()
     # the suite's fine-tuning keys (trainer ppo-ft) are not the paper's: by default PPO
@@ -188,7 +189,8 @@ def test_profile_trainer_defaults():
         )
         return resolve_config(ns)
 
-    assert resolve("imagenav", "paper").trainer == "ppo"
+    assert resolve("imagenav", "paper").trainer == "ddppo"
+    assert resolve("rearrange", "paper").trainer == "dagger"  # the paper's IL baseline
     assert resolve("imagenav", "smoke").trainer == "ppo"
     mini = resolve("imagenav", "mini")
     assert mini.trainer == "dagger" and mini.env.train_difficulties == ("easy",)

@@ -8,6 +8,7 @@ import os
 import pytest
 
 from benchmark import sweep
+from benchmark.launch import Slurm
 from benchmark.report.table_defs import CAMERA_PERTURBED, FUSION, TABLES
 from tests.report.test_tables import fake_run
 
@@ -90,10 +91,7 @@ def test_submitit_local_runs_the_runs_then_the_evaluations(results_dir, tmp_path
         "",
         cluster="local",
         folder=tmp_path / "jobs",
-        timeout_min=5,
-        gpus=0,
-        cpus=1,
-        partition=None,
+        slurm=Slurm(timeout_min=5, gpus=0, cpus=1),
         echo=lines.append,
     )
     assert failed == 1  # the evaluation of a run that does not exist: exit 2
@@ -121,10 +119,7 @@ def test_slurm_submission_scripts_are_job_arrays_with_the_dependency(tmp_path, m
         "--skip-recorded",
         cluster="slurm",
         folder=tmp_path / "jobs",
-        timeout_min=90,
-        gpus=1,
-        cpus=8,
-        partition="gpu",
+        slurm=Slurm(timeout_min=90, gpus=1, cpus=8, partition="gpu"),
         echo=lines.append,
     )
     assert failed == 0  # not waited for
@@ -148,10 +143,7 @@ def test_no_slurm_here_is_one_line(tmp_path, monkeypatch):
             "",
             cluster="slurm",
             folder=tmp_path / "jobs",
-            timeout_min=5,
-            gpus=0,
-            cpus=1,
-            partition=None,
+            slurm=Slurm(timeout_min=5, gpus=0, cpus=1),
             echo=lambda _: None,
         )
 
@@ -232,3 +224,140 @@ def test_a_record_made_with_overrides_under_the_plain_id_is_not_counted(results_
     assert not ef.recorded
     text = sweep.describe(steps)
     assert "0 recorded" in text and "its record was made with --set train.total_steps=256" in text
+
+
+def _fake_slurm(tmp_path, monkeypatch):
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    sbatch = bin_dir / "sbatch"
+    sbatch.write_text(
+        '#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
+        'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n'
+    )
+    sbatch.chmod(0o755)
+    (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")
+    (bin_dir / "srun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+
+
+def test_a_ddppo_run_is_one_job_of_one_rank_per_gpu_and_requeues(tmp_path, monkeypatch):
+    pytest.importorskip("submitit")
+    _fake_slurm(tmp_path, monkeypatch)
+    steps = [
+        sweep.Step(("run", "--task", "x"), tmp_path / "a", "k", "f", trainer="ddppo"),
+        sweep.Step(("run", "--task", "y"), tmp_path / "b", "k", "f", trainer="dagger"),
+        sweep.Step(("eval", "--run", "z"), tmp_path / "c", "k", "f"),
+    ]
+    lines = []
+    slurm = Slurm(nodes=2, gpus=4, cpus=6, timeout_min=60, partition="gpu", account="lab")
+    sweep.submit(steps, "--skip-recorded", cluster="slurm", folder=tmp_path / "jobs",
+                 slurm=slurm, echo=lines.append)  # fmt: skip
+    ddppo, runs, evals = (
+        (tmp_path / "jobs" / f"{i}_submission.sh").read_text() for i in (4242, 4243, 4244)
+    )
+    for flag in ("--nodes=2", "--ntasks-per-node=4", "--gpus-per-node=4", "--account=lab"):
+        assert flag in ddppo, flag
+    assert "--signal=USR2" in ddppo  # submitit checkpoints and requeues at the time limit
+    assert "--ntasks-per-node=1" in runs and "--nodes=1" in runs
+    assert "--dependency=afterany:4242:4243" in evals
+    assert [line.split(" as ")[0] for line in lines] == [
+        "submitted 1 DD-PPO runs",
+        "submitted 1 runs",
+        "submitted 1 evaluations",
+    ]
+
+
+def test_the_paper_dry_run_prints_the_jobs_and_a_labelled_gpu_estimate(results_dir, cli):
+    args = ("sweep", "--profile", "paper", "--only", "fusion", "--dry-run", "--gpus", "8")
+    code, out, _ = cli(*args, "--launcher", "slurm")
+    assert code == 0
+    assert "array of 12 DD-PPO runs" in out and "tasks_per_node=8" in out  # 4 agents x 3 seeds
+    assert "8 tasks = DD-PPO ranks (one per GPU)" in out
+    assert "requeued" in out and "after the runs" not in out  # fusion: runs only
+    assert "GPU time: 12 PPO/DD-PPO runs to do" in out and "no estimate" in out
+    assert "array of 3 runs: " in out and "gpus_per_node=1" in out  # blind: one GPU at most
+    speed = results_dir / "speed"
+    speed.mkdir()
+    (speed / "speed-gpu.csv").write_text("name,rate,unit,note\nppo ef,1000,steps/s,cuda: H100\n")
+    _, out, _ = cli(*args)
+    hours = 12 * 500_000_000 / 1000 / 3600
+    assert f"estimated {hours:,.0f} GPU-hours at 1000 steps/s per GPU" in out
+    assert "speed-gpu.csv: cuda: H100" in out and "slurm:" not in out
+
+
+def test_a_local_sweep_starts_ddppo_runs_under_torchrun(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(sweep.subprocess, "call", lambda cmd: calls.append(cmd) or 0)
+    monkeypatch.setattr(sweep, "local_ranks", lambda: 2)
+    steps = [
+        sweep.Step(("run", "--task", "x"), tmp_path / "a", "k", "f", trainer="ddppo"),
+        sweep.Step(("run", "--task", "y"), tmp_path / "b", "k", "f", trainer="ppo"),
+    ]
+    assert sweep.run(steps, "--skip-recorded", echo=lambda _: None) == 0
+    assert calls[0][1:6] == ["-m", "torch.distributed.run", "--standalone",
+                             "--nproc_per_node=2", "-m"]  # fmt: skip
+    assert calls[0][6:] == ["benchmark", "run", "--task", "x", "--skip-recorded"]
+    assert calls[1][1:3] == ["-m", "benchmark"]
+
+
+DDPPO_SMOKE = (
+    "run", "--task", "imagenav", "--agent", "ef", "--trainer", "ddppo", "--profile", "smoke",
+    "--no-progress", "--set", "eval.episodes_per_difficulty=1", "--set",
+    "eval.splits=houses/val", "--set", "ppo.sync_frac=1.0",
+)  # fmt: skip
+
+
+def _ddppo_job(tmp_path, monkeypatch, argv):
+    import submitit
+
+    from benchmark.launch import Job
+
+    monkeypatch.setenv("FGBENCH_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    executor = submitit.AutoExecutor(folder=str(tmp_path / "jobs"), cluster="local")
+    executor.update_parameters(**Slurm(gpus=2, cpus=1, timeout_min=10).parameters(True))
+    return executor.submit(Job(True), list(argv))
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+def test_a_two_rank_ddppo_job_killed_once_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    """submitit's local executor runs the launcher's job (2 gloo ranks on the CPU); killed
+    after its first checkpoint and submitted again, the run resumes from that checkpoint
+    (PPO's envs restart their episodes: the resumed run is complete, not bit-identical to
+    an uninterrupted one; docs/reliability.md) and finishes its record."""
+    import time
+
+    import torch
+
+    pytest.importorskip("submitit")
+    longer = (*DDPPO_SMOKE, "--set", "train.total_steps=256")  # 8 checkpoints
+    job = _ddppo_job(tmp_path, monkeypatch, longer)
+    runs = tmp_path / "results" / "runs"
+    deadline = time.time() + 400
+    ckpt = None
+    while time.time() < deadline and job.state not in ("DONE", "FAILED"):
+        found = list(runs.glob("*/checkpoint.pt")) if runs.exists() else []
+        if found:
+            ckpt = found[0]
+            break
+        time.sleep(0.5)
+    assert ckpt is not None, "no checkpoint before the job ended"
+    step_at_kill = torch.load(ckpt, weights_only=False)["step"]
+    job.cancel()
+    time.sleep(2)
+    again = _ddppo_job(tmp_path, monkeypatch, (*longer, "--resume"))
+    assert again.results() == [0, 0]
+    (run,) = runs.iterdir()
+    assert (run / "summary.json").exists() and (run / "episodes.parquet").exists()
+    assert step_at_kill < 256 <= torch.load(run / "checkpoint.pt", weights_only=False)["step"]
+
+
+@pytest.mark.e2e
+def test_a_two_rank_ddppo_job_runs_through_the_launcher(tmp_path, monkeypatch):
+    pytest.importorskip("submitit")
+    job = _ddppo_job(tmp_path, monkeypatch, DDPPO_SMOKE)
+    assert job.results() == [0, 0]  # both ranks exit 0
+    (run,) = (tmp_path / "results" / "runs").iterdir()
+    assert run.name.startswith("imagenav__ef__ddppo__smoke__seed0")
+    assert (run / "summary.json").exists()

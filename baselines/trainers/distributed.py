@@ -77,6 +77,13 @@ def broadcast_parameters(module: torch.nn.Module, src: int = 0) -> None:
         dist.broadcast(tensor.data, src)
 
 
+def broadcast_object(obj, rank: int, src: int = 0):
+    """Rank ``src``'s ``obj`` (any picklable value) on every rank."""
+    box = [obj if rank == src else None]
+    dist.broadcast_object_list(box, src)
+    return box[0]
+
+
 def average_gradients(module: torch.nn.Module, world_size: int) -> None:
     """All-reduce the gradients of ``module`` into their mean (one flat buffer)."""
     params = [p for p in module.parameters() if p.requires_grad]

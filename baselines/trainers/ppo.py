@@ -152,9 +152,17 @@ def train_policy(
     elif init is not None:
         ckpt.load_policy_state(policy, init[1]["policy"], init[0])
     if dist_ctx is not None:
-        from baselines.trainers.distributed import broadcast_parameters
+        from baselines.trainers.distributed import broadcast_object, broadcast_parameters
 
         broadcast_parameters(policy)
+        # Rank 0 alone reads the checkpoint: a resumed run's step, update and optimizer
+        # state reach every rank, so all ranks resume where rank 0 does.
+        state = (step, update, optimizer.state_dict(), scaler.state_dict())
+        step, update, opt_state, scaler_state = broadcast_object(state, rank)
+        if rank != 0:
+            optimizer.load_state_dict(opt_state)
+            if scaler.is_enabled():
+                scaler.load_state_dict(scaler_state)
     preempt = Preemption(dist_ctx, p.sync_frac) if dist_ctx and world > 1 else None
     gen = torch.Generator().manual_seed(stable_seed("ppo-minibatch", cfg.seed, rank, update))
 

@@ -38,25 +38,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="TABLE",
         help="only these tables (names as in results/tables/)",
     )
-    parser.add_argument("--seeds", type=seeds, default=(0,), help="e.g. 0,1,2 (default: 0)")
+    parser.add_argument(
+        "--seeds",
+        type=seeds,
+        default=None,
+        help="e.g. 0,1,2 (default: 0,1,2 under paper, as the paper reports 3; else 0)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print the plan and stop")
     parser.add_argument(
         "--launcher",
         choices=("local", "slurm", "submitit-local"),
         default="local",
-        help="local: one step after the other here (default); slurm: job arrays through "
-        "submitit (runs, then evaluations); submitit-local: submitit's local executor",
+        help="local: one step after the other here, DD-PPO runs under torchrun (default); "
+        "slurm: job arrays through submitit (DD-PPO runs as one rank per GPU, other runs, "
+        "then evaluations; requeued on timeout); submitit-local: submitit's local executor",
     )
     parser.add_argument("--partition", default=None, help="SLURM partition")
+    parser.add_argument("--account", default=None, help="SLURM account")
     parser.add_argument(
-        "--timeout-min", type=at_least(1), default=720, help="per job (default 720)"
+        "--timeout-min",
+        type=at_least(1),
+        default=720,
+        help="per job (default 720); a job that reaches it is requeued and resumes",
     )
-    parser.add_argument("--gpus", type=at_least(0), default=1, help="GPUs per job (default 1)")
-    parser.add_argument("--cpus", type=at_least(1), default=8, help="CPUs per job (default 8)")
+    parser.add_argument("--nodes", type=at_least(1), default=1, help="nodes per DD-PPO run")
+    parser.add_argument(
+        "--gpus", type=at_least(0), default=1, help="GPUs per node = DD-PPO ranks (default 1)"
+    )
+    parser.add_argument("--cpus", type=at_least(1), default=8, help="CPUs per task (default 8)")
 
 
 def main(args: argparse.Namespace) -> int:
     from benchmark import sweep
+    from benchmark.launch import Slurm
     from benchmark.report.table_defs import TABLES
     from benchmark.report.tables import build_all
 
@@ -67,13 +81,24 @@ def main(args: argparse.Namespace) -> int:
         if name not in names:
             raise UnknownNameError("table", name, names, where="in --only")
     tables = tuple(t for t in TABLES if args.only is None or t.name in args.only)
-    steps = sweep.plan(tables, args.profile, args.seeds)
+    chosen = args.seeds or ((0, 1, 2) if args.profile == "paper" else (0,))
+    steps = sweep.plan(tables, args.profile, chosen)
     if not steps:
         raise UsageError("nothing to run for these tables")
     print(sweep.describe(steps), flush=True)
-    if args.dry_run:
-        return 0
     flag = "--overwrite" if args.profile == "smoke" else "--skip-recorded"
+    slurm = Slurm(
+        partition=args.partition,
+        account=args.account,
+        nodes=args.nodes,
+        gpus=args.gpus,
+        cpus=args.cpus,
+        timeout_min=args.timeout_min,
+    )
+    if args.dry_run:
+        if args.launcher != "local":
+            print(sweep.describe_jobs(steps, flag, slurm))
+        return 0
     echo = lambda line: print(line, flush=True)  # noqa: E731
     if args.launcher == "local":
         failed = sweep.run(steps, flag, echo=echo)
@@ -87,10 +112,7 @@ def main(args: argparse.Namespace) -> int:
             cluster=cluster,
             echo=echo,
             folder=results_root() / "sweeps" / "submitit",
-            timeout_min=args.timeout_min,
-            gpus=args.gpus,
-            cpus=args.cpus,
-            partition=args.partition,
+            slurm=slurm,
         )
         if cluster == "slurm":  # the jobs write the records; tables once they are done
             print(f"when the jobs are done: python -m benchmark tables --profile {args.profile}")

@@ -91,9 +91,10 @@ def _records(table: TableDef, episodes: pd.DataFrame, profile: str | None) -> di
 def _clips(root: Path, record: Path) -> list[dict]:
     index = root / "videos" / record.name / "index.json"
     try:
-        return json.loads(index.read_text()) if index.exists() else []
+        data = json.loads(index.read_text()) if index.exists() else {}
     except (OSError, ValueError):
         return []
+    return data.get("clips", []) if isinstance(data, dict) else []
 
 
 def _video(clip: dict, folder: Path, page: Path) -> str:

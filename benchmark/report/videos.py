@@ -9,7 +9,8 @@ green, the agent red with its heading); for rearrangement the table camera besid
 goal. The caption gives the step, the action and, on the last frame, the outcome.
 
 Each clip is checked against the record: ``index.json`` beside the clips says, per clip,
-whether the replay reached the recorded outcome (success and steps). Navigation replays
+whether the replay reached the recorded outcome (success and steps), and which command and
+commit made them. Navigation replays
 exactly; rearrangement's physics carries float noise (``benchmark/replay.py``).
 
 Clips are H.264 MP4 (PyAV's bundled FFmpeg, yuv420p: plays in browsers), 5 frames/s
@@ -22,6 +23,8 @@ import functools
 import itertools
 import json
 import os
+import shlex
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from benchmark.core import config as config_mod
+from benchmark.core import runs
 from benchmark.core.atomic import atomic_write_bytes
 from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
@@ -242,7 +246,12 @@ def make(
         finally:
             env.close()
     bar.close()
-    index = [{**asdict(c), "same_outcome": c.same_outcome} for c in clips]
+    index = {
+        "run": run_dir.name,
+        "command": "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+        **runs.git_commit(),  # the code that replayed them: commit, and whether the tree was dirty
+        "clips": [{**asdict(c), "same_outcome": c.same_outcome} for c in clips],
+    }
     atomic_write_bytes(out / "index.json", json.dumps(index, indent=1).encode())
     return clips
 

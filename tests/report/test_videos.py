@@ -23,7 +23,10 @@ def test_clips_replay_the_recorded_episodes(trained, cli, results_dir):
     code, out, err = cli("videos", "--run", trained.name, "--count", "1", "--no-progress")
     assert code == 0, err
     folder = results_dir / "videos" / trained.name
-    index = json.loads((folder / "index.json").read_text())
+    meta = json.loads((folder / "index.json").read_text())
+    assert meta["run"] == trained.name and meta["command"].startswith("python -m benchmark")
+    assert meta["commit"] == "0" * 40 and meta["dirty"] is False  # as the fixture says
+    index = meta["clips"]
     assert index and all(c["same_outcome"] for c in index)
     assert {c["kind"] for c in index} <= {"success", "failure"}
     for clip in index:

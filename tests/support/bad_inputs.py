@@ -469,6 +469,11 @@ CASES: tuple[Case, ...] = (
         ("ppo.num_mini_batch=5", "<= ppo.num_envs"),
     ),
     Case(
+        "--set a DD-PPO rollout too short to preempt",
+        (*RUN, "--trainer", "ddppo", "--set", "ppo.num_steps=3"),
+        ("ppo.num_steps=3", "needs ppo.num_steps >= 4"),
+    ),
+    Case(
         "--set a frame stack with PPO",
         (*RUN, "--trainer", "ppo", "--set", "il.frame_stack=3"),
         ("il.frame_stack=3", "trainer bc or dagger"),
