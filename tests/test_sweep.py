@@ -83,6 +83,23 @@ def _steps(tmp_path):
     ]
 
 
+def _fake_slurm(tmp_path, monkeypatch):
+    """An sbatch that logs its calls and numbers the jobs 4242, 4243, ...; an srun that
+    submitit finds; both first on PATH. Returns their folder."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    sbatch = bin_dir / "sbatch"
+    sbatch.write_text(
+        '#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
+        'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n'
+    )
+    sbatch.chmod(0o755)
+    (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")  # submitit looks for it
+    (bin_dir / "srun").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    return bin_dir
+
+
 def test_submitit_local_runs_the_runs_then_the_evaluations(results_dir, tmp_path):
     pytest.importorskip("submitit")
     lines = []
@@ -101,17 +118,7 @@ def test_submitit_local_runs_the_runs_then_the_evaluations(results_dir, tmp_path
 
 def test_slurm_submission_scripts_are_job_arrays_with_the_dependency(tmp_path, monkeypatch):
     pytest.importorskip("submitit")
-    bin_dir = tmp_path / "bin"
-    bin_dir.mkdir()
-    sbatch = bin_dir / "sbatch"
-    sbatch.write_text(
-        '#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
-        'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n'
-    )
-    sbatch.chmod(0o755)
-    (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")  # submitit looks for it
-    (bin_dir / "srun").chmod(0o755)
-    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
+    bin_dir = _fake_slurm(tmp_path, monkeypatch)
     steps = [*_steps(tmp_path), sweep.Step(("run", "--task", "x"), tmp_path / "c", "k", "f")]
     lines = []
     failed = sweep.submit(
@@ -224,20 +231,6 @@ def test_a_record_made_with_overrides_under_the_plain_id_is_not_counted(results_
     assert not ef.recorded
     text = sweep.describe(steps)
     assert "0 recorded" in text and "its record was made with --set train.total_steps=256" in text
-
-
-def _fake_slurm(tmp_path, monkeypatch):
-    bin_dir = tmp_path / "bin"
-    bin_dir.mkdir()
-    sbatch = bin_dir / "sbatch"
-    sbatch.write_text(
-        '#!/bin/sh\nd="$(dirname "$0")"\necho "$@" >> "$d/calls"\n'
-        'echo "Submitted batch job $((4241 + $(wc -l < "$d/calls")))"\n'
-    )
-    sbatch.chmod(0o755)
-    (bin_dir / "srun").write_text("#!/bin/sh\nexit 0\n")
-    (bin_dir / "srun").chmod(0o755)
-    monkeypatch.setenv("PATH", f"{bin_dir}:{os.environ['PATH']}")
 
 
 def test_a_ddppo_run_is_one_job_of_one_rank_per_gpu_and_requeues(tmp_path, monkeypatch):
