@@ -36,6 +36,19 @@ PROFILES.register(
 
 PROFILES.register(
     ProfileSpec(
+        name="paper-ablation",
+        description=(
+            "the paper's ablation protocol (Tables 3-7, supp. Tables 2-5): paper, 50M steps; "
+            "under --profile paper those tables read these runs"
+        ),
+        # paper sec. 4.3: "all variants in the ablation study are trained for 50M steps"
+        overrides=MappingProxyType({"train.total_steps": 50_000_000}),
+        trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
+    )
+)
+
+PROFILES.register(
+    ProfileSpec(
         name="mini",
         description=(
             "CPU-scale experiment on 2 cores: DAgger of a feedforward policy from DART "

@@ -14,6 +14,7 @@ code is 1 if any failed.
 from __future__ import annotations
 
 import json
+from collections import Counter
 import subprocess
 import sys
 import time
@@ -109,6 +110,7 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
     from benchmark.report.fill import evaluated_splits
 
     args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    profile = args.get("--profile", profile)  # a table's budget profile (paper-ablation)
     if cmd[0] == "run":
         spec, _ = resolve_agent(args["--agent"])
         trainer = default_trainer(profile, args["--task"]) if spec.trainable else "none"
@@ -205,13 +207,21 @@ def gpu_rate(root: Path) -> tuple[float, str] | None:
     return None
 
 
+def _steps(n: int) -> str:
+    return f"{n / 1e9:.3g}B" if n >= 1e9 else f"{n / 1e6:.3g}M" if n >= 1e6 else str(n)
+
+
 def gpu_hours(steps: list[Step], root: Path) -> str:
     """The labelled GPU-hour line of a plan's reinforcement-learning runs ("" if none)."""
     todo = [s for s in steps if s.steps and not s.recorded]
     if not todo:
         return ""
     total = sum(s.steps for s in todo)
-    head = f"GPU time: {len(todo)} PPO/DD-PPO runs to do, {total:.3g} environment steps; "
+    counts = Counter(s.steps for s in todo)
+    mix = " + ".join(f"{n} x {_steps(k)}" for k, n in sorted(counts.items(), reverse=True))
+    head = (
+        f"GPU time: {len(todo)} PPO/DD-PPO runs to do ({mix} environment steps = {_steps(total)}); "
+    )
     rate = gpu_rate(root)
     if rate is None:
         return head + (

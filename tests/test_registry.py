@@ -83,7 +83,7 @@ def test_builtins_register_everything_once():
         AGENTS.names()
     )
     assert {"ppo", "ddppo", "bc", "dagger"} <= set(TRAINERS.names())
-    assert PROFILES.names() == ["paper", "mini", "smoke"]
+    assert PROFILES.names() == ["paper", "paper-ablation", "mini", "smoke"]
     for task in TASKS:
         # a test module's toy task (tests/support/toy_tasks.py)
         if task.entry_point.startswith("tests."):

@@ -267,13 +267,14 @@ def test_the_paper_dry_run_prints_the_jobs_and_a_labelled_gpu_estimate(results_d
     assert "array of 12 DD-PPO runs" in out and "tasks_per_node=8" in out  # 4 agents x 3 seeds
     assert "8 tasks = DD-PPO ranks (one per GPU)" in out
     assert "requeued" in out and "after the runs" not in out  # fusion: runs only
-    assert "GPU time: 12 PPO/DD-PPO runs to do" in out and "no estimate" in out
+    assert "GPU time: 12 PPO/DD-PPO runs to do (12 x 50M environment steps = 600M)" in out
+    assert "no estimate" in out and "--profile paper-ablation" in out  # Table 3: 50M
     assert "array of 3 runs: " in out and "gpus_per_node=1" in out  # blind: one GPU at most
     speed = results_dir / "speed"
     speed.mkdir()
     (speed / "speed-gpu.csv").write_text("name,rate,unit,note\nppo ef,1000,steps/s,cuda: H100\n")
     _, out, _ = cli(*args)
-    hours = 12 * 500_000_000 / 1000 / 3600
+    hours = 12 * 50_000_000 / 1000 / 3600
     assert f"estimated {hours:,.0f} GPU-hours at 1000 steps/s per GPU" in out
     assert "speed-gpu.csv: cuda: H100" in out and "slurm:" not in out
 

@@ -22,6 +22,7 @@ def _ablation(name: str, title: str, paper_file: str, rows, claims) -> TableDef:
         rows=tuple(Row(label, paper, _NAV, agent) for label, paper, agent in rows),
         metrics=(("SR", "success"), ("SPL", "spl")),
         claims=tuple(Claim(text, better, worse, "SR") for text, better, worse in claims),
+        budget="ablation",  # paper sec. 4.3: "all variants in the ablation study ... 50M steps"
     )
 
 

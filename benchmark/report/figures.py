@@ -180,7 +180,7 @@ def curve_figure(table: TableDef, episodes: pd.DataFrame, out_dir: Path, profile
     for row in table.rows:
         if row.control:  # the same run as its agent's row
             continue
-        sel = select(episodes, row, row.splits(table, profile), profile)
+        sel = select(episodes, row, row.splits(table, profile), table.run_profile(profile))
         if len(sel):
             first = sel.sort_values(["run_seed", "run_dir"]).iloc[0]
             run_dir = Path(first["run_dir"])

@@ -29,7 +29,7 @@ def row_commands(table: TableDef, row: Row, profile: str | None) -> list[tuple[s
     load_builtins()
     spec, variant = resolve_agent(row.agent)
     agent = spec.name if variant == "default" else f"{spec.name}:{variant}"
-    prof = profile or "paper"
+    prof = table.run_profile(profile) or "paper"
     source = row.trained_on or row.task
     run = ("run", "--task", source, "--agent", agent, "--profile", prof)
     own = () if row.trained_on else evaluated_splits(prof, source)
@@ -78,8 +78,20 @@ def fill_commands(
             ):
                 # its checkpoint is not here (checkpoints are not committed): retrain first
                 cmds = [retrain, *cmds]
-        out.append((row.label, " && ".join("python -m benchmark " + " ".join(c) for c in cmds)))
+        out.append((row.label, " && ".join(_shell(c) for c in cmds)))
     return out
+
+
+def _shell(cmd: tuple[str, ...]) -> str:
+    """A command as a user types it: a DD-PPO run (the paper profiles' navigation trainer)
+    under torchrun, one rank per GPU (the paper: 8)."""
+    args = dict(zip(cmd[1::2], cmd[2::2], strict=False))
+    if cmd[0] == "run" and "--trainer" not in args:
+        spec, _ = resolve_agent(args["--agent"])
+        trainer = profile_trainer(args.get("--profile", "paper"), args["--task"])
+        if spec.trainable and trainer == "ddppo":
+            return "torchrun --standalone --nproc_per_node=8 -m benchmark " + " ".join(cmd)
+    return "python -m benchmark " + " ".join(cmd)
 
 
 def _profile_run_id(task: str, agent: str, profile: str) -> str:

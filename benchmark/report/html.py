@@ -82,7 +82,7 @@ def _records(table: TableDef, episodes: pd.DataFrame, profile: str | None) -> di
         dirs: set[str] = set()
         if row.agent and not episodes.empty:
             for _, splits in table.groups(profile):
-                part = select(episodes, row, row.reads(splits), profile)
+                part = select(episodes, row, row.reads(splits), table.run_profile(profile))
                 dirs.update(part["run_dir"].astype(str))
         out[row.label] = sorted(Path(d) for d in dirs)
     return out

@@ -64,6 +64,17 @@ class Claim:
     lower_is_better: bool = False
 
 
+#: (profile, table budget) -> the profile whose runs such a table reads under it.
+BUDGETS = {("paper", "ablation"): "paper-ablation"}
+#: A budget's profile -> the profile it derives from (its splits are that profile's).
+BASE_PROFILE = {to: frm for (frm, _), to in BUDGETS.items()}
+
+
+def budget_profiles(profile: str | None) -> set[str]:
+    """``profile`` and the profiles its tables' budgets map to."""
+    return {profile, *(to for (frm, _), to in BUDGETS.items() if frm == profile)} - {None}
+
+
 @dataclass(frozen=True)
 class TableDef:
     name: str
@@ -83,11 +94,20 @@ class TableDef:
     """Column groups ``(paper setting, our 'dataset/split')``, one per ``setting`` of the
     paper's CSV (Table 2: ``("MP3D", "houses-large/val")``); () = one group over the
     splits above."""
+    budget: str = "main"
+    """``main`` or ``ablation``: the paper trains its ablations (sec. 4.3, Tables 3-7 and
+    supp. Tables 2-5) for 50M steps and its main results for 500M; under ``paper`` an
+    ablation table's runs are those of the ``paper-ablation`` profile (:data:`BUDGETS`)."""
+
+    def run_profile(self, profile: str | None) -> str | None:
+        """The profile of the runs this table reads (and its commands make) under
+        ``profile``: the profile itself, or its budget's (``paper`` -> ``paper-ablation``)."""
+        return BUDGETS.get((profile, self.budget), profile)
 
     def splits_for(self, profile: str | None) -> tuple[str, ...]:
         if self.settings:
             return tuple(split for _, split in self.settings)
-        return self.profile_splits.get(profile or "", self.splits)
+        return self.profile_splits.get(BASE_PROFILE.get(profile, profile) or "", self.splits)
 
     def groups(self, profile: str | None) -> tuple[tuple[str, tuple[str, ...]], ...]:
         """``(setting, splits)`` per column group (setting ``""``: the paper has none)."""

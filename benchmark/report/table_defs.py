@@ -44,6 +44,7 @@ FUSION = TableDef(
     ),
     paper_file="fusion.csv",
     profile_splits={"mini": ("rooms/val",)},
+    budget="ablation",  # Table 3 is in the paper's ablation study (sec. 4.3): 50M steps
     rows=(
         Row("Blind (reference, no goal, no vision)", None, "imagenav", "blind"),
         Row("Late Fusion (baseline)", "Later Fusion (baseline)", "imagenav", "baseline"),

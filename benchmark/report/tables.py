@@ -25,7 +25,7 @@ from benchmark.report import stats
 from benchmark.report.claims import by_run, collapse, decimals, run_unit, verdicts
 from benchmark.report.fill import fill_commands
 from benchmark.report.loading import load_runs
-from benchmark.report.model import TableDef, select
+from benchmark.report.model import TableDef, budget_profiles, select
 
 
 def build_table(
@@ -45,7 +45,7 @@ def build_table(
         per_setting, sizes = {}, {}  # the seeds each column group reads; episodes per seed
         for setting, splits in table.groups(profile):
             splits = row.reads(splits)  # a split-B row reads each group's split B
-            part = select(episodes, row, splits, profile)
+            part = select(episodes, row, splits, table.run_profile(profile))
             if len(part):
                 per_setting[setting] = sorted(int(s) for s in part["run_seed"].unique())
                 sizes[setting] = _episodes_per_seed(part)
@@ -229,8 +229,8 @@ def table_episodes(
     episodes = load_runs(root)
     if profile is None and not episodes.empty:
         episodes = episodes[episodes["run_profile"] != "smoke"]
-    if profile is not None and not episodes.empty:
-        episodes = episodes[episodes["run_profile"] == profile]
+    if profile is not None and not episodes.empty:  # with its tables' budget profiles
+        episodes = episodes[episodes["run_profile"].isin(budget_profiles(profile))]
     return admitted(episodes, include, echo)
 
 

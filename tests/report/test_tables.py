@@ -298,7 +298,7 @@ def test_the_sweep_runs_each_run_once_then_evaluates_what_runs_do_not_cover():
     assert (
         "eval",
         "--run",
-        "imagenav__mf__ppo__paper__seed0",
+        "imagenav__mf__ddppo__paper__seed0",
         "--task",
         "imagenav-perturbed",
     ) in paper
@@ -376,8 +376,9 @@ def test_a_run_of_another_trainer_is_not_pooled_with_the_profile_s_own(results_d
     """A PPO fine-tune of an agent is not a seed of its run under the profile's trainer:
     neither the profile's table nor the table of all runs pools the two."""
     shutil.copytree(PAPER, results_dir / "paper")
-    fake_run("ef", [1.0, 1.0, 1.0, 1.0], profile="paper")  # paper: PPO
-    fake_run("ef", [0.0, 0.0, 0.0, 0.0], profile="paper", trainer="ppo-ft")
+    # the fusion table under paper reads its 50M runs: paper-ablation's trainer is DD-PPO
+    fake_run("ef", [1.0, 1.0, 1.0, 1.0], profile="paper-ablation", trainer="ddppo")
+    fake_run("ef", [0.0, 0.0, 0.0, 0.0], profile="paper-ablation", trainer="ppo-ft")
     for profile in (None, "paper"):
         md = build_all((FUSION,), root=results_dir, profile=profile, echo=lambda _: None)[0]
         frame = pd.read_csv(md.with_suffix(".csv")).set_index("method")
@@ -539,3 +540,26 @@ def test_tables_leave_out_dirty_and_overridden_records_unless_asked(results_dir,
     assert frame.loc["FGPrompt-MF (mid fusion)", "SR (ours)"].endswith("(dirty tree)")
     assert frame.loc["Late Fusion (baseline)", "SR (ours)"].endswith("(--set il.demos=10)")
     assert "left out" not in out
+
+
+def test_under_paper_the_ablation_tables_read_the_50m_runs(results_dir):
+    """Paper sec. 4.3: the ablations (Table 3 among them) train for 50M steps, the main
+    results for 500M: under ``paper`` the fusion table reads ``paper-ablation`` runs and
+    the SOTA table the ``paper`` ones, and each table's commands make those runs."""
+    from benchmark.report.fill import table_commands
+    from benchmark.report.table_defs import SOTA_GIBSON
+
+    shutil.copytree(PAPER, results_dir / "paper")
+    fake_run("ef", [1.0, 1.0, 1.0, 0.0], profile="paper-ablation", trainer="ddppo")
+    fake_run("ef", [0.0, 0.0, 0.0, 1.0], profile="paper", trainer="ddppo")
+    build_all((FUSION, SOTA_GIBSON), root=results_dir, profile="paper", echo=lambda _: None)
+    fusion = pd.read_csv(results_dir / "tables" / "paper" / "fusion.csv").set_index("method")
+    assert fusion.loc["FGPrompt-EF (early fusion)", "SR (ours)"].startswith("75.0 [")
+    sota = (results_dir / "tables" / "paper" / "sota_gibson.md").read_text()
+    assert "25.0 [" in sota and "75.0 [" not in sota
+    cmds = table_commands((FUSION,), "paper")
+    assert ("run", "--task", "imagenav", "--agent", "ef", "--profile", "paper-ablation") in cmds
+    assert all("paper-ablation" in c for c in table_commands((FUSION,), "paper"))
+    assert not any("paper-ablation" in c for c in table_commands((SOTA_GIBSON,), "paper"))
+    cfg = c.RunConfig(task="imagenav", agent="ef", profile="paper-ablation", trainer="ddppo")
+    assert profile_config(cfg).train.total_steps == 50_000_000
