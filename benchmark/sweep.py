@@ -14,10 +14,10 @@ code is 1 if any failed.
 from __future__ import annotations
 
 import json
-from collections import Counter
 import subprocess
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
