@@ -30,6 +30,9 @@ PROFILES.register(
             "the paper's protocol: DD-PPO (one rank per GPU; torchrun or sweep --launcher "
             "slurm), 500M steps (ablations 50M), 128x128, 500-step eval"
         ),
+        # The suite's control (not the paper's): every learned agent again with another
+        # episode's goal image, so the tables' control rows and claims fill under paper too.
+        overrides=MappingProxyType({"eval.controls": ("shuffled-goal",)}),
         trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
     )
 )
@@ -42,7 +45,9 @@ PROFILES.register(
             "under --profile paper those tables read these runs"
         ),
         # paper sec. 4.3: "all variants in the ablation study are trained for 50M steps"
-        overrides=MappingProxyType({"train.total_steps": 50_000_000}),
+        overrides=MappingProxyType(
+            {"train.total_steps": 50_000_000, "eval.controls": ("shuffled-goal",)}
+        ),
         trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
     )
 )

@@ -83,13 +83,14 @@ def test_paper_defaults_match_reference():
 
     load_builtins()
     paper = PROFILES.get("paper")
-    assert paper.resolved("imagenav") == {}  # overrides nothing
+    assert paper.resolved("imagenav") == {"eval.controls": ("shuffled-goal",)}  # the control
     assert set(paper.trainers.values()) == {"ddppo"}  # the paper's trainer for navigation
     ns = argparse.Namespace(
         task="imagenav", agent="ef", trainer=None, profile="paper", seed=0, overrides=[]
     )
     cfg = resolve_config(ns)
-    assert cfg == c.RunConfig(task="imagenav", agent="ef", trainer="ddppo", profile="paper")
+    plain = c.RunConfig(task="imagenav", agent="ef", trainer="ddppo", profile="paper")
+    assert cfg == c.apply_overrides(plain, {"eval.controls": "shuffled-goal"})
     have = c.flatten(c.to_dict(cfg))
     reference = _reference_defaults()
     # the suite's fine-tuning keys (trainer ppo-ft) are not the paper's: by default PPO
