@@ -124,7 +124,7 @@ CASES: tuple[Case, ...] = (
     Case(
         "unknown profile",
         ("run", "--task", "imagenav", "--agent", "ef", "--profile", "huge"),
-        ("unknown profile 'huge'", "mini, paper, smoke"),
+        ("unknown profile 'huge'", "mini, paper, paper-ablation, smoke"),
     ),
     Case("unknown trainer", (*RUN, "--trainer", "sgd"), ("unknown trainer 'sgd'", "dagger")),
     Case(
