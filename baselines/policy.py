@@ -204,14 +204,14 @@ class Policy(nn.Module):
         """
         dev = self.device
         masks = masks.to(dev).reshape(-1).float()
-        goal_cache, history = self._split_cache(goal_cache)
-        goal_cache = self.refresh_goal_cache(obs, masks, goal_cache)
+        goal, history = self._split_cache(goal_cache)
+        goal = self.refresh_goal_cache(obs, masks, goal)
         rgb = obs["rgb"].to(dev)
         if self.frame_stack > 1:
             stack, history = self._stack_step(rgb, masks, history)
             rgb = self._channels(stack)
-            goal_cache = (*goal_cache, history)
-        features = self.fusion(self._views(rgb), self._split_cache(goal_cache)[0])
+        features = self.fusion(self._views(rgb), goal)
+        goal_cache = goal if history is None else (*goal, history)
         x = self._rnn_input(features, prev_actions.to(dev).reshape(-1), masks)
         if self.rnn is None:
             logits, value = self._heads(self.feedforward(x))

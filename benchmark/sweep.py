@@ -24,6 +24,7 @@ from pathlib import Path
 from benchmark.core import config as config_mod
 from benchmark.core import records
 from benchmark.core.errors import UsageError
+from benchmark.core.fields import RL_TRAINERS
 from benchmark.core.registry import default_trainer, resolve_agent
 from benchmark.core.runs import provenance, results_root
 from benchmark.eval_records import covered, record_name
@@ -123,7 +124,7 @@ def _step(cmd: tuple[str, ...], profile: str, root: Path) -> Step:
         )
         pool = "learned" if spec.trainable else "reference"  # blind takes seconds, EF minutes
         resolved = profile_config(cfg)
-        rl = trainer in ("ppo", "ddppo", "ppo-ft")
+        rl = trainer in RL_TRAINERS
         return Step(
             cmd,
             root / "runs" / run_id(resolved),

@@ -25,6 +25,7 @@ import argparse
 
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UnknownNameError, UsageError
+from benchmark.core.fields import RL_TRAINERS
 from benchmark.core.registry import (
     PROFILES,
     TASKS,
@@ -189,7 +190,7 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
             "after a quarter of it (ppo.sync_frac < 1), which needs ppo.num_steps >= 4; "
             "raise it or set ppo.sync_frac=1"
         )
-    if cfg.trainer in ("ppo", "ddppo", "ppo-ft") and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
+    if cfg.trainer in RL_TRAINERS and cfg.ppo.num_envs < cfg.ppo.num_mini_batch:
         raise UsageError(
             f"--set ppo.num_mini_batch={cfg.ppo.num_mini_batch}: PPO splits "
             f"ppo.num_envs={cfg.ppo.num_envs} environments into minibatches, so "

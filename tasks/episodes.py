@@ -50,7 +50,7 @@ from tasks.episode_format import write_episodes as write_episodes
 from tasks.episode_format import xyz
 from tasks.episode_format import yaw_quaternion as yaw_quaternion
 from tasks.geometry import OccupancyGrid, view_wall_distance, wall_segments
-from tasks.house_specs import scene_id
+from tasks.house_specs import parse_scene_id, scene_id
 from tasks.houses import data_dir, dataset, generate_house, scene_source
 
 VERSION = KINDS["imagenav"][1]
@@ -235,6 +235,12 @@ those whose goals :func:`goal_wall_distance` measures."""
 def walls(dataset_name: str, scene_split: str, index: int) -> np.ndarray:
     """The wall segments of a scene (``tasks.geometry.wall_segments``), cached per scene."""
     return wall_segments(generate_house(dataset_name, scene_split, index))
+
+
+def scene_walls(scene_id: str) -> np.ndarray:
+    """:func:`walls` of a scene named by its id (``"rooms/val/003"``, an episode's
+    ``scene_id``)."""
+    return walls(*parse_scene_id(scene_id))
 
 
 def goal_wall_distance(dataset_name: str, split: str, episode: dict) -> float:

@@ -35,6 +35,7 @@ from baselines.trainers.distributed import (
 from baselines.trainers.envs import episode_infos, make_vector_env
 from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
+from benchmark.core.fields import RL_TRAINERS
 from benchmark.core.progress import Progress
 from benchmark.core.registry import TASKS, default_trainer, resolve_agent
 from benchmark.core.seeding import stable_seed
@@ -87,7 +88,7 @@ def with_init_source(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     hint = ""
     if not cfg.ppo.init_from:
         imitation = default_trainer(cfg.profile, cfg.task)
-        if imitation in ("ppo", "ddppo", "ppo-ft"):
+        if imitation in RL_TRAINERS:
             raise UsageError(
                 f"trainer ppo-ft needs an imitation run to start from; profile "
                 f"'{cfg.profile}' trains {cfg.task} with {imitation}: --set "

@@ -33,7 +33,7 @@ def main(args: argparse.Namespace) -> int:
     from benchmark.core.runs import results_root
     from benchmark.diagnostics import speed_table
     from benchmark.report.table_defs import TABLES
-    from benchmark.report.tables import build_all
+    from benchmark.report.tables import build_all, tables_dir
 
     include = frozenset(
         name
@@ -42,7 +42,7 @@ def main(args: argparse.Namespace) -> int:
     )
     written = build_all(TABLES, profile=args.profile, include=include)
     root = results_root()
-    out_dir = root / "tables" if args.profile is None else root / "tables" / args.profile
+    out_dir = tables_dir(root, args.profile)
     written += speed_table.build(root, out_dir)
     print("wrote " + ", ".join(str(p) for p in written))
     return 0

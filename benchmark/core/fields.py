@@ -22,6 +22,8 @@ MEMORIES = ("gru", "none")
 CLASS_WEIGHTINGS = ("none", "inv_sqrt")
 PRECISIONS = ("fp32", "bf16", "fp16", "auto")
 CONTROLS = ("shuffled-goal",)
+#: Trainers that learn by PPO (their runs have a step budget and PPO's settings).
+RL_TRAINERS = ("ppo", "ddppo", "ppo-ft")
 """Controls a learned agent can be evaluated under (``eval.controls``)."""
 DIFFICULTIES = ("easy", "medium", "hard")
 

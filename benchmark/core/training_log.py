@@ -71,25 +71,22 @@ def scalars(row: dict[str, Any]) -> dict[str, float]:
 
 def log_row(run_dir: Path, row: dict[str, Any], index: int, run_id: str = "") -> None:
     """Write ``row`` (the ``index``-th row of the run's curve) to TensorBoard and, if
-    enabled, to Weights & Biases. Without the ``tensorboard`` package this does nothing."""
+    enabled, to Weights & Biases."""
     values = scalars(row)
     if not values:
         return
+    from torch.utils.tensorboard import SummaryWriter  # torch: imported when first needed
+
     step = int(row["step"]) if _is_number(row.get("step")) else index
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is a dependency; a trimmed install just logs less
-        SummaryWriter = None
-    if SummaryWriter is not None:
-        key, log_dir = (os.getpid(), run_id or str(run_dir)), str(Path(run_dir) / TB_DIR)
-        if key in _WRITERS and _WRITERS[key][0] != log_dir:  # the record moved (a swap)
-            _close(_WRITERS.pop(key)[1])
-        if key not in _WRITERS:  # one event file per run, directory and process
-            _WRITERS[key] = (log_dir, SummaryWriter(log_dir=log_dir))
-        writer = _WRITERS[key][1]
-        for tag, value in values.items():
-            writer.add_scalar(tag, value, global_step=step)
-        writer.flush()
+    key, log_dir = (os.getpid(), run_id or str(run_dir)), str(Path(run_dir) / TB_DIR)
+    if key in _WRITERS and _WRITERS[key][0] != log_dir:  # the record moved (a swap)
+        _close(_WRITERS.pop(key)[1])
+    if key not in _WRITERS:  # one event file per run, directory and process
+        _WRITERS[key] = (log_dir, SummaryWriter(log_dir=log_dir))
+    writer = _WRITERS[key][1]
+    for tag, value in values.items():
+        writer.add_scalar(tag, value, global_step=step)
+    writer.flush()
     if os.environ.get("FGBENCH_WANDB") == "1":
         _wandb_log(run_dir, run_id or Path(run_dir).name, values, step)
 

@@ -32,7 +32,7 @@ from benchmark.core.registry import TASKS, load_builtins
 from benchmark.core.seeding import rng, stable_seed
 from benchmark.diagnostics.speed_rates import mini_config
 from benchmark.report import stats
-from tasks.house_specs import parse_scene_id
+from tasks.episodes import scene_walls
 
 #: An episode is *straight* when its geodesic distance is within this factor of the
 #: straight line (habitat's ``geodesic/euclidean < 1.1`` rule), else a *detour*.
@@ -68,12 +68,6 @@ def goal_visibility(
     return bool(in_fov), bool(clear)
 
 
-def _walls(scene_id: str) -> np.ndarray:
-    from tasks.episodes import walls
-
-    return walls(*parse_scene_id(scene_id))
-
-
 def _shape(geodesic: float, start: Sequence[float], goal: Sequence[float]) -> str:
     euclid = math.hypot(goal[0] - start[0], goal[1] - start[1])
     return "straight" if geodesic <= STRAIGHT_RATIO * max(euclid, 1e-6) else "detour"
@@ -103,7 +97,7 @@ def sample_frames(
             oracle, mix = OracleAgent(), rng("imitation-gap-mix", seed, ep)
             oracle.reset(planner, ep_seed)
             episode = planner.episode
-            segs = _walls(episode["scene_id"])
+            segs = scene_walls(episode["scene_id"])
             goal = planner.goal_pose()[:2]
             start = planner.agent_pose()[:2]
             shape = _shape(episode["info"]["geodesic_distance"], start, goal)
@@ -201,7 +195,7 @@ def episode_geometry(dataset: str, split: str, per_difficulty: int, difficulties
         start = (ep["start_position"][0], ep["start_position"][2])
         goal = (ep["goals"][0]["position"][0], ep["goals"][0]["position"][2])
         yaw = E.quaternion_yaw(ep["start_rotation"])
-        segs = _walls(ep["scene_id"])
+        segs = scene_walls(ep["scene_id"])
         in_fov, clear = goal_visibility(segs, (*start, yaw), goal)
         rows.append(
             dict(

@@ -38,7 +38,7 @@ from benchmark.core.atomic import atomic_write_bytes
 from benchmark.core.errors import UsageError
 from benchmark.core.progress import Progress
 from benchmark.core.registry import AGENTS, TASKS, resolve_agent
-from benchmark.core.seeding import stable_seed
+from tasks.episodes import scene_walls
 
 KINDS = ("success", "failure")
 PANEL = 192  # px: the height of each picture in a frame
@@ -227,7 +227,7 @@ def make(
         try:
             for row in group.itertuples(index=False):
                 index = where[row.episode_id]
-                seed = stable_seed(cfg.seed, task.name, dataset, split, row.episode_id)
+                seed = int(row.seed)  # the record's per-episode seed (benchmark.evaluation)
                 control = row.control or ""
                 goal = goals[index] if control and goals is not None else None
                 frames, info = _replay(env, agent, index, seed, plan[index], goal, row, task.name)
@@ -261,7 +261,7 @@ def _replay(env, agent, index, seed, episode, goal, row, task_name):
 
     base = env.unwrapped
     navigation = hasattr(base, "agent_pose")
-    walls = _walls(str(row.scene_id)) if navigation else None
+    walls = scene_walls(str(row.scene_id)) if navigation else None
     observed: list[tuple[dict, Any]] = []
     poses: list[tuple[float, float, float]] = []
 
@@ -282,10 +282,3 @@ def _replay(env, agent, index, seed, episode, goal, row, task_name):
         map_img = top_down(walls, poses[: t + 1], goal_xy, PANEL) if navigation else None
         frames.append(compose(obs, caption, map_img))
     return frames, info
-
-
-def _walls(scene_id: str) -> np.ndarray:
-    from tasks.episodes import walls
-    from tasks.house_specs import parse_scene_id
-
-    return walls(*parse_scene_id(scene_id))

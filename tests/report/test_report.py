@@ -3,6 +3,7 @@ that page opened in a real browser (Debian's Chromium, driven by Playwright)."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 from html.parser import HTMLParser
@@ -94,9 +95,13 @@ def test_a_claim_lines_verdicts_read_back(raw, holm, claim):
 
 @pytest.mark.e2e
 def test_the_page_loads_in_a_real_browser(results_dir, tmp_path):
+    missing = "no /usr/bin/chromium (Debian's chromium: bash scripts/setup-system.sh)"
     if not CHROMIUM.exists():
-        pytest.skip("no /usr/bin/chromium (Debian's chromium: bash scripts/setup-system.sh)")
-    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+        if os.environ.get("FGBENCH_REQUIRE_BROWSER") == "1":  # CI (.ci/run): never skipped
+            pytest.fail(missing)
+        pytest.skip(missing)
+    from playwright import sync_api  # a dev dependency: missing is a failure
+
     page_path = _page(results_dir)
     errors: list[str] = []
     with sync_api.sync_playwright() as p:
