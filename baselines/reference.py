@@ -103,6 +103,12 @@ class BlindAgent:
         return self._queue.pop() if self._queue else FORWARD
 
 
+#: Headings (in turn steps) inside the agent's 90-degree field of view: +-30 deg.
+_IN_VIEW_TURNS = 1
+#: Half the field of view: a goal view further away than this is out of sight.
+_HALF_FOV = math.radians(45.0)
+
+
 class OracleAgent:
     """Shortest-path expert: descend the geodesic field, turn to the goal view, STOP.
 
@@ -114,10 +120,27 @@ class OracleAgent:
     the goal, or when no heading gets closer near the goal, it turns to within 15 deg of
     the goal view and calls STOP. Tasks that are not navigation (rearrangement) provide
     their own expert as ``env.oracle_action()``, which this agent then follows.
+
+    ``search="left"`` (``il.expert=fixed-turn``, issue 36 item 2b) makes it an expert a
+    memoryless learner can imitate: the geodesic oracle turns the short way towards a
+    heading that may be out of view (the way round a wall, a door behind the agent), so
+    the same image comes before a LEFT and before a RIGHT. This one turns the short way
+    only when the best heading lies inside the field of view (within 30 deg) and
+    otherwise always turns LEFT, which brings every heading into view within 11 turns;
+    likewise it turns to the goal view the short way only within 45 deg of it. Its paths
+    are the oracle's, with longer turns.
     """
 
-    def __init__(self, variant: str = "default", stop_radius: float = 0.3, **_: Any):
-        self.variant, self.stop_radius = variant, stop_radius
+    def __init__(
+        self,
+        variant: str = "default",
+        stop_radius: float = 0.3,
+        search: str = "shortest",
+        **_: Any,
+    ):
+        if search not in ("shortest", "left"):
+            raise ValueError(f"unknown oracle search {search!r}; valid: shortest, left")
+        self.variant, self.stop_radius, self.search = variant, stop_radius, search
         self._env: Any = None
 
     def reset(self, env: Any, seed: int) -> None:
@@ -149,10 +172,14 @@ class OracleAgent:
                 self._arrived = True
             elif best_k == 0:
                 return FORWARD
+            elif self.search == "left" and min(best_k, 12 - best_k) > _IN_VIEW_TURNS:
+                return LEFT
             else:
                 return LEFT if best_k <= 6 else RIGHT
         gyaw = env.goal_pose()[2]
         diff = math.atan2(math.sin(gyaw - yaw), math.cos(gyaw - yaw))
         if abs(diff) <= math.radians(15.0) + 1e-6:
             return STOP
+        if self.search == "left" and abs(diff) > _HALF_FOV + 1e-6:
+            return LEFT
         return LEFT if diff > 0 else RIGHT

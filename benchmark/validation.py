@@ -184,6 +184,13 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
             f"{' and '.join(FRAME_STACKS)} in channel mode with trainer bc or dagger, "
             f"not agent '{cfg.agent}' with trainer '{cfg.trainer}'"
         )
+    navigation = TASKS.get(cfg.task).renderer == "egl"  # MiniWorld: the geodesic oracle
+    if cfg.il.expert != "geodesic" and not (navigation and cfg.trainer in ("bc", "dagger")):
+        raise UsageError(
+            f"--set il.expert={cfg.il.expert}: another expert is built for the navigation "
+            "tasks' imitation trainers bc and dagger, not task "
+            f"'{cfg.task}' with trainer '{cfg.trainer}' (valid there: geodesic)"
+        )
     if cfg.trainer == "ddppo" and cfg.ppo.sync_frac < 1 and cfg.ppo.num_steps < 4:
         raise UsageError(
             f"--set ppo.num_steps={cfg.ppo.num_steps}: DD-PPO preempts a straggler's rollout "

@@ -14,6 +14,7 @@ from benchmark.core import config as c
 from benchmark.core.errors import UsageError
 from benchmark.core.runs import Run
 from benchmark.core.seeding import stable_seed
+from tasks.nav_actions import RIGHT
 
 pytestmark = pytest.mark.e2e  # the quick tier (nox -s quick) leaves these out
 
@@ -251,6 +252,41 @@ def test_lockstep_imagenav_rollouts_run_the_episodes_of_one_env(tmp_path, monkey
     for field in ("goal", "rgb", "action", "executed", "lengths"):
         for other in got[1:]:
             assert torch.equal(getattr(got[0], field), getattr(other, field)), field
+
+
+def test_fixed_turn_expert_records_its_own_demos(tmp_path, monkeypatch):
+    """``il.expert=fixed-turn`` demos are the fixed-turn oracle's (no run of 3 RIGHTs, which
+    the geodesic oracle's short-way turns make here), solve their episodes, and have a
+    name of their own, while the geodesic demos keep theirs."""
+    from baselines.trainers import demos, imitation
+    from baselines.trainers.common import demo_key
+    from benchmark.core.registry import load_builtins
+
+    load_builtins()
+    monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
+    base = {
+        "env.resolution": 32,
+        "env.train_dataset": "rooms",
+        "env.train_scenes": 3,
+        "env.train_episodes_per_scene": 6,
+        "env.train_difficulties": "easy",
+    }
+    cfg = c.RunConfig(task="imagenav", agent="ef", trainer="bc", profile="smoke")
+    runs = {}
+    for expert in ("geodesic", "fixed-turn"):
+        one = c.apply_overrides(cfg, {**base, "il.expert": expert})
+        stats = imitation.record(one, tmp_path / expert, 12, tag="demos", progress=False)
+        assert stats["success_rate"] == 1.0, expert
+        data = demos.load(tmp_path / expert, "fgbench/imagenav-demos")
+        assert torch.equal(data.action, data.executed)
+        actions = "".join("R" if a == RIGHT else "." for a in data.action.tolist())
+        runs[expert] = max(map(len, actions.split(".")))
+    assert runs["fixed-turn"] <= 2 < runs["geodesic"]
+    key = demo_key(cfg)
+    assert "geodesic" not in key and "fixed-turn" not in key
+    assert demo_key(c.apply_overrides(cfg, {"il.expert": "fixed-turn"})) == key.replace(
+        "-env", "-fixed-turn-env"
+    )
 
 
 def test_scene_blocks_are_the_runs_of_one_scene_in_draw_order():

@@ -54,9 +54,10 @@ def demo_key(cfg: config_mod.RunConfig) -> str:
     env = hashlib.blake2b(json.dumps(fields, sort_keys=True).encode(), digest_size=4).hexdigest()
     noise = f"-dart{cfg.il.demo_noise:g}" if cfg.il.demo_noise else ""
     shards = f"-{cfg.il.record_workers}proc" if cfg.il.record_workers > 1 else ""
+    expert = f"-{cfg.il.expert}" if cfg.il.expert != "geodesic" else ""
     return (
         f"{cfg.task}-{cfg.env.train_dataset}-{cfg.env.resolution}px-"
-        f"{cfg.il.demos}ep-{cfg.env.train_step_cap}steps-seed{cfg.seed}{noise}{shards}-env{env}"
+        f"{cfg.il.demos}ep-{cfg.env.train_step_cap}steps-seed{cfg.seed}{noise}{expert}{shards}-env{env}"
     )
 
 

@@ -37,6 +37,7 @@ from baselines.policy_agent import BatchPolicyAgent
 from baselines.reference import OracleAgent
 from baselines.trainers import demos as demo_io
 from baselines.trainers.envs import make_env
+from benchmark.core.config import EXPERTS
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import TASKS, load_builtins, resolve_agent
 from benchmark.core.seeding import rng, stable_seed
@@ -102,7 +103,7 @@ class _Episode:
         self.mix = rng("dagger-mix", cfg.seed, tag, ep)
         options = {"episode_index": index} if index is not None else None
         self.obs, self.info = env.reset(seed=seed, options=options)
-        self.oracle = OracleAgent()
+        self.oracle = OracleAgent(search=EXPERTS[cfg.il.expert])
         self.oracle.reset(env.unwrapped, seed)
         if agent is not None:
             agent.reset(slot, seed)

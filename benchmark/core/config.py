@@ -31,6 +31,7 @@ from benchmark.core.fields import (
     CLASS_WEIGHTINGS,
     CONTROLS,
     DIFFICULTIES,
+    EXPERTS,
     LR_SCHEDULES,
     MAX_PROCS,
     MEMORIES,
@@ -45,6 +46,7 @@ __all__ = [
     "CLASS_WEIGHTINGS",
     "CONTROLS",
     "DIFFICULTIES",
+    "EXPERTS",
     "LR_SCHEDULES",
     "MAX_PROCS",
     "MEMORIES",
@@ -138,6 +140,12 @@ class ImitationConfig:
     """Cheap memory (issue 36 item 3): the policy sees its last k views, oldest first, as
     3k channels beside the goal (early fusion, imitation trainers; an episode's first
     view fills the stack at its start). 1 = the current view only."""
+    expert: str = setting("geodesic", choices=tuple(EXPERTS), noun="expert")
+    """The demonstrator, which also labels DAgger's states (navigation): ``geodesic``
+    (the shortest-path oracle) or ``fixed-turn`` (the same paths, but it turns the short
+    way only towards headings inside the field of view and otherwise always LEFT: an
+    expert a memoryless policy can imitate; issue 36 item 2b). Rearrangement has its own
+    expert (``env.oracle_action``)."""
     demo_noise: float = setting(0.0, bounds=(0, 1))
     """DART (Laskey et al. 2017): probability that a demonstration step executes a random
     non-STOP action instead of the oracle's; the oracle still labels every state."""

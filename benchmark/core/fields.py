@@ -22,9 +22,12 @@ MEMORIES = ("gru", "none")
 CLASS_WEIGHTINGS = ("none", "inv_sqrt")
 PRECISIONS = ("fp32", "bf16", "fp16", "auto")
 CONTROLS = ("shuffled-goal",)
+"""Controls a learned agent can be evaluated under (``eval.controls``)."""
+#: ``il.expert``: the demonstrator and DAgger's labeller, each name with its oracle
+#: search (``baselines.reference.OracleAgent``).
+EXPERTS = {"geodesic": "shortest", "fixed-turn": "left"}
 #: Trainers that learn by PPO (their runs have a step budget and PPO's settings).
 RL_TRAINERS = ("ppo", "ddppo", "ppo-ft")
-"""Controls a learned agent can be evaluated under (``eval.controls``)."""
 DIFFICULTIES = ("easy", "medium", "hard")
 
 

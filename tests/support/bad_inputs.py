@@ -484,6 +484,21 @@ CASES: tuple[Case, ...] = (
         ("il.frame_stack=2", "agent ef in channel mode", "not agent 'mf'"),
     ),
     Case(
+        "--set an unknown expert",
+        (*RUN, "--set", "il.expert=psychic"),
+        ("il.expert", "psychic", "fixed-turn, geodesic"),
+    ),
+    Case(
+        "--set the fixed-turn expert for rearrangement",
+        ("run", "--task", "rearrange", "--agent", "ef", "--set", "il.expert=fixed-turn"),
+        ("il.expert=fixed-turn", "navigation tasks", "task 'rearrange'"),
+    ),
+    Case(
+        "--set the fixed-turn expert with PPO",
+        (*RUN, "--trainer", "ppo", "--set", "il.expert=fixed-turn"),
+        ("il.expert=fixed-turn", "trainers bc and dagger", "trainer 'ppo'"),
+    ),
+    Case(
         "--skip-recorded with --overwrite",
         (*RUN, "--skip-recorded", "--overwrite"),
         ("--overwrite and --skip-recorded exclude each other",),

@@ -111,6 +111,27 @@ def test_oracle_succeeds_without_collisions_and_reward_matches_zer(env):
         assert info["path_length"] == pytest.approx(0.25 * round(info["path_length"] / 0.25))
 
 
+def test_fixed_turn_oracle_solves_its_episodes_turning_right_only_at_what_it_sees(env):
+    """``il.expert=fixed-turn``: the same goals reached without a collision, and a RIGHT
+    only towards a heading in view: at most one before each move (the best heading is then
+    ahead), and at most one more to face the goal view, so never 3 in a row, while the
+    geodesic oracle turns the short way, up to 6 RIGHTs in a row."""
+    agent = OracleAgent(search="left")
+    for index in range(6):
+        obs, info = env.reset(seed=index, options={"episode_index": index})
+        agent.reset(env, index)
+        actions, done = [], False
+        while not done:
+            actions.append(agent.act(obs, info))
+            obs, _, term, trunc, info = env.step(actions[-1])
+            done = term or trunc
+        assert info["success"] == 1 and info["collisions"] == 0, index
+        runs = "".join("R" if a == RIGHT else "." for a in actions).split(".")
+        assert max(map(len, runs)) <= 2, (index, actions)
+    with pytest.raises(ValueError, match="valid: shortest, left"):
+        OracleAgent(search="right")
+
+
 def test_metric_functions_by_hand():
     assert spl(True, 4.0, 5.0) == pytest.approx(0.8) and spl(False, 4.0, 5.0) == 0
     assert spl(True, 4.0, 3.0) == 1.0
