@@ -72,7 +72,8 @@ class ImageNavEnv(gymnasium.Env):
         episodes: an explicit list of episode dicts; default: the split's episodes.
         per_difficulty: evaluation splits: episodes per difficulty (paper: 1000).
         episodes_per_scene: train split: episodes per scene (paper: 9000).
-        train_scenes: train split: use the first N training scenes (default: all 72).
+        train_scenes: train split: use the first N training scenes (default 72: all of
+            ``houses``; a dataset with fewer uses all of its own).
         train_difficulties: train split: only these difficulty bins (default: all).
         scene_repeat_episodes: random resets draw this many episodes in a row from one
             scene (default 1: every episode independent).
@@ -88,12 +89,12 @@ class ImageNavEnv(gymnasium.Env):
         self,
         dataset: str = "houses",
         split: str = "val",
-        resolution: int = 128,
-        max_episode_steps: int = 500,
+        resolution: int = NavEnvConfig.resolution,
+        max_episode_steps: int = NavEnvConfig.eval_max_episode_steps,
         episodes: Sequence[dict] | None = None,
         per_difficulty: int | None = None,
-        episodes_per_scene: int | None = None,
-        train_scenes: int | None = None,
+        episodes_per_scene: int = NavEnvConfig.train_episodes_per_scene,
+        train_scenes: int = NavEnvConfig.train_scenes,
         train_difficulties: Sequence[str] = (),
         scene_repeat_episodes: int = 1,
         goal_min_wall: float = 0.0,
@@ -106,7 +107,7 @@ class ImageNavEnv(gymnasium.Env):
         self.max_episode_steps, self.render_mode = int(max_episode_steps), render_mode
         self._episodes = list(episodes) if episodes is not None else None
         self._per_difficulty = per_difficulty or EVAL_PER_DIFFICULTY
-        self._per_scene = episodes_per_scene or TRAIN_EPISODES_PER_SCENE
+        self._per_scene = int(episodes_per_scene)
         self._train_scenes = train_scenes
         self._train_difficulties = tuple(train_difficulties)
         self._goal_min_wall = float(goal_min_wall)

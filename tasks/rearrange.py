@@ -48,6 +48,7 @@ from benchmark.core.graphics import require_vulkan
 from benchmark.core.seeding import stable_seed
 from tasks import rearrange_metrics as metrics
 from tasks import rearrange_scene  # noqa: F401  (first: it points SAPIEN at lavapipe)
+from tasks.configs import RearrangeEnvConfig
 from tasks.contract import Metric
 from tasks.rearrange_control import CartesianController
 from tasks.rearrange_scene import (  # noqa: F401  (re-exported: the task's public names)
@@ -91,9 +92,9 @@ class RearrangeEnv(gymnasium.Env):
 
     def __init__(
         self,
-        resolution: int = 128,
+        resolution: int = RearrangeEnvConfig.resolution,
         num_objects: int = 5,
-        max_decisions: int = 12,
+        max_decisions: int = RearrangeEnvConfig.max_decisions,
         split: str = "train",
         dataset: str = "tabletop",
         render_backend: str = "cpu",

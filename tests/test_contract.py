@@ -31,6 +31,43 @@ def test_every_task_implements_the_contract(task):
     assert len(set(cols)) == len(cols)
 
 
+#: Constructor arguments named otherwise than their field: an env built without a step cap
+#: is an evaluation env (training passes ``env.max_episode_steps``).
+_ARGUMENT_FIELDS = {
+    "max_episode_steps": "eval_max_episode_steps",
+    "episodes_per_scene": "train_episodes_per_scene",
+    "goal_min_wall": "train_goal_min_wall",
+}
+#: Arguments whose default is deliberately not the field's, and why.
+_OWN_DEFAULTS = {
+    "scene_repeat_episodes": "an env built without it evaluates: each episode on its own",
+}
+
+
+def test_env_constructors_take_their_defaults_from_their_config_section():
+    """One home per default: every constructor argument of a task's env class (and of the
+    classes it builds on) that is a field of the task's ``env`` section defaults to that
+    field's default."""
+    import inspect
+
+    load_builtins()
+    checked = 0
+    for name in TASKS.names():
+        section = c.env_config_class(name)()
+        for cls in load_entry_point(TASKS.get(name).entry_point).__mro__:
+            if "__init__" not in vars(cls):
+                continue
+            for arg, param in inspect.signature(vars(cls)["__init__"]).parameters.items():
+                field = _ARGUMENT_FIELDS.get(arg, arg)
+                if arg in _OWN_DEFAULTS and hasattr(section, f"train_{arg}"):
+                    continue
+                if param.default is inspect.Parameter.empty or not hasattr(section, field):
+                    continue
+                assert param.default == getattr(section, field), (name, cls.__name__, arg)
+                checked += 1
+    assert checked >= 2 * len(TASKS.names())  # resolution and a step or decision cap each
+
+
 def test_problems_names_what_is_missing():
     class Half:
         METRICS = (contract.Metric("spl", "rate", summary=True),)

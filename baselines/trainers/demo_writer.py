@@ -2,10 +2,9 @@
 
 lerobot 0.4.4's own path (``add_frame`` + ``save_episode``) writes every image as a PNG
 file, reads it back into the episode's parquet rows through ``datasets.map``, and samples
-the files again for the episode statistics: ~8.7 ms per 64x64 frame on this machine kind,
-more than twice what the simulator and the oracle cost (~3.7 ms), so recording ran at
-~147 frames/s with two processes. This writer produces the same dataset without the
-round trip through files:
+the files again for the episode statistics, which cost more than twice what the
+simulator and the oracle do (docs/performance.md, "Recording"). This writer produces the
+same dataset without the round trip through files:
 
 * images are PNG-encoded in memory (OpenCV, compression level 1) and go straight into
   the parquet rows as ``{"bytes", "path"}`` (what lerobot's ``embed_images`` leaves);

@@ -2,21 +2,21 @@
 
 One recorder steps ``il.record_envs`` envs together when a policy acts, so that a DAgger
 rollout asks the policy once per step for all of them (oracle demos step one env: the
-oracle has nothing to batch). A batched forward costs little more than one: on 2 cores EF
-at 64 px took 5.3 ms for one frame and 11.9 ms for eight (measured 2026-12-18; the
-rollout rates are the ``dagger`` rows of ``python -m benchmark speed``). Each episode keeps
-everything that made it sequential: its seed, the episode a single env would have drawn
-for it (an env with a stateful episode iterator, such as ImageNav's scene blocks, draws
-every episode on the first env, in order: ``draw_episode_index``), its oracle, its
-DAgger-mixture and DART generator (``dagger-mix``), and the policy's sampling generator
-(seeded per episode as :class:`baselines.policy_agent.PolicyAgent` seeds it). Finished
-episodes are written in the order of their indices, whichever env finished first, so the
-dataset has the same episodes in the same order for any number of envs (a policy's
-actions may still differ where a batched forward rounds differently).
+oracle has nothing to batch): a batched forward costs little more than one
+(docs/performance.md, "Recording"; the rollout rates are the ``dagger`` rows of
+``python -m benchmark speed``). Each episode keeps everything that made it sequential: its seed,
+the episode a single env would have drawn for it (an env with a stateful episode
+iterator, such as ImageNav's scene blocks, draws every episode on the first env, in
+order: ``draw_episode_index``), its oracle, its DAgger-mixture and DART generator
+(``dagger-mix``), and the policy's sampling generator (seeded per episode as
+:class:`baselines.policy_agent.PolicyAgent` seeds it). Finished episodes are written in
+the order of their indices, whichever env finished first, so the dataset has the same
+episodes in the same order for any number of envs (a policy's actions may still differ
+where a batched forward rounds differently).
 
 Each env runs whole **scene blocks** (the consecutive episodes drawn from one scene): a
-scene switch costs an env ~40 ms of house building against ~4 ms for a same-scene reset
-(64 px, measured 2026-12-18), so handing out episodes round robin made every env switch
+scene switch costs an env about ten same-scene resets of house building
+(docs/performance.md, "Recording"), so handing out episodes round robin made every env switch
 scene at nearly every episode. An env whose block is done takes the next block (or waits
 while more than ``HELD_BYTES`` of finished episodes wait for a lower index); at the end,
 an idle env takes half of the largest block left.
