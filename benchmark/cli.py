@@ -36,6 +36,7 @@ COMMANDS = (
     "benchmark.commands.goal_views",
     "benchmark.commands.imitation_gap",
     "benchmark.commands.budget",
+    "benchmark.commands.compare",
     "benchmark.commands.speed",
     "benchmark.commands.soak",
     "benchmark.commands.videos",

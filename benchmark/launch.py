@@ -73,7 +73,22 @@ class Job(submitit.helpers.Checkpointable):
                 LOCAL_RANK=str(dist.local_rank),
                 LOCAL_WORLD_SIZE=str(dist.local_world_size),
             )
-        return subprocess.call([sys.executable, "-m", "benchmark", *argv], env=env)
+        # The step dies with its task: cancelled, preempted or timed out, the task ends and
+        # its step gets SIGTERM (a clean stop: its lock released, its checkpoint kept), never
+        # an orphan that writes the run on while the requeued job resumes it.
+        return subprocess.call(
+            [sys.executable, "-m", "benchmark", *argv], env=env, preexec_fn=_die_with_parent
+        )
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux ``prctl``)."""
+    import ctypes
+    import signal
+
+    if sys.platform.startswith("linux"):
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def torchrun(argv: list[str], ranks: int) -> list[str]:

@@ -32,7 +32,12 @@ PROFILES.register(
         ),
         # The suite's control (not the paper's): every learned agent again with another
         # episode's goal image, so the tables' control rows and claims fill under paper too.
-        overrides=MappingProxyType({"eval.controls": ("shuffled-goal",)}),
+        # Exact resume: a cluster job requeued after preemption or its time limit goes on
+        # from its last checkpoint bit for bit (episodes in progress are cut every
+        # train.checkpoint_interval = 10M steps; docs/reliability.md).
+        overrides=MappingProxyType(
+            {"eval.controls": ("shuffled-goal",), "train.exact_resume": True}
+        ),
         trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
     )
 )
@@ -46,7 +51,11 @@ PROFILES.register(
         ),
         # paper sec. 4.3: "all variants in the ablation study are trained for 50M steps"
         overrides=MappingProxyType(
-            {"train.total_steps": 50_000_000, "eval.controls": ("shuffled-goal",)}
+            {
+                "train.total_steps": 50_000_000,
+                "eval.controls": ("shuffled-goal",),
+                "train.exact_resume": True,
+            }
         ),
         trainers=MappingProxyType({t: "ddppo" for t in NAVIGATION}),
     )

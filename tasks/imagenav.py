@@ -310,6 +310,11 @@ class ImageNavEnv(gymnasium.Env):
         self._scene_left -= 1
         return self._scene_pool[int(self.np_random.integers(len(self._scene_pool)))]
 
+    def restart_episodes(self) -> None:
+        """Forget the scene block in progress, as a fresh env has none: the next reset
+        draws a new block (PPO's ``train.exact_resume`` segments start so)."""
+        self._scene_left, self._scene_pool = 0, []
+
     def draw_episode_index(self, seed: int) -> int:
         """The episode index that ``reset(seed=seed)`` would draw now, advancing the episode
         iterator as that reset would. A recorder stepping several envs in lockstep draws

@@ -83,14 +83,20 @@ def test_paper_defaults_match_reference():
 
     load_builtins()
     paper = PROFILES.get("paper")
-    assert paper.resolved("imagenav") == {"eval.controls": ("shuffled-goal",)}  # the control
+    # the suite's additions: the control, and exact resume for requeued cluster jobs
+    assert paper.resolved("imagenav") == {
+        "eval.controls": ("shuffled-goal",),
+        "train.exact_resume": True,
+    }
     assert set(paper.trainers.values()) == {"ddppo"}  # the paper's trainer for navigation
     ns = argparse.Namespace(
         task="imagenav", agent="ef", trainer=None, profile="paper", seed=0, overrides=[]
     )
     cfg = resolve_config(ns)
     plain = c.RunConfig(task="imagenav", agent="ef", trainer="ddppo", profile="paper")
-    assert cfg == c.apply_overrides(plain, {"eval.controls": "shuffled-goal"})
+    assert cfg == c.apply_overrides(
+        plain, {"eval.controls": "shuffled-goal", "train.exact_resume": "true"}
+    )
     have = c.flatten(c.to_dict(cfg))
     reference = _reference_defaults()
     # the suite's fine-tuning keys (trainer ppo-ft) are not the paper's: by default PPO

@@ -1,6 +1,7 @@
 """Kill-anywhere resume (tests/support/kill_harness.py): a run SIGKILLed at any point of any stage
 resumes to a complete record, and one resumed from a checkpoint evaluates exactly as the
-run that was never interrupted (imitation; PPO: see docs/reliability.md)."""
+run that was never interrupted, with its weights (PPO with train.exact_resume: see
+docs/reliability.md)."""
 
 from __future__ import annotations
 
@@ -29,8 +30,8 @@ def _check(kill, references, ws):
     what = K.kill_and_resume(kill, ws)
     assert what["killed"], f"{kill.label} was never reached"
     K.check_record(K.run_dir(ws, kill.kind))
-    if kill.kind != "ppo" or not what["resumed_from_checkpoint"]:
-        assert K.same_run(references(kill.kind), K.run_dir(ws, kill.kind)), kill.label
+    # PPO too: the harness's PPO runs set train.exact_resume (docs/reliability.md)
+    assert K.same_run(references(kill.kind), K.run_dir(ws, kill.kind)), kill.label
 
 
 @pytest.mark.parametrize("kill", SHORT, ids=[k.label for k in SHORT])

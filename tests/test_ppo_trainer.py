@@ -101,6 +101,58 @@ def test_same_seed_same_parameters(toy, results_dir, tmp_path):
     assert all(torch.equal(states[0][k], states[1][k]) for k in states[0])
 
 
+class _Killed(Exception):
+    pass
+
+
+def _final_policy(cfg, root, monkeypatch, kill_after: int | None = None):
+    """Train ``cfg`` under ``root``; with ``kill_after``, the run dies right after writing
+    that many checkpoints and is resumed from the last one. The final checkpoint's policy."""
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import ppo
+
+    run = Run.open(cfg, root=root)
+    if kill_after is not None:
+        real, calls = ckpt.save, []
+
+        def save_then_die(path, **state):
+            real(path, **state)
+            calls.append(state["step"])
+            if len(calls) == kill_after:
+                raise _Killed
+
+        monkeypatch.setattr(ckpt, "save", save_then_die)
+        with pytest.raises(_Killed):
+            ppo.train(cfg, run, progress=False)
+        monkeypatch.setattr(ckpt, "save", real)
+        assert ckpt.load(run.path / "checkpoint.pt")["step"] == calls[-1] < 64
+        run = Run.open(cfg, resume=True, name=run.id, root=root)
+    ppo.train(cfg, run, progress=False)
+    payload = ckpt.load(run.path / "checkpoint.pt")
+    assert payload["step"] == 64
+    return payload["policy"]
+
+
+def test_exact_resume_repeats_the_uninterrupted_run_bit_for_bit(toy, tmp_path, monkeypatch):
+    """``train.exact_resume``: a run killed after a mid-training checkpoint and resumed from
+    it ends with the uninterrupted run's weights, exactly; without it (the default) the
+    resumed run starts fresh episodes and ends elsewhere."""
+    ends = {}
+    for exact in (True, False):
+        cfg = toy_cfg(**{"train.checkpoint_interval": 16, "train.exact_resume": exact})
+        whole = _final_policy(cfg, tmp_path / f"whole-{exact}", monkeypatch)
+        resumed = _final_policy(cfg, tmp_path / f"resumed-{exact}", monkeypatch, kill_after=2)
+        ends[exact] = all(torch.equal(whole[k], resumed[k]) for k in whole)
+    assert ends == {True: True, False: False}
+
+
+def test_exact_resume_makes_the_checkpoint_interval_part_of_the_run_id(toy):
+    plain, exact = toy_cfg(), toy_cfg(**{"train.exact_resume": True})
+    other = {"train.checkpoint_interval": 48}
+    assert run_id(c.apply_overrides(plain, other)) == run_id(plain)
+    assert run_id(c.apply_overrides(exact, other)) != run_id(exact)
+
+
 def test_ddppo_refuses_without_torchrun(toy, results_dir, monkeypatch):
     from baselines.trainers import ddppo
 

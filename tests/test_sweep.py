@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 
@@ -301,50 +302,84 @@ DDPPO_SMOKE = (
 )  # fmt: skip
 
 
-def _ddppo_job(tmp_path, monkeypatch, argv):
+def _ddppo_job(tmp_path, monkeypatch, argv, results="results"):
     import submitit
 
     from benchmark.launch import Job
 
-    monkeypatch.setenv("FGBENCH_RESULTS", str(tmp_path / "results"))
+    monkeypatch.setenv("FGBENCH_RESULTS", str(tmp_path / results))
     monkeypatch.setenv("FGBENCH_DATA", str(tmp_path / "data"))
     executor = submitit.AutoExecutor(folder=str(tmp_path / "jobs"), cluster="local")
     executor.update_parameters(**Slurm(gpus=2, cpus=1, timeout_min=10).parameters(True))
     return executor.submit(Job(True), list(argv))
 
 
+def _unlocked(run) -> bool:
+    """Whether no process holds ``run``'s lock (benchmark/core/locks.py) any more."""
+    import fcntl
+
+    with open(run / ".lock", "a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return True
+
+
 @pytest.mark.e2e
 @pytest.mark.slow
-def test_a_two_rank_ddppo_job_killed_once_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+def test_a_two_rank_ddppo_job_killed_once_resumes_where_the_uninterrupted_job_went(
+    tmp_path, monkeypatch
+):
     """submitit's local executor runs the launcher's job (2 gloo ranks on the CPU); killed
-    after its first checkpoint and submitted again, the run resumes from that checkpoint
-    (PPO's envs restart their episodes: the resumed run is complete, not bit-identical to
-    an uninterrupted one; docs/reliability.md) and finishes its record."""
+    after a mid-training checkpoint (its ranks stop with it) and submitted again, the run
+    resumes from that checkpoint and finishes its record. With ``train.exact_resume`` and
+    ``ppo.sync_frac=1`` it trains on the uninterrupted job's episodes: its curve repeats
+    the uninterrupted one's rows, to float rounding after the resume (docs/reliability.md:
+    2-rank resumes are not bit for bit; single-process ones are, tests/test_ppo_trainer.py).
+    """
     import time
 
+    import pandas as pd
     import torch
 
     pytest.importorskip("submitit")
-    longer = (*DDPPO_SMOKE, "--set", "train.total_steps=256")  # 8 checkpoints
+    longer = (*DDPPO_SMOKE, "--set", "train.total_steps=384", "--set", "train.exact_resume=true")
+    whole = _ddppo_job(tmp_path, monkeypatch, longer, results="whole")  # 6 checkpoints
+    assert whole.results() == [0, 0]
+    (reference,) = (tmp_path / "whole" / "runs").iterdir()
     job = _ddppo_job(tmp_path, monkeypatch, longer)
     runs = tmp_path / "results" / "runs"
     deadline = time.time() + 400
-    ckpt = None
+    ckpt, step_at_kill = None, 0
     while time.time() < deadline and job.state not in ("DONE", "FAILED"):
         found = list(runs.glob("*/checkpoint.pt")) if runs.exists() else []
         if found:
             ckpt = found[0]
-            break
-        time.sleep(0.5)
+            with contextlib.suppress(Exception):  # mid-replace: read it again
+                step_at_kill = torch.load(ckpt, weights_only=False)["step"]
+            if step_at_kill >= 128:
+                break
+        time.sleep(0.05)
     assert ckpt is not None, "no checkpoint before the job ended"
+    job.cancel()  # the task dies; its ranks get SIGTERM (benchmark/launch.py) and stop
+    while time.time() < deadline and not _unlocked(ckpt.parent):
+        time.sleep(0.2)
     step_at_kill = torch.load(ckpt, weights_only=False)["step"]
-    job.cancel()
-    time.sleep(2)
+    assert 128 <= step_at_kill < 384, step_at_kill
     again = _ddppo_job(tmp_path, monkeypatch, (*longer, "--resume"))
     assert again.results() == [0, 0]
     (run,) = runs.iterdir()
     assert (run / "summary.json").exists() and (run / "episodes.parquet").exists()
-    assert step_at_kill < 256 <= torch.load(run / "checkpoint.pt", weights_only=False)["step"]
+    assert torch.load(run / "checkpoint.pt", weights_only=False)["step"] == 384
+    ours, theirs = (pd.read_csv(r / "curve.csv").set_index("step") for r in (run, reference))
+    assert list(ours.index) == list(theirs.index) == list(range(64, 385, 64))
+    before = ours.index <= step_at_kill
+    cols = ["loss_value", "loss_entropy", "num_steps"]
+    assert ours.loc[before, cols].equals(theirs.loc[before, cols])
+    # the same episodes after the resume: within rounding (fresh episodes: 10-50% apart)
+    assert ours[cols].to_numpy() == pytest.approx(theirs[cols].to_numpy(), rel=0.02)
 
 
 @pytest.mark.e2e

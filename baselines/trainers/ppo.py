@@ -37,7 +37,7 @@ from benchmark.core import config as config_mod
 from benchmark.core.errors import UsageError
 from benchmark.core.fields import RL_TRAINERS
 from benchmark.core.progress import Progress
-from benchmark.core.registry import TASKS, default_trainer, resolve_agent
+from benchmark.core.registry import TASKS, default_trainer, load_entry_point, resolve_agent
 from benchmark.core.seeding import stable_seed
 
 
@@ -179,18 +179,33 @@ def train_policy(
             update=update,
             spaces=spaces,
             build_kwargs=build_kwargs,
+            recent=list(recent),
             **({"scaler": scaler.state_dict()} if scaler.is_enabled() else {}),
         )
 
     n = p.num_envs
-    obs, _ = envs.reset(seed=stable_seed("ppo-envs", cfg.seed, rank, update))
-    carry = Carry(
-        obs,
-        policy.initial_hidden(n),
-        torch.zeros(n, dtype=torch.long, device=device),
-        torch.zeros(n, device=device),
-    )
-    recent: deque[dict[str, float]] = deque(maxlen=100)
+    restartable = hasattr(load_entry_point(task.entry_point), "restart_episodes")
+
+    def begin(update: int) -> Carry:
+        """Start (or, with ``train.exact_resume``, restart at a checkpoint) the envs' episodes
+        and the policy's state; exact resume also reseeds the sampling and the minibatches, so
+        that a run resumed from this checkpoint goes on exactly as this one does."""
+        if cfg.train.exact_resume:
+            if restartable:  # a stateful episode iterator starts afresh, as a new env's
+                envs.call("restart_episodes")
+            torch.manual_seed(stable_seed("ppo-sample", cfg.seed, rank, update))
+            gen.manual_seed(stable_seed("ppo-minibatch", cfg.seed, rank, update))
+        obs, _ = envs.reset(seed=stable_seed("ppo-envs", cfg.seed, rank, update))
+        return Carry(
+            obs,
+            policy.initial_hidden(n),
+            torch.zeros(n, dtype=torch.long, device=device),
+            torch.zeros(n, device=device),
+        )
+
+    carry = begin(update)
+    # The last finished episodes (the curve's success rate): kept across a resume.
+    recent: deque[dict[str, float]] = deque(payload.get("recent", []) if payload else [], 100)
     bar = Progress(cfg.train.total_steps, "ppo", enabled=progress and rank == 0, initial=step)
     next_checkpoint = (step // cfg.train.checkpoint_interval + 1) * cfg.train.checkpoint_interval
     started, step0 = time.perf_counter(), step
@@ -248,6 +263,8 @@ def train_policy(
             if step >= next_checkpoint:
                 save()
                 next_checkpoint += cfg.train.checkpoint_interval
+                if cfg.train.exact_resume and step < cfg.train.total_steps:
+                    carry = begin(update)  # where a resume from this checkpoint starts
     finally:
         bar.close()
         envs.close()

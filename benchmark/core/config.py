@@ -166,6 +166,15 @@ class TrainConfig:
     total_steps: int = setting(500_000_000, bounds=(1, None))
     """Environment steps (paper: 500M for the main table, 50M for ablations)."""
     checkpoint_interval: int = setting(10_000_000, bounds=(1, None))
+    exact_resume: bool = False
+    """PPO/DD-PPO: make every checkpoint the start of a new segment of training, which an
+    interrupted run resumed from it repeats (bit for bit in one process; to float rounding
+    over DD-PPO ranks, docs/reliability.md): the envs restart their episodes (seeded by the
+    update), and the action sampling and minibatch generators are reseeded
+    (``baselines/trainers/ppo.py``). Episodes in progress at a checkpoint are cut
+    (bootstrapped, as at a rollout's end). With it, ``checkpoint_interval`` changes what is
+    learned and so is part of a run's identity. DD-PPO repeats its episodes with
+    ``ppo.sync_frac=1`` only: its preemption of stragglers depends on timing."""
     log_interval: int = setting(10, bounds=(1, None))
     precision: str = setting("fp32", choices=PRECISIONS, noun="precision")
     """How the policy computes, in training and evaluation (``baselines/compute.py``):

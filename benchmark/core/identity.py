@@ -53,8 +53,11 @@ def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:
     now, then = (
         config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
     )
+    execution = set(EXECUTION_KEYS)
+    if cfg.train.exact_resume:  # checkpoints are segment boundaries: they change the numbers
+        execution.discard("train.checkpoint_interval")
     keys = sorted(
-        k for k in set(now) | set(then) if now.get(k) != then.get(k) and k not in EXECUTION_KEYS
+        k for k in set(now) | set(then) if now.get(k) != then.get(k) and k not in execution
     )
     return {k: now.get(k) for k in keys}
 

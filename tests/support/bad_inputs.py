@@ -84,6 +84,7 @@ def _malicious_checkpoint(ws: Path) -> None:
 
 
 LONG = "x" * 300
+_RUNS, _EF, _MF = "{ws}/results/runs/", toy_id("ef"), toy_id("oracle", "none")
 
 
 def _stopped(
@@ -514,6 +515,26 @@ CASES: tuple[Case, ...] = (
         "goal-views: an over-long run name",
         ("goal-views", "--run", LONG),
         ("longer than the file system allows",),
+    ),
+    Case(
+        "compare: a side that is not a run record",
+        ("compare", "--a", _RUNS + _EF, "--b", "{ws}/nowhere"),
+        ("nowhere: not a finished run record",),
+    ),
+    Case(
+        "compare: an unknown --metric",
+        ("compare", "--a", _RUNS + _EF, "--b", _RUNS + _MF, "--metric", "score"),
+        ("--metric score: unknown; valid: success",),
+    ),
+    Case(
+        "compare: a --split the two sides do not share",
+        ("compare", "--a", _RUNS + _EF, "--b", _RUNS + _MF, "--split", "rooms/nope"),
+        ("--split rooms/nope: not a split both sides have",),
+    ),
+    Case(
+        "compare: the same label on both sides",
+        ("compare", "--a", _RUNS + _EF, "--b", _RUNS + _MF, "--label-a", "x", "--label-b", "x"),
+        ("--label-a and --label-b are both 'x'",),
     ),
     Case(
         "budget: an over-long run name",

@@ -26,8 +26,9 @@ from tests.support import workspace as W
 from tests.support.workspace import TOY
 
 #: run kind -> its command's arguments (checkpoints often, so a kill can fall between them)
+_PPO_SETS = ("train.checkpoint_interval=16", "train.exact_resume=true")
 KINDS = {
-    "ppo": ("--agent", "ef", "--trainer", "ppo", "--set", "train.checkpoint_interval=16"),
+    "ppo": ("--agent", "ef", "--trainer", "ppo", *(a for s in _PPO_SETS for a in ("--set", s))),
     "bc": ("--agent", "ef", "--trainer", "bc", "--set", "il.epochs=2"),
     "dagger": ("--agent", "ef", "--trainer", "dagger", "--set", "il.dagger_iterations=2"),
     "eval": ("--agent", "oracle"),

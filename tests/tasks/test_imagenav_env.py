@@ -229,6 +229,12 @@ def test_training_curriculum_and_scene_grouping():
             r["episode_id"] for r in runs
         ]
         again.close()
+        # mid-block, restart_episodes makes the env draw as a fresh one (PPO's exact resume)
+        e.reset(seed=11)
+        e.restart_episodes()
+        assert [e.reset(seed=s)[1]["episode_id"] for s in range(9)] == [
+            r["episode_id"] for r in runs
+        ]
     finally:
         e.close()
     with pytest.raises(UnknownNameError, match="unknown bin 'eazy'"):
