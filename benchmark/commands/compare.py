@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from benchmark.core.errors import UsageError
+from benchmark.core.records import RecordError
 
 NAME = "compare"
 HELP = "two recipes' runs, paired on their shared episodes: A - B per split with its 95% CI"
@@ -55,7 +56,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _side(paths: list[Path], metric: str) -> pd.DataFrame:
-    from benchmark.core.records import RecordError
     from benchmark.report.loading import read_record
 
     frames = []
