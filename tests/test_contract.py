@@ -52,7 +52,8 @@ def test_env_constructors_take_their_defaults_from_their_config_section():
 
     load_builtins()
     checked = 0
-    for name in TASKS.names():
+    builtins = [n for n in TASKS.names() if not TASKS.get(n).entry_point.startswith("tests.")]
+    for name in builtins:  # not the toy tasks other tests register
         section = c.env_config_class(name)()
         for cls in load_entry_point(TASKS.get(name).entry_point).__mro__:
             if "__init__" not in vars(cls):
@@ -65,7 +66,7 @@ def test_env_constructors_take_their_defaults_from_their_config_section():
                     continue
                 assert param.default == getattr(section, field), (name, cls.__name__, arg)
                 checked += 1
-    assert checked >= 2 * len(TASKS.names())  # resolution and a step or decision cap each
+    assert checked >= 2 * len(builtins)  # resolution and a step or decision cap each
 
 
 def test_problems_names_what_is_missing():
