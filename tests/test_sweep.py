@@ -315,15 +315,15 @@ def _ddppo_job(tmp_path, monkeypatch, argv, results="results"):
 
 
 def _unlocked(run) -> bool:
-    """Whether no process holds ``run``'s lock (benchmark/core/locks.py) any more."""
-    import fcntl
+    """Whether no process holds ``run``'s lock any more (benchmark/core/locks.py)."""
+    from benchmark.core.errors import UsageError
+    from benchmark.core.locks import hold_lock, release_lock
 
-    with open(run / ".lock", "a+") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return False
-        fcntl.flock(fh, fcntl.LOCK_UN)
+    try:
+        hold_lock(run)
+    except UsageError:
+        return False
+    release_lock(run)
     return True
 
 
