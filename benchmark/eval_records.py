@@ -16,6 +16,7 @@ from typing import Any
 from benchmark.core import config as config_mod
 from benchmark.core import records
 from benchmark.core.errors import UsageError, reason
+from benchmark.core.values import parse_set_args
 
 
 def source_run(text: str) -> Path:
@@ -121,7 +122,7 @@ def own_overrides(
     flat, then = (
         config_mod.flatten(json.loads(json.dumps(config_mod.to_dict(c)))) for c in (cfg, base)
     )
-    keys = config_mod.parse_set_args(sets)
+    keys = parse_set_args(sets)
     return {
         k: flat.get(k)
         for k in sorted(keys)

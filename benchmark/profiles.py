@@ -3,8 +3,9 @@
 A profile is a set of ``--set``-style overrides on top of the paper defaults in
 ``benchmark/core/config.py``; ``paper`` overrides nothing. ``overrides`` reach every task,
 ``env_overrides`` the tasks of one env section (``NavEnvConfig``: the navigation tasks,
-``tasks/configs.py``), ``task_overrides`` one task; each key is checked against every task
-it reaches when the profile is registered. Register new profiles here.
+``tasks/configs.py``), ``task_overrides`` one task, ``trainer_overrides`` one trainer's runs;
+each key is checked against every task it reaches when the profile is registered. Register
+new profiles here.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ NAVIGATION = (
     "imagenav-nobg",
     "instance-imagenav",
 )
+
+#: A feedforward policy on the current view: no GRU, no previous action.
+_FEEDFORWARD = MappingProxyType({"policy.memory": "none", "policy.prev_action": False})
 
 PROFILES.register(
     ProfileSpec(
@@ -78,14 +82,12 @@ PROFILES.register(
                 "train.total_steps": 1_000_000,
                 "train.checkpoint_interval": 100_000,
                 # DAgger (the default trainer of this profile, see ``trainers`` below) of
-                # a feedforward policy (no GRU, no previous action) on single frames:
+                # a feedforward policy (``trainer_overrides`` below) on single frames:
                 # 5,000 DART-noised oracle demos (25% random non-STOP actions, the oracle
                 # labels every state; recorded once by 2 processes, shared by every
                 # agent), BC 3 epochs, then one round of 1,000 sampled-policy episodes
                 # (oracle share 0.3) with a 1-epoch refit. Class-weighted loss,
                 # +-4 px random shift of view and goal alike.
-                "il.memory": "none",
-                "il.prev_action_input": False,
                 "il.demos": 5000,
                 "il.demo_noise": 0.25,
                 "il.class_weighting": "inv_sqrt",
@@ -128,6 +130,9 @@ PROFILES.register(
             }
         ),
         trainers=MappingProxyType({t: "dagger" for t in NAVIGATION}),
+        # The imitation trainers' policy is feedforward (no GRU, no previous action), and
+        # so is a fine-tune of one; PPO from scratch keeps the paper's GRU.
+        trainer_overrides=MappingProxyType({t: _FEEDFORWARD for t in ("bc", "dagger", "ppo-ft")}),
         task_overrides=MappingProxyType(
             {
                 # Instance ImageNav needs multi-room houses (a same-category distractor in

@@ -5,7 +5,7 @@ profile and every ``--set`` resolve to (:func:`resolve_config`, which builds it 
 command's arguments)
 before a run directory is created, so a value that would fail later (after a whole
 training run, or as a traceback) is one line and exit code 2 now. What it checks, beyond
-the field's type (``benchmark.core.config.parse_value``, which also refuses NaN and
+the field's type (``benchmark.core.values.parse_value``, which also refuses NaN and
 infinities):
 
 - each field's own rules, written on the field (``benchmark.core.config.setting``): its
@@ -34,6 +34,7 @@ from benchmark.core.registry import (
     load_builtins,
     resolve_agent,
 )
+from benchmark.core.values import parse_set_args
 
 #: The largest integer a setting may hold: JSON numbers are exact up to 2**53.
 MAX_INT = 2**53
@@ -178,9 +179,9 @@ def _check_cross_fields(cfg: config_mod.RunConfig) -> None:
         )
     channel = VARIANTS.get(spec.name, {}).get(variant, {}).get("mode") == "channel"
     stackable = spec.name in FRAME_STACKS and channel and cfg.trainer in ("bc", "dagger")
-    if cfg.il.frame_stack > 1 and not stackable:
+    if cfg.policy.frame_stack > 1 and not stackable:
         raise UsageError(
-            f"--set il.frame_stack={cfg.il.frame_stack}: a frame stack is built for agent "
+            f"--set policy.frame_stack={cfg.policy.frame_stack}: a frame stack is built for agent "
             f"{' and '.join(FRAME_STACKS)} in channel mode with trainer bc or dagger, "
             f"not agent '{cfg.agent}' with trainer '{cfg.trainer}'"
         )
@@ -269,8 +270,8 @@ def resolve_config(args: argparse.Namespace) -> config_mod.RunConfig:
     cfg = config_mod.RunConfig(
         task=task.name, agent=agent, trainer=trainer, profile=profile.name, seed=args.seed
     )
-    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name))
-    cfg = config_mod.apply_overrides(cfg, config_mod.parse_set_args(args.overrides))
+    cfg = config_mod.apply_overrides(cfg, profile.resolved(task.name, trainer))
+    cfg = config_mod.apply_overrides(cfg, parse_set_args(args.overrides))
     check_values(cfg, task)
     return cfg
 

@@ -6,10 +6,13 @@ import re
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from benchmark.core import config as c
 from benchmark.core.errors import UnknownNameError, UsageError
 from benchmark.core.registry import PROFILES, load_builtins
+from benchmark.core.values import parse_set_args
 
 
 def base():
@@ -156,9 +159,9 @@ def test_bad_key_lists_valid_keys():
 
 
 def test_parse_set_args():
-    assert c.parse_set_args(["a.b=1", "c = x=y"]) == {"a.b": "1", "c": "x=y"}
+    assert parse_set_args(["a.b=1", "c = x=y"]) == {"a.b": "1", "c": "x=y"}
     with pytest.raises(UsageError, match="key=value"):
-        c.parse_set_args(["ppo.lr"])
+        parse_set_args(["ppo.lr"])
 
 
 def test_round_trip_dict():
@@ -205,3 +208,65 @@ def test_profile_trainer_defaults():
     rearrange = resolve("rearrange", "mini")
     assert rearrange.trainer == "dagger" and type(rearrange.env).__name__ == "RearrangeEnvConfig"
     assert not hasattr(rearrange.env, "train_difficulties")  # navigation's keys are not its own
+
+
+def test_the_policy_section_starts_at_its_trainers_defaults_and_its_profiles_choice():
+    """One model section for every trainer: the paper's GRU fed the previous action, the
+    imitation trainers (and a fine-tune of one) without the previous action, and mini's
+    feedforward head for its imitation trainers only; PPO under mini keeps the GRU."""
+    from benchmark.core.identity import profile_config
+
+    def cfg(trainer, profile="paper"):
+        return profile_config(
+            c.RunConfig(task="imagenav", agent="ef", trainer=trainer, profile=profile)
+        )
+
+    assert cfg("ppo").policy == cfg("ddppo").policy == c.PolicyConfig()
+    assert c.PolicyConfig() == c.PolicyConfig(memory="gru", prev_action=True, frame_stack=1)
+    for trainer in ("bc", "dagger", "ppo-ft"):
+        assert cfg(trainer).policy == c.PolicyConfig(prev_action=False)
+        assert cfg(trainer, "mini").policy == c.PolicyConfig(memory="none", prev_action=False)
+    assert cfg("ppo", "mini").policy == c.PolicyConfig()
+    assert not hasattr(c.ImitationConfig(), "memory")  # one home: not under il any more
+
+
+@pytest.mark.parametrize("old", sorted(c.MOVED_KEYS))
+def test_a_moved_key_names_its_new_home(old):
+    with pytest.raises(UsageError, match=f"--set {re.escape(old)}: this setting is now policy"):
+        c.apply_overrides(base(), {old: "1"})
+
+
+def _legacy(trainer: str, **il) -> dict:
+    """A config dict as written before the policy section: its fields under ``il``."""
+    data = c.to_dict(c.RunConfig(task="imagenav", agent="ef", trainer=trainer, profile="mini"))
+    del data["policy"]
+    data["il"].update(il)
+    return data
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    trainer=st.sampled_from(["ppo", "ddppo", "ppo-ft", "bc", "dagger", "none"]),
+    memory=st.sampled_from(c.MEMORIES),
+    prev=st.booleans(),
+    frames=st.one_of(st.none(), st.integers(1, 4)),
+)
+def test_a_record_from_before_the_policy_section_reads_as_the_policy_it_built(
+    trainer, memory, prev, frames
+):
+    """An imitation run (or a fine-tune) built what its ``il`` keys said; PPO and DD-PPO
+    built the paper's GRU whatever they said, and a reference agent builds none."""
+    il = {"memory": memory, "prev_action_input": prev}
+    il |= {"frame_stack": frames} if frames is not None else {}
+    data = _legacy(trainer, **il)
+    cfg = c.from_dict(data)
+    if trainer in ("bc", "dagger", "ppo-ft"):
+        assert cfg.policy == c.PolicyConfig(memory, prev, frames or 1)
+    else:
+        assert cfg.policy == c.RunConfig(task="imagenav", agent="ef", trainer=trainer).policy
+    flat = c.stored_flat(data)
+    assert {k: v for k, v in flat.items() if k.startswith("policy.")} == {
+        f"policy.{k}": v for k, v in c.to_dict(cfg.policy).items()
+    }
+    assert not any(key in flat for key in c.MOVED_KEYS)
+    assert c.from_dict(c.to_dict(cfg)) == cfg  # written now, read back alike

@@ -108,7 +108,7 @@ def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir, monkeypatch):
             return [2 if self.t[s] % 2 else 1 for s in slots]
 
     monkeypatch.setattr(recorders, "BatchPolicyAgent", ScriptedLearner)
-    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})  # beta0 = 0: the policy drives
+    cfg = toy_cfg("dagger", **{"policy.prev_action": "false"})  # beta0 = 0: the policy drives
     run = Run.open(cfg)
     dagger.train(cfg, run, progress=False)
     root = common.data_root() / "runs" / run.id / "dagger1"
@@ -130,7 +130,7 @@ def test_dagger_adds_relabelled_policy_rollouts(toy, results_dir, monkeypatch):
 def test_fresh_run_ignores_rollouts_left_by_an_earlier_run_of_the_same_id(toy, results_dir):
     from baselines.trainers import common, dagger
 
-    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false"})
+    cfg = toy_cfg("dagger", **{"policy.prev_action": "false"})
     run = Run.open(cfg)
     stale = common.data_root() / "runs" / run.id / "dagger1"
     stale.mkdir(parents=True)
@@ -353,7 +353,7 @@ def test_same_seed_same_dagger_curve_and_weights(toy, results_dir, tmp_path):
     from baselines import checkpoint as ckpt
     from baselines.trainers import dagger
 
-    cfg = toy_cfg("dagger", **{"il.prev_action_input": "false", "il.demo_noise": 0.25})
+    cfg = toy_cfg("dagger", **{"policy.prev_action": "false", "il.demo_noise": 0.25})
     runs = []
     for k in range(2):
         run = Run.open(cfg, overwrite=k > 0)

@@ -153,6 +153,23 @@ def test_exact_resume_makes_the_checkpoint_interval_part_of_the_run_id(toy):
     assert run_id(c.apply_overrides(exact, other)) != run_id(exact)
 
 
+def test_ppo_builds_the_policy_its_policy_section_names(toy, results_dir):
+    """PPO from scratch builds what ``policy.*`` says (the paper's GRU fed the previous
+    action by default; once it ignored the imitation section's architecture fields), and
+    a resume rebuilds what its checkpoint holds."""
+    from baselines import checkpoint as ckpt
+    from baselines.trainers import ppo
+
+    built = {}
+    for name, over in (("paper", {}), ("ff", {"policy.memory": "none", "policy.prev_action": "0"})):
+        cfg = toy_cfg(total=16, **over)
+        run = Run.open(cfg)
+        policy = ppo.train(cfg, run, progress=False)().policy
+        built[name] = (policy.rnn is not None, policy.prev_action_embedding is not None)
+        assert ckpt.load(run.path / "checkpoint.pt")["build_kwargs"] == cfg.policy.build_kwargs()
+    assert built == {"paper": (True, True), "ff": (False, False)}
+
+
 def test_ddppo_refuses_without_torchrun(toy, results_dir, monkeypatch):
     from baselines.trainers import ddppo
 
@@ -209,7 +226,7 @@ def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
         "il.epochs": "1",
         "il.batch_episodes": "4",
         "il.bptt": "1",
-        "il.memory": "none",
+        "policy.memory": "none",
     }
     src_cfg = c.apply_overrides(
         c.RunConfig(task="toy", agent="ef", trainer="bc", profile="smoke"),
@@ -225,6 +242,8 @@ def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
             **{
                 "ppo.init_from": str(src_run.path / "checkpoint.pt"),
                 "ppo.critic_warmup_updates": warmup,
+                "policy.memory": "none",  # the source's policy
+                "policy.prev_action": "false",
             },
         )
         cfg = c.RunConfig(**{**vars(cfg), "trainer": "ppo-ft", "seed": warmup})
@@ -242,6 +261,8 @@ def test_fine_tune_starts_from_the_imitation_policy_and_warms_up_the_critic(
 
     with pytest.raises(UsageError, match="no finished run's checkpoint"):
         ppo.init_source(toy_cfg(**{"ppo.init_from": "toy__ef__bc__smoke__seed0"}), ())
+    with pytest.raises(UsageError, match="this run's policy section"):  # a GRU in its place
+        ppo.init_source(toy_cfg(**{"ppo.init_from": str(src_run.path / "checkpoint.pt")}), None)
     with pytest.raises(UsageError, match="its agent is 'ef', this run's 'mf'"):
         ppo.init_source(
             toy_cfg(agent="mf", **{"ppo.init_from": str(src_run.path / "checkpoint.pt")}), ()

@@ -62,7 +62,7 @@ def test_every_fields_own_bounds_are_enforced(data, task):
         ("smoke", "ppo.gamma=1.5", "ppo.gamma=1.5: must be in [0, 1]"),
         ("smoke", "eval.episodes_per_difficulty=0", "eval.episodes_per_difficulty=0: must be >= 1"),
         ("smoke", "il.dagger_beta0=3", "il.dagger_beta0=3.0: must be in [0, 1]"),
-        ("mini", "il.memory=lstm", "unknown policy memory 'lstm'"),
+        ("mini", "policy.memory=lstm", "unknown policy memory 'lstm'"),
         ("mini", "il.class_weighting=x", "unknown class weighting 'x'"),
         ("mini", "il.lr_schedule=step", "unknown learning-rate schedule 'step'"),
         ("mini", "train.precision=fp64", "unknown precision 'fp64'"),

@@ -146,9 +146,7 @@ class ImitationSession:
         rgb_shape = self.spaces[0]["rgb"].shape  # (H, W, 3) or panoramic (V, H, W, 3)
         self.views = rgb_shape[0] if len(rgb_shape) == 4 else 1
         spec, variant = resolve_agent(cfg.agent)
-        self.build_kwargs = {"prev_action": cfg.il.prev_action_input, "memory": cfg.il.memory}
-        if cfg.il.frame_stack > 1:  # only when set: older records' build_kwargs stay as stored
-            self.build_kwargs["frames"] = cfg.il.frame_stack
+        self.build_kwargs = cfg.policy.build_kwargs()
         self.policy = build(spec.name, variant, *self.spaces, **self.build_kwargs)
         self.setting = compute.from_config(cfg, pick_device(cfg.device))
         self.setting.prepare(self.policy.to(self.setting.device))

@@ -129,12 +129,14 @@ def train_policy(
     payload = ckpt.load(path, expect=config_dict) if path is not None and path.exists() else None
     # A resume rebuilds the run's own architecture; a fine-tune's first start its source's.
     init = init_source(cfg, spaces) if p.init_from and payload is None else None
-    source = payload if payload is not None else init[1] if init is not None else {}
-    build_kwargs: dict[str, Any] = dict(source.get("build_kwargs", {}))
+    # A resume rebuilds what its checkpoint holds (PPO records from before the policy
+    # section hold no build_kwargs: the paper's GRU, as then always built).
+    source = payload if payload is not None else init[1] if init is not None else None
+    build_kwargs = cfg.policy.build_kwargs() if source is None else source.get("build_kwargs", {})
     if build_kwargs.get("frames", 1) > 1:  # the rollout storage keeps single views
         raise UsageError(
             f"PPO trains single-view policies; this one stacks {build_kwargs['frames']} "
-            "frames (il.frame_stack is for the imitation trainers bc and dagger)"
+            "frames (policy.frame_stack is for the imitation trainers bc and dagger)"
         )
     setting = compute.from_config(cfg, device)
     policy = setting.prepare(build(spec.name, variant, *spaces, **build_kwargs).to(device))
@@ -361,6 +363,15 @@ def init_source(
         raise UsageError(
             f"ppo.init_from={src}: its observation/action spaces "
             f"{payload.get('spaces')} are not this task's {spaces}"
+        )
+    built = {**config_mod.PolicyConfig().build_kwargs(), **payload.get("build_kwargs", {})}
+    want = cfg.policy.build_kwargs()
+    if {k: built.get(k, 1) for k in ("memory", "prev_action", "frames")} != {
+        k: want.get(k, 1) for k in ("memory", "prev_action", "frames")
+    }:
+        raise UsageError(
+            f"ppo.init_from={src}: its policy is {built}, this run's policy section "
+            f"{want}; set policy.memory / policy.prev_action / policy.frame_stack to the source's"
         )
     return path, payload
 

@@ -25,6 +25,7 @@ from benchmark.core import config as config_mod
 from benchmark.core import graphics, records
 from benchmark.core.errors import UsageError
 from benchmark.core.registry import AGENTS, PROFILES, TASKS, load_builtins, resolve_agent
+from benchmark.core.values import parse_set_args
 from benchmark.eval_records import (
     checkpoint_sha256,
     covered,
@@ -84,7 +85,7 @@ def eval_config(src: config_mod.RunConfig, task: str, overrides: list[str]) -> c
     profile (``ProfileSpec.task_overrides``), then the ``eval.*`` overrides. The device is
     this machine's choice (``auto`` unless ``--set device=...``), not the training run's."""
 
-    sets = config_mod.parse_set_args(overrides)
+    sets = parse_set_args(overrides)
     bad = [k for k in sets if not k.startswith("eval.") and k != "device"]
     if bad:
         raise UsageError(

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import typing
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,6 +38,7 @@ from benchmark.core.fields import (
     field_rules,
     setting,
 )
+from benchmark.core.values import parse_value
 
 # A field's rules (``setting``) and the names settings may take live in ``fields.py``;
 # modules read the names from here.
@@ -98,7 +98,7 @@ class PPOConfig:
     """Environments per process (the README command: 10 per GPU)."""
     init_from: str = ""
     """Fine-tune: start from this imitation run's policy (a run id under ``results/runs/``
-    or a checkpoint path) with its architecture (``memory``, ``prev_action``); "" = PPO from
+    or a checkpoint path), which the ``policy`` section must name; "" = PPO from
     a random init, as the paper (trainer ``ppo-ft``: the same agent's run of the profile's
     imitation trainer). The source's agent and observation/action spaces must be this
     run's."""
@@ -107,6 +107,41 @@ class PPOConfig:
     (the actor's and trunk's weights stay as loaded; the running observation statistics
     keep accumulating, as in every update): an imitation policy has no value function, and
     PPO's first advantages would otherwise come from a random critic."""
+
+
+@dataclass
+class PolicyConfig:
+    """The agent's model around its fusion block, for every trainer (``baselines/agents.py``
+    ``build``). The defaults are the paper's (the released code's 2-layer GRU fed the
+    previous action, one view); a trainer may change them (``TrainerSpec.policy_defaults``:
+    the imitation trainers leave the previous action out) and a profile may change them per
+    trainer (``ProfileSpec.trainer_overrides``: mini's imitation policies are feedforward)."""
+
+    memory: str = setting("gru", choices=MEMORIES, noun="policy memory")
+    """``gru`` (the paper's 2-layer GRU) or ``none`` (a feedforward head)."""
+    prev_action: bool = True
+    """Feed the previous action to the policy (the paper's PPO agent does). The imitation
+    trainers leave it out by default: with it a policy learns to copy its last action
+    (Wen et al., NeurIPS 2020, "Fighting Copycat Agents"), not to use the goal."""
+    frame_stack: int = setting(1, bounds=(1, 4))
+    """Cheap memory (issue 36 item 3): the policy sees its last k views, oldest first, as
+    3k channels beside the goal (early fusion, imitation trainers; an episode's first
+    view fills the stack at its start). 1 = the current view only."""
+
+    def build_kwargs(self) -> dict[str, Any]:
+        """The section as ``baselines.agents.build`` takes it (``frames`` only when > 1,
+        as checkpoints written before the frame stack store none)."""
+        kwargs: dict[str, Any] = {"prev_action": self.prev_action, "memory": self.memory}
+        return {**kwargs, "frames": self.frame_stack} if self.frame_stack > 1 else kwargs
+
+
+#: Keys of the policy section that lived under ``il`` before it had its own section
+#: (records written then store them there; ``--set`` names them by their new keys).
+MOVED_KEYS = {
+    "il.memory": "policy.memory",
+    "il.prev_action_input": "policy.prev_action",
+    "il.frame_stack": "policy.frame_stack",
+}
 
 
 @dataclass
@@ -131,15 +166,6 @@ class ImitationConfig:
     dagger_beta0: float = setting(0.5, bounds=(0, 1))
     """Initial oracle mixing probability; decays geometrically."""
     dagger_beta_decay: float = setting(0.5, bounds=(0, 1))
-    prev_action_input: bool = False
-    """Feed the previous action to the policy. Off for imitation by default: with it the
-    policy learns to copy its last action (Wen et al., NeurIPS 2020), not to use the goal."""
-    memory: str = setting("gru", choices=MEMORIES, noun="policy memory")
-    """Policy memory: ``gru`` (the paper's 2-layer GRU) or ``none`` (feedforward head)."""
-    frame_stack: int = setting(1, bounds=(1, 4))
-    """Cheap memory (issue 36 item 3): the policy sees its last k views, oldest first, as
-    3k channels beside the goal (early fusion, imitation trainers; an episode's first
-    view fills the stack at its start). 1 = the current view only."""
     expert: str = setting("geodesic", choices=tuple(EXPERTS), noun="expert")
     """The demonstrator, which also labels DAgger's states (navigation): ``geodesic``
     (the shortest-path oracle) or ``fixed-turn`` (the same paths, but it turns the short
@@ -222,6 +248,8 @@ class RunConfig:
     """'auto' picks CUDA when present, else CPU."""
     env: EnvConfig = field(default=None)  # type: ignore[assignment]
     """The task's own env section (``TaskSpec.env_config``), built from the task name."""
+    policy: PolicyConfig = field(default=None)  # type: ignore[assignment]
+    """The model section, at its trainer's defaults (``TrainerSpec.policy_defaults``)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     il: ImitationConfig = field(default_factory=ImitationConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
@@ -230,6 +258,17 @@ class RunConfig:
     def __post_init__(self) -> None:
         if self.env is None:
             self.env = env_config_class(self.task)()
+        if self.policy is None:
+            self.policy = PolicyConfig(**policy_defaults(self.trainer))
+
+
+def policy_defaults(trainer: str) -> dict[str, Any]:
+    """The policy section's fields that ``trainer`` sets otherwise than the paper (its
+    ``TrainerSpec.policy_defaults``; none for a trainer that is not registered)."""
+    registry.load_builtins()
+    if trainer not in registry.TRAINERS.names():
+        return {}
+    return dict(registry.TRAINERS.get(trainer).policy_defaults)
 
 
 def env_config_class(task: str) -> type[EnvConfig]:
@@ -260,68 +299,13 @@ def settable_keys(cfg: Any | None = None, prefix: str = "") -> dict[str, type]:
     return keys
 
 
-def parse_value(key: str, raw: Any, hint: Any, rules: dict[str, Any] | None = None) -> Any:
-    """Parse a command-line string (or check a typed value) against the field type, and a
-    list's items against the field's ``choices`` (``rules``: its :func:`setting` metadata)."""
-    is_tuple = typing.get_origin(hint) is tuple
-    if isinstance(raw, str):
-        value = _parse_str(key, raw, hint, is_tuple)
-    else:
-        value = tuple(raw) if is_tuple and isinstance(raw, list) else raw
-        if hint is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-    for item in value if isinstance(value, tuple) else ():
-        if not isinstance(item, str) or any(not ch.isprintable() for ch in item):
-            raise UsageError(f"invalid value {raw!r} for --set {key}: expected a list of names")
-    names, noun = (rules or {}).get("choices", (None, ""))
-    for item in value if names is not None and isinstance(value, tuple) else ():
-        if item not in names:
-            raise UnknownNameError(noun, item, names, where=f"in --set {key}")
-    expected = tuple if is_tuple else hint
-    if not isinstance(value, expected) or (hint in (int, float) and isinstance(value, bool)):
-        raise UsageError(f"invalid value {raw!r} for --set {key}: expected {expected.__name__}")
-    if hint is float and not math.isfinite(value):
-        raise UsageError(f"invalid value {raw!r} for --set {key}: expected a finite number")
-    if hint in (int, float) and value < 0:
-        raise UsageError(f"invalid value {raw!r} for --set {key}: must be >= 0")
-    if isinstance(value, str) and any(not ch.isprintable() for ch in value):
-        raise UsageError(f"invalid value {raw!r} for --set {key}: holds a control character")
-    return value
-
-
-def _parse_str(key: str, raw: str, hint: Any, is_tuple: bool) -> Any:
-    text = raw.strip()
-    if is_tuple:
-        return tuple(part.strip() for part in text.split(",") if part.strip())
-    if hint is bool:
-        if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
-            raise UsageError(f"invalid value '{raw}' for --set {key}: expected true or false")
-        return text.lower() in ("true", "1", "yes")
-    if hint is float:
-        try:
-            return float(text)
-        except ValueError:
-            raise UsageError(f"invalid value '{raw}' for --set {key}: expected float") from None
-    if hint is int:
-        try:
-            return int(text.replace("_", ""))
-        except ValueError:
-            pass
-        try:  # allow 5e6 for step counts, but not 2.5
-            as_float = float(text)
-        except ValueError:
-            as_float = float("nan")
-        if as_float.is_integer():
-            return int(as_float)
-        raise UsageError(f"invalid value '{raw}' for --set {key}: expected int")
-    return text
-
-
 def apply_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
     """Return a copy of ``cfg`` with dotted-key overrides applied and type-checked."""
     keys, rules = settable_keys(cfg), field_rules(cfg)
     new = _deepcopy(cfg)
     for key, raw in overrides.items():
+        if key in MOVED_KEYS:
+            raise UsageError(f"--set {key}: this setting is now {MOVED_KEYS[key]}")
         if key not in keys:
             where = f"for task '{cfg.task}'" if key.startswith("env.") else ""
             raise UnknownNameError("--set key", key, keys, where=where)
@@ -332,17 +316,6 @@ def apply_overrides(cfg: RunConfig, overrides: dict[str, Any]) -> RunConfig:
             target = getattr(target, part)
         setattr(target, leaf, value)
     return new
-
-
-def parse_set_args(items: list[str]) -> dict[str, str]:
-    """``["a.b=1", "c=x"]`` -> ``{"a.b": "1", "c": "x"}``; malformed items are errors."""
-    out: dict[str, str] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise UsageError(f"--set expects key=value, got '{item}'")
-        out[key.strip()] = value.strip()
-    return out
 
 
 def to_dict(cfg: Any) -> dict[str, Any]:
@@ -370,13 +343,34 @@ def without_legacy_env(data: dict[str, Any], env: EnvConfig) -> dict[str, Any]:
     return {**data, "env": {k: v for k, v in data.get("env", {}).items() if k not in drop}}
 
 
+def with_policy_section(data: dict[str, Any]) -> dict[str, Any]:
+    """A recorded config dict from before the policy section had its own (its fields then
+    under ``il``, :data:`MOVED_KEYS`), with the section the run's policy had: an imitation
+    or fine-tuning run's from its ``il`` keys; any other run's at its trainer's defaults
+    (PPO then built the paper's policy whatever ``il`` said; a reference agent has none).
+    Others pass unchanged."""
+    if "policy" in data or not isinstance(data.get("il"), dict):
+        return data
+    il, trainer = dict(data["il"]), data.get("trainer", "ppo")
+    policy = to_dict(PolicyConfig(**policy_defaults(trainer)))
+    for old, new in MOVED_KEYS.items():
+        old_key, new_key = old.partition(".")[2], new.partition(".")[2]
+        if old_key in il:
+            value = il.pop(old_key)
+            if trainer in ("bc", "dagger", "ppo-ft"):
+                policy[new_key] = value
+    return {**data, "il": il, "policy": policy}
+
+
 def stored_flat(data: dict[str, Any]) -> dict[str, Any]:
-    """A recorded config dict, flattened as :func:`flatten` (with :func:`without_legacy_env`),
-    and each field added since it was written at its default (a new field's default keeps
-    the old behaviour): what a resume or a stale-record check compares with now."""
-    base = RunConfig(task=data["task"], agent=data["agent"])
+    """A recorded config dict, flattened as :func:`flatten` (with :func:`without_legacy_env`
+    and :func:`with_policy_section`), and each field added since it was written at its
+    default (a new field's default keeps the old behaviour): what a resume or a
+    stale-record check compares with now."""
+    trainer = data.get("trainer", "ppo") if isinstance(data.get("trainer"), str) else "ppo"
+    base = RunConfig(task=data["task"], agent=data["agent"], trainer=trainer)
     defaults = flatten(json.loads(json.dumps(to_dict(base))))
-    return {**defaults, **flatten(without_legacy_env(data, base.env))}
+    return {**defaults, **flatten(without_legacy_env(with_policy_section(data), base.env))}
 
 
 def from_dict(data: dict[str, Any]) -> RunConfig:
@@ -397,7 +391,7 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
         if key not in RUN_FIELDS and key != "device" and not isinstance(value, dict):
             raise UsageError(f"config section '{key}' is {type(value).__name__}, not an object")
     base = RunConfig(**{k: data[k] for k in RUN_FIELDS})
-    data = without_legacy_env(data, base.env)
+    data = without_legacy_env(with_policy_section(data), base.env)
     rest = {k: v for k, v in flatten(data).items() if k.split(".")[0] not in RUN_FIELDS}
     return apply_overrides(base, rest)
 
@@ -436,6 +430,7 @@ def check_profile(profile: registry.ProfileSpec) -> None:
     for kind, names, valid in (
         ("tasks", set(profile.task_overrides), set(tasks.names())),
         ("env sections", set(profile.env_overrides), sections),
+        ("trainers", set(profile.trainer_overrides), set(registry.TRAINERS.names())),
     ):
         if names - valid:
             raise ValueError(
@@ -443,10 +438,13 @@ def check_profile(profile: registry.ProfileSpec) -> None:
                 f"{sorted(names - valid)} (valid: {sorted(valid)})"
             )
     for task in tasks.names():
-        try:
-            apply_overrides(RunConfig(task=task, agent="random"), profile.resolved(task))
-        except UsageError as err:
-            raise ValueError(f"profile '{profile.name}', task '{task}': {err}") from None
+        for trainer in (None, *profile.trainer_overrides):
+            base = RunConfig(task=task, agent="random", trainer=trainer or "ppo")
+            try:
+                apply_overrides(base, profile.resolved(task, trainer))
+            except UsageError as err:
+                where = f", trainer '{trainer}'" if trainer else ""
+                raise ValueError(f"profile '{profile.name}', task '{task}'{where}: {err}") from None
 
 
 registry.PROFILE_CHECKS.append(check_profile)

@@ -36,7 +36,8 @@ def profile_config(cfg: config_mod.RunConfig) -> config_mod.RunConfig:
     base = config_mod.RunConfig(
         task=cfg.task, agent=cfg.agent, trainer=cfg.trainer, profile=cfg.profile, seed=cfg.seed
     )
-    return config_mod.apply_overrides(base, PROFILES.get(cfg.profile).resolved(cfg.task))
+    overrides = PROFILES.get(cfg.profile).resolved(cfg.task, cfg.trainer)
+    return config_mod.apply_overrides(base, overrides)
 
 
 def overrides(cfg: config_mod.RunConfig) -> dict[str, Any]:

@@ -128,6 +128,9 @@ class TrainerSpec:
     name: str
     entry_point: str
     description: str
+    policy_defaults: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    """Fields of the policy section (``benchmark.core.config.PolicyConfig``) this trainer
+    sets otherwise than the paper's defaults (the imitation trainers: no previous action)."""
 
 
 @dataclass(frozen=True)
@@ -149,14 +152,20 @@ class ProfileSpec:
     trainers: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     """Task name -> the trainer a run uses under this profile when ``--trainer`` is not
     given (default: the task's ``default_trainer``)."""
+    trainer_overrides: Mapping[str, Mapping[str, Any]] = field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    """Trainer name -> overrides applied after the task's (mini: its imitation trainers'
+    feedforward policy)."""
 
-    def resolved(self, task: str) -> dict[str, Any]:
-        """The overrides of this profile for ``task``."""
+    def resolved(self, task: str, trainer: str | None = None) -> dict[str, Any]:
+        """The overrides of this profile for ``task`` (and ``trainer``: its own last)."""
         section = TASKS.get(task).env_config.rpartition(":")[2]
         return {
             **self.overrides,
             **self.env_overrides.get(section, {}),
             **self.task_overrides.get(task, {}),
+            **(self.trainer_overrides.get(trainer, {}) if trainer is not None else {}),
         }
 
 

@@ -1,4 +1,4 @@
-"""The frame stack (``il.frame_stack``, baselines/policy.py): a memoryless head that sees its
+"""The frame stack (``policy.frame_stack``, baselines/policy.py): a memoryless head that sees its
 last k views. A rollout's stack (carried in the goal cache) equals the stack imitation
 trains on (``imitation._batch``); an episode start forgets the previous episode; the
 families and trainers that do not take a stack refuse it."""
@@ -139,7 +139,7 @@ def test_a_frame_stacked_fit_learns_and_keeps_its_stack():
     starts, lengths = torch.arange(0, n, 8), torch.full((8,), 8)
     data = demo_io.DemoTensors(rgb, rgb.clone(), action, action.clone(), starts, lengths)
     policy = _policy(3).train()
-    il = c.ImitationConfig(lr=1e-3, batch_episodes=4, bptt=4, frame_stack=3)
+    il = c.ImitationConfig(lr=1e-3, batch_episodes=4, bptt=4)  # the stack is the policy's
     row = imitation.fit(policy, data, il, seed=0, epochs=2, progress=False)
     assert row["frames"] > 0 and 0 <= row["best_val_acc"] <= 1
     agent = BatchPolicyAgent(policy, 2)

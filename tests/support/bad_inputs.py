@@ -207,7 +207,7 @@ CASES: tuple[Case, ...] = (
         (*RUN, "--set", "env.train_difficulties=easy,hrad"),
         ("unknown bin 'hrad'", "did you mean 'hard'"),
     ),
-    Case("--set choice", (*RUN, "--set", "il.memory=lstm"), ("unknown policy memory 'lstm'",)),
+    Case("--set choice", (*RUN, "--set", "policy.memory=lstm"), ("unknown policy memory 'lstm'",)),
     Case(
         "--set precision",
         (*RUN, "--set", "train.precision=bf61"),
@@ -461,8 +461,8 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "--set a control character",
-        (*RUN, "--set", "il.memory=g\nru"),
-        ("il.memory", "control character"),
+        (*RUN, "--set", "policy.memory=g\nru"),
+        ("policy.memory", "control character"),
     ),
     Case(
         "--set more PPO minibatches than envs",
@@ -476,13 +476,13 @@ CASES: tuple[Case, ...] = (
     ),
     Case(
         "--set a frame stack with PPO",
-        (*RUN, "--trainer", "ppo", "--set", "il.frame_stack=3"),
-        ("il.frame_stack=3", "trainer bc or dagger"),
+        (*RUN, "--trainer", "ppo", "--set", "policy.frame_stack=3"),
+        ("policy.frame_stack=3", "trainer bc or dagger"),
     ),
     Case(
         "--set a frame stack for mid fusion",
-        (*RUN, "--agent", "mf", "--trainer", "dagger", "--set", "il.frame_stack=2"),
-        ("il.frame_stack=2", "agent ef in channel mode", "not agent 'mf'"),
+        (*RUN, "--agent", "mf", "--trainer", "dagger", "--set", "policy.frame_stack=2"),
+        ("policy.frame_stack=2", "agent ef in channel mode", "not agent 'mf'"),
     ),
     Case(
         "--set an unknown expert",
