@@ -2,8 +2,10 @@
 one or every learned variant, as one table under ``results/probe/``.
 
 Each agent's row is replaced when it is probed again and kept otherwise, so
-``probe --agent all`` builds the whole table and ``probe --agent mf:depth2`` updates one
-row. Rows carry the command that made them.
+``probe --agent ablations`` (the ablation tables' variants) or ``--agent all`` builds the
+whole table and ``probe --agent mf:depth2`` updates one row. Rows carry the command that
+made them; the report (``benchmark/diagnostics/probe_report.py``) is rewritten from all
+of them each time.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--agent",
         action="append",
         required=True,
-        help="agent[:variant] of a learned agent (repeatable), or 'all'",
+        help="agent[:variant] of a learned agent (repeatable), 'ablations' (the ImageNav "
+        "ablation tables' variants) or 'all'",
     )
     parser.add_argument("--dataset", default="rooms", help="scenes (default: rooms)")
     parser.add_argument("--pairs", type=at_least(1), default=4000, help="training pairs")
@@ -40,6 +43,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _agents(names: list[str]) -> list[str]:
     load_builtins()
+    if names == ["ablations"]:  # the rows of the ImageNav ablation tables
+        from benchmark.diagnostics.probe_report import ablation_sections
+
+        return list(dict.fromkeys(a for _, agents in ablation_sections() for a in agents))
     if names == ["all"]:
         return [
             a if v == "default" else f"{a}:{v}"
@@ -71,7 +78,7 @@ def main(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from benchmark.core.runs import atomic_write_bytes, results_root
-    from benchmark.diagnostics import probe
+    from benchmark.diagnostics import probe, probe_report
 
     progress = not args.no_progress
     train = probe.cached_pairs(
@@ -85,8 +92,11 @@ def main(args: argparse.Namespace) -> int:
     table = pd.read_csv(path) if path.exists() else pd.DataFrame()
     command = "python -m benchmark " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     for agent in agents:
-        row = probe.probe(agent, train, val, epochs=args.epochs, seed=args.seed, progress=progress)
+        row, predicted = probe.probe(
+            agent, train, val, epochs=args.epochs, seed=args.seed, progress=progress
+        )
         row.update(seed=args.seed, epochs=args.epochs, command=command)
+        probe_report.save_predictions(out_dir, agent, predicted, val)
         if len(table):
             table = table[table["agent"] != agent]
         table = pd.concat([table, pd.DataFrame([row])], ignore_index=True)
@@ -94,19 +104,21 @@ def main(args: argparse.Namespace) -> int:
         print(
             f"{agent}: "
             + ", ".join(
-                f"{k} {row[f'{k}_acc']:.3f} (prior {row[f'{k}_prior']:.3f})" for k in probe.HEADS
+                f"{k} {row[f'{k}_bacc']:.3f} [{row[f'{k}_lo']:.3f}, {row[f'{k}_hi']:.3f}] "
+                f"(chance {row[f'{k}_chance']:.3f})"
+                for k in probe.HEADS
             )
+            + f" ({row['seconds']:.0f} s)"
         )
-    md = [
-        f"# Goal-prompting probe on {args.dataset} (ours; {args.resolution}x{args.resolution})",
-        "",
-        "Held-out accuracy of a fusion block + head trained on static (view, goal) pairs "
-        "of the training scenes, scored on the val scenes; *prior* = always the training "
-        "split's most common label. See benchmark/diagnostics/probe.py.",
-        "",
-        table.to_markdown(index=False, floatfmt=".3f"),
-        "",
-    ]
-    atomic_write_bytes(out_dir / "probe.md", "\n".join(md).encode())
+    intro = (
+        "Each variant's fusion block + a small head, trained on static (view, goal) pairs "
+        "of the training scenes and scored on the val scenes: balanced accuracy (mean "
+        "recall over the classes; answering one label always scores the chance beside it) "
+        "[95% interval, val goals resampled]. See benchmark/diagnostics/probe.py and "
+        "probe_report.py; predictions per variant in preds/."
+    )
+    title = f"Goal-prompting probe on {args.dataset} (ours; {args.resolution}x{args.resolution})"
+    md = probe_report.report(table, out_dir, results_root() / "runs", title, intro)
+    atomic_write_bytes(out_dir / "probe.md", md.encode())
     print(f"wrote {path} and {out_dir / 'probe.md'}")
     return 0

@@ -10,10 +10,14 @@ random heading), the agent's fusion block plus a small head is trained to predic
 * ``distance``: the geodesic distance bin, [0, 1), [1, 2), [2, 3), [3, 4] m;
 * ``stop``: whether STOP here would succeed (geodesic < 1 m, habitat's success radius);
 
-and scored on the val scenes beside the label priors (the accuracy of always answering the
-training split's most common label). The pairs are rendered once per (dataset, count,
-resolution, seed) and cached, so every variant sees the same data. It is the cheap second
-column of the ablation tables (docs/architecture.md "Learning at CPU scale").
+and scored on the val scenes by balanced accuracy (the mean of the classes' recalls:
+answering one label always scores 1/K however unbalanced the labels are, so "beats
+chance" means the same for every head), with a 95% interval from a bootstrap over the val
+goals (each goal's views stay together: they share the goal image). Raw accuracy beside
+the label prior (always answering the training split's most common label) is kept too.
+The pairs are rendered once per (dataset, count, resolution, seed) and cached, so every
+variant sees the same data and two variants are compared pair by pair
+(``benchmark/diagnostics/probe_report.py``).
 """
 
 from __future__ import annotations
@@ -43,6 +47,47 @@ def _labels(obs_xz, yaw: float, goal_xz, geodesic: float) -> tuple[int, int, int
     rel = math.atan2(math.sin(math.atan2(-dz, dx) - yaw), math.cos(math.atan2(-dz, dx) - yaw))
     bearing = math.floor((rel + math.pi / 8) / (math.pi / 4)) % 8
     return bearing, min(int(geodesic), 3), int(geodesic < 1.0)
+
+
+def balanced_accuracy(pred: np.ndarray, label: np.ndarray) -> float:
+    """The mean over the classes present in ``label`` of their recall.
+
+    >>> balanced_accuracy(np.array([0, 0, 0, 0]), np.array([0, 0, 0, 1]))
+    0.5
+    >>> balanced_accuracy(np.array([0, 1, 1, 1]), np.array([0, 0, 1, 1]))
+    0.75
+    """
+    classes = np.unique(label)
+    return float(np.mean([(pred[label == c] == c).mean() for c in classes]))
+
+
+def grouped_bootstrap(
+    stat, groups: np.ndarray, *, reps: int = 1000, seed: int = 0, confidence: float = 0.95
+) -> tuple[float, float, float]:
+    """``stat(index)`` over every item and its percentile interval, resampling whole
+    groups (a goal's views) with replacement.
+
+    >>> x = np.arange(8.0)
+    >>> value, lo, hi = grouped_bootstrap(lambda i: x[i].mean(), np.arange(8) // 2)
+    >>> value, lo <= value <= hi
+    (3.5, True)
+    """
+    _, inverse = np.unique(groups, return_inverse=True)
+    members = [np.flatnonzero(inverse == g) for g in range(inverse.max() + 1)]
+    gen = rng("probe-bootstrap", seed, len(members))
+    draws = [
+        stat(np.concatenate([members[i] for i in gen.integers(0, len(members), len(members))]))
+        for _ in range(reps)
+    ]
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    lo, hi = np.percentile(draws, [tail, 100.0 - tail])
+    return float(stat(np.arange(len(groups)))), float(lo), float(hi)
+
+
+def goal_groups(n: int) -> np.ndarray:
+    """The goal each of ``n`` rendered pairs belongs to (:func:`render_pairs` renders
+    ``VIEWS_PER_GOAL`` views of each goal in a row)."""
+    return np.arange(n) // VIEWS_PER_GOAL
 
 
 def render_pairs(
@@ -135,8 +180,10 @@ def probe(
     lr: float = 1e-3,
     batch: int = 64,
     progress: bool = True,
-) -> dict[str, float]:
-    """Train the probe of ``agent`` (``name[:variant]``) on ``train``; score it on ``val``."""
+) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """Train the probe of ``agent`` (``name[:variant]``) on ``train``; score it on ``val``:
+    its row (accuracies, balanced accuracies with their intervals) and its predictions on
+    the val pairs, per head."""
     import gymnasium
 
     from baselines.agents import build, nav_observation_space
@@ -172,10 +219,17 @@ def probe(
             for k in HEADS:
                 preds[k].append(out[k].argmax(-1))
     row: dict[str, float] = {"agent": agent, "train_pairs": n, "val_pairs": len(vt["rgb"])}
+    predicted = {k: torch.cat(preds[k]).numpy() for k in HEADS}
+    groups = goal_groups(len(vt["rgb"]))
     for k, classes in HEADS.items():
-        pred = torch.cat(preds[k])
+        pred, label = predicted[k], val[k]
         majority = int(np.bincount(train[k], minlength=classes).argmax())
-        row[f"{k}_acc"] = float((pred == vt[k]).float().mean())
-        row[f"{k}_prior"] = float((vt[k] == majority).float().mean())
+        row[f"{k}_acc"] = float((pred == label).mean())
+        row[f"{k}_prior"] = float((label == majority).mean())
+        bacc, lo, hi = grouped_bootstrap(
+            lambda i, p=pred, y=label: balanced_accuracy(p[i], y[i]), groups, seed=seed
+        )
+        row.update({f"{k}_bacc": bacc, f"{k}_lo": lo, f"{k}_hi": hi})
+        row[f"{k}_chance"] = 1.0 / len(np.unique(label))
     row["seconds"] = round(time.perf_counter() - started, 1)
-    return row
+    return row, predicted
