@@ -81,3 +81,19 @@ def test_renderer_frames_per_second(benchmark, dataset, resolution, episodes):
     benchmark.extra_info["frames_per_s"] = rate
     print(f"\n{dataset} at {resolution}x{resolution}: {rate:.0f} frames/s")
     assert rate > 1
+
+
+def test_bench_occupancy_grid_and_field(benchmark):
+    """A generated house's occupancy grid plus one geodesic field (docs/reference.md §8
+    measured ~3 s a scene before the grid was vectorised)."""
+    from tasks.geometry import OccupancyGrid
+    from tasks.houses import generate_house
+
+    house = generate_house("houses", "val", 4)
+
+    def run():
+        grid = OccupancyGrid.build(house)
+        return grid.field(tuple(grid.navigable_points()[0]))
+
+    field = benchmark.pedantic(run, rounds=3, warmup_rounds=0)
+    assert np.isfinite(field).any()

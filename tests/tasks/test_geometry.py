@@ -71,15 +71,13 @@ def test_wall_segments_leave_doorways_open():
     assert covered == [(0.0, 1.0), (0.0, 1.0), (2.0, 3.0), (2.0, 3.0)]
 
 
-def test_generated_houses_are_connected_and_fast():
-    import time
-
+def test_generated_houses_are_connected():
+    # (its speed: tests/perf/test_bench_envs.py::test_bench_occupancy_grid_and_field)
     house = generate_house("houses", "val", 4)
-    t = time.perf_counter()
     grid = OccupancyGrid.build(house)
-    grid.field(tuple(grid.navigable_points()[0]))
-    assert time.perf_counter() - t < 3.0  # the probe of docs/reference.md §8 took ~3 s per scene
+    field = grid.field(tuple(grid.navigable_points()[0]))
     assert grid.navigable.sum() >= 0.95 * grid.free.sum()
+    assert np.isfinite(field[grid.navigable]).all()  # every navigable cell is reachable
 
 
 def test_unreachable_goal_is_rejected():
