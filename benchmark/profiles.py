@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
+from benchmark.core.fields import IMITATION_POLICY_TRAINERS
 from benchmark.core.registry import PROFILES, ProfileSpec
 
 #: The navigation tasks, which the paper trains with DD-PPO (paper supp. "Training &
@@ -132,7 +133,7 @@ PROFILES.register(
         trainers=MappingProxyType({t: "dagger" for t in NAVIGATION}),
         # The imitation trainers' policy is feedforward (no GRU, no previous action), and
         # so is a fine-tune of one; PPO from scratch keeps the paper's GRU.
-        trainer_overrides=MappingProxyType({t: _FEEDFORWARD for t in ("bc", "dagger", "ppo-ft")}),
+        trainer_overrides=MappingProxyType({t: _FEEDFORWARD for t in IMITATION_POLICY_TRAINERS}),
         task_overrides=MappingProxyType(
             {
                 # Instance ImageNav needs multi-room houses (a same-category distractor in

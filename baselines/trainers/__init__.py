@@ -11,8 +11,9 @@ from types import MappingProxyType
 
 from benchmark.core.registry import register_trainer
 
-#: The imitation trainers' policy (and a fine-tune's, which starts from one): no previous
-#: action, whose copy would stand in for the goal (Wen et al., NeurIPS 2020).
+#: The imitation trainers' policy (and a fine-tune's, which starts from one:
+#: ``benchmark.core.fields.IMITATION_POLICY_TRAINERS``): no previous action, whose copy
+#: would stand in for the goal (Wen et al., NeurIPS 2020).
 _IMITATION_POLICY = MappingProxyType({"prev_action": False})
 
 register_trainer(

@@ -127,10 +127,10 @@ def train_policy(
     config_dict = config_mod.to_dict(cfg)
     path = run.path / "checkpoint.pt" if run is not None else None
     payload = ckpt.load(path, expect=config_dict) if path is not None and path.exists() else None
-    # A resume rebuilds the run's own architecture; a fine-tune's first start its source's.
+    # A resume rebuilds what its checkpoint holds (PPO checkpoints from before the policy
+    # section hold no build_kwargs: the paper's GRU, as then always built); a fine-tune's
+    # first start its source's (which init_source checks against the policy section).
     init = init_source(cfg, spaces) if p.init_from and payload is None else None
-    # A resume rebuilds what its checkpoint holds (PPO records from before the policy
-    # section hold no build_kwargs: the paper's GRU, as then always built).
     source = payload if payload is not None else init[1] if init is not None else None
     build_kwargs = cfg.policy.build_kwargs() if source is None else source.get("build_kwargs", {})
     if build_kwargs.get("frames", 1) > 1:  # the rollout storage keeps single views
@@ -364,16 +364,23 @@ def init_source(
             f"ppo.init_from={src}: its observation/action spaces "
             f"{payload.get('spaces')} are not this task's {spaces}"
         )
-    built = {**config_mod.PolicyConfig().build_kwargs(), **payload.get("build_kwargs", {})}
-    want = cfg.policy.build_kwargs()
-    if {k: built.get(k, 1) for k in ("memory", "prev_action", "frames")} != {
-        k: want.get(k, 1) for k in ("memory", "prev_action", "frames")
-    }:
+    built, want = (
+        _architecture(payload.get("build_kwargs", {})),
+        _architecture(cfg.policy.build_kwargs()),
+    )
+    if built != want:
         raise UsageError(
             f"ppo.init_from={src}: its policy is {built}, this run's policy section "
             f"{want}; set policy.memory / policy.prev_action / policy.frame_stack to the source's"
         )
     return path, payload
+
+
+def _architecture(build_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``baselines.agents.build``'s policy arguments, with the paper's defaults (the policy
+    section's, which are the builder's) filled in."""
+    defaults = {"frames": 1, **config_mod.PolicyConfig().build_kwargs()}
+    return {k: build_kwargs.get(k, v) for k, v in defaults.items()}
 
 
 def _update(

@@ -31,6 +31,7 @@ from benchmark.core.fields import (
     CONTROLS,
     DIFFICULTIES,
     EXPERTS,
+    IMITATION_POLICY_TRAINERS,
     LR_SCHEDULES,
     MAX_PROCS,
     MEMORIES,
@@ -357,7 +358,7 @@ def with_policy_section(data: dict[str, Any]) -> dict[str, Any]:
         old_key, new_key = old.partition(".")[2], new.partition(".")[2]
         if old_key in il:
             value = il.pop(old_key)
-            if trainer in ("bc", "dagger", "ppo-ft"):
+            if trainer in IMITATION_POLICY_TRAINERS:
                 policy[new_key] = value
     return {**data, "il": il, "policy": policy}
 

@@ -28,6 +28,9 @@ CONTROLS = ("shuffled-goal",)
 EXPERTS = {"geodesic": "shortest", "fixed-turn": "left"}
 #: Trainers that learn by PPO (their runs have a step budget and PPO's settings).
 RL_TRAINERS = ("ppo", "ddppo", "ppo-ft")
+#: Trainers whose policy is an imitation policy (a fine-tune starts from one): no previous
+#: action by default, and mini's feedforward head.
+IMITATION_POLICY_TRAINERS = ("bc", "dagger", "ppo-ft")
 DIFFICULTIES = ("easy", "medium", "hard")
 
 

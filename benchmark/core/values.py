@@ -7,6 +7,7 @@ is a one-line ``UsageError``, never a silently odd setting.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import typing
 from typing import Any
@@ -57,10 +58,8 @@ def _parse_str(key: str, raw: str, hint: Any, is_tuple: bool) -> Any:
         except ValueError:
             raise UsageError(f"invalid value '{raw}' for --set {key}: expected float") from None
     if hint is int:
-        try:
+        with contextlib.suppress(ValueError):
             return int(text.replace("_", ""))
-        except ValueError:
-            pass
         try:  # allow 5e6 for step counts, but not 2.5
             as_float = float(text)
         except ValueError:

@@ -34,11 +34,14 @@ from torch import nn
 from benchmark.core.progress import Progress
 from benchmark.core.registry import resolve_agent
 from benchmark.core.seeding import rng, stable_seed
+from benchmark.report.stats import balanced_accuracy, grouped_bootstrap
 from tasks.houses import data_dir
 
 HEADS = {"bearing": 8, "distance": 4, "stop": 2}
 MAX_DISTANCE = 4.0
 VIEWS_PER_GOAL = 4
+#: The seeded stream of the probe's bootstrap intervals.
+BOOTSTRAP_STREAM = "probe-bootstrap"
 
 
 def _labels(obs_xz, yaw: float, goal_xz, geodesic: float) -> tuple[int, int, int]:
@@ -47,41 +50,6 @@ def _labels(obs_xz, yaw: float, goal_xz, geodesic: float) -> tuple[int, int, int
     rel = math.atan2(math.sin(math.atan2(-dz, dx) - yaw), math.cos(math.atan2(-dz, dx) - yaw))
     bearing = math.floor((rel + math.pi / 8) / (math.pi / 4)) % 8
     return bearing, min(int(geodesic), 3), int(geodesic < 1.0)
-
-
-def balanced_accuracy(pred: np.ndarray, label: np.ndarray) -> float:
-    """The mean over the classes present in ``label`` of their recall.
-
-    >>> balanced_accuracy(np.array([0, 0, 0, 0]), np.array([0, 0, 0, 1]))
-    0.5
-    >>> balanced_accuracy(np.array([0, 1, 1, 1]), np.array([0, 0, 1, 1]))
-    0.75
-    """
-    classes = np.unique(label)
-    return float(np.mean([(pred[label == c] == c).mean() for c in classes]))
-
-
-def grouped_bootstrap(
-    stat, groups: np.ndarray, *, reps: int = 1000, seed: int = 0, confidence: float = 0.95
-) -> tuple[float, float, float]:
-    """``stat(index)`` over every item and its percentile interval, resampling whole
-    groups (a goal's views) with replacement.
-
-    >>> x = np.arange(8.0)
-    >>> value, lo, hi = grouped_bootstrap(lambda i: x[i].mean(), np.arange(8) // 2)
-    >>> value, lo <= value <= hi
-    (3.5, True)
-    """
-    _, inverse = np.unique(groups, return_inverse=True)
-    members = [np.flatnonzero(inverse == g) for g in range(inverse.max() + 1)]
-    gen = rng("probe-bootstrap", seed, len(members))
-    draws = [
-        stat(np.concatenate([members[i] for i in gen.integers(0, len(members), len(members))]))
-        for _ in range(reps)
-    ]
-    tail = (1.0 - confidence) / 2.0 * 100.0
-    lo, hi = np.percentile(draws, [tail, 100.0 - tail])
-    return float(stat(np.arange(len(groups)))), float(lo), float(hi)
 
 
 def goal_groups(n: int) -> np.ndarray:
@@ -227,7 +195,10 @@ def probe(
         row[f"{k}_acc"] = float((pred == label).mean())
         row[f"{k}_prior"] = float((label == majority).mean())
         bacc, lo, hi = grouped_bootstrap(
-            lambda i, p=pred, y=label: balanced_accuracy(p[i], y[i]), groups, seed=seed
+            lambda i, p=pred, y=label: balanced_accuracy(p[i], y[i]),
+            groups,
+            seed=seed,
+            stream=BOOTSTRAP_STREAM,
         )
         row.update({f"{k}_bacc": bacc, f"{k}_lo": lo, f"{k}_hi": hi})
         row[f"{k}_chance"] = 1.0 / len(np.unique(label))

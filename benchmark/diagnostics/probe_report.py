@@ -19,16 +19,17 @@ from __future__ import annotations
 
 import io
 import itertools
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchmark.core import identity
-from benchmark.diagnostics.probe import HEADS, balanced_accuracy, goal_groups, grouped_bootstrap
+from benchmark.core import identity, records
+from benchmark.core.atomic import atomic_write_bytes
+from benchmark.diagnostics.probe import BOOTSTRAP_STREAM, HEADS, goal_groups
 from benchmark.report.model import TableDef
+from benchmark.report.stats import balanced_accuracy, grouped_bootstrap
 from benchmark.report.table_defs import TABLES
 
 #: The reference variant of the paired differences (the paper's headline agent).
@@ -39,8 +40,6 @@ CLOSED_LOOP = ("mini", "dagger", "rooms", "val")
 
 def save_predictions(out_dir: Path, agent: str, predicted: dict, val: dict) -> Path:
     """Write one variant's val predictions (and the labels, for a self-contained file)."""
-    from benchmark.core.runs import atomic_write_bytes
-
     path = out_dir / "preds" / f"{agent.replace(':', '-')}.npz"
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f"pred_{k}": np.asarray(v, np.int8) for k, v in predicted.items()}
@@ -73,7 +72,7 @@ def paired_bearing_difference(
             b["pred_bearing"][i], label[i]
         )
 
-    return grouped_bootstrap(diff, goal_groups(len(label)), seed=seed)
+    return grouped_bootstrap(diff, goal_groups(len(label)), seed=seed, stream=BOOTSTRAP_STREAM)
 
 
 def closed_loop_sr(runs: Path, agent: str) -> tuple[float, int] | None:
@@ -88,8 +87,7 @@ def closed_loop_sr(runs: Path, agent: str) -> tuple[float, int] | None:
         prov = identity.provenance(record)
         if prov.dirty or prov.overrides:
             continue
-        summary = json.loads((record / "summary.json").read_text())
-        for agg in summary.get("aggregates", []):
+        for agg in records.read_summary(record)["aggregates"]:
             if (agg["dataset"], agg["split"], agg["control"], agg["difficulty"]) == (
                 dataset,
                 split,
@@ -134,7 +132,7 @@ def report(table: Any, out_dir: Path, runs: Path, title: str, intro: str) -> str
         if isinstance(r.get("bearing_bacc"), float) and not math.isnan(r["bearing_bacc"])
     ]
     preds = {r["agent"]: load_predictions(out_dir, r["agent"]) for r in rows}
-    ref = preds.get(REFERENCE)
+    diffs = _pairwise(preds)
     lines = [f"# {title}", "", intro, "", "## Every variant", ""]
     head = "| agent | " + " | ".join(f"{k} (chance)" for k in HEADS)
     lines += [
@@ -147,9 +145,7 @@ def report(table: Any, out_dir: Path, runs: Path, title: str, intro: str) -> str
             f"{_ci(r[f'{k}_bacc'], r[f'{k}_lo'], r[f'{k}_hi'])} ({r[f'{k}_chance']:.3f})"
             for k in HEADS
         ]
-        diff = None
-        if ref is not None and preds[r["agent"]] is not None and r["agent"] != REFERENCE:
-            diff = paired_bearing_difference(preds[r["agent"]], ref)
+        diff = _oriented(diffs, r["agent"], REFERENCE)
         sr = closed_loop_sr(runs, r["agent"])
         if sr is not None:
             points.append((r["agent"], r["bearing_bacc"], r["bearing_lo"], r["bearing_hi"], sr[0]))
@@ -161,7 +157,7 @@ def report(table: Any, out_dir: Path, runs: Path, title: str, intro: str) -> str
             + f" | {int(r['train_pairs'])} / {int(r['val_pairs'])} | {int(r['epochs'])}"
             + f" | {r['seconds']:.0f} |"
         )
-    lines += ["", *_summary(rows, preds, points), "", "## The ablation tables' rows", ""]
+    lines += ["", *_summary(rows, diffs, points), "", "## The ablation tables' rows", ""]
     by_agent = {r["agent"]: r for r in rows}
     for name, agents in ablation_sections():
         cells = [
@@ -176,19 +172,35 @@ def report(table: Any, out_dir: Path, runs: Path, title: str, intro: str) -> str
     return "\n".join(lines)
 
 
-def _summary(rows: list[dict], preds: dict, points: list) -> list[str]:
+def _pairwise(preds: dict) -> dict[tuple[str, str], tuple[float, float, float]]:
+    """The bearing difference of every pair of variants (in row order) that shares pairs."""
+    have = [a for a in preds if preds[a] is not None]
+    out = {}
+    for a, b in itertools.combinations(have, 2):
+        diff = paired_bearing_difference(preds[a], preds[b])
+        if diff is not None:
+            out[(a, b)] = diff
+    return out
+
+
+def _oriented(diffs: dict, a: str, b: str) -> tuple[float, float, float] | None:
+    """``a`` minus ``b`` from :func:`_pairwise` (which holds each pair one way)."""
+    if (a, b) in diffs:
+        return diffs[(a, b)]
+    if (b, a) in diffs:
+        value, lo, hi = diffs[(b, a)]
+        return -value, -hi, -lo
+    return None
+
+
+def _summary(rows: list[dict], diffs: dict, points: list) -> list[str]:
     out = ["## Is it an instrument?", ""]
     n = len(rows)
     for k in HEADS:
         beat = sum(r[f"{k}_lo"] > r[f"{k}_chance"] for r in rows)
         out.append(f"- {k}: {beat} of {n} variants above chance (interval's lower bound)")
-    have = [a for a in preds if preds[a] is not None]
-    separated = total = 0
-    for a, b in itertools.combinations(have, 2):
-        diff = paired_bearing_difference(preds[a], preds[b])
-        if diff is not None:
-            total += 1
-            separated += diff[1] > 0 or diff[2] < 0
+    separated = sum(lo > 0 or hi < 0 for _, lo, hi in diffs.values())
+    total = len(diffs)
     out.append(
         f"- pairs of variants the bearing head tells apart (paired 95% interval excludes 0): "
         f"{separated} of {total}"

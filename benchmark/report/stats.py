@@ -59,6 +59,45 @@ def bootstrap_ci(
     return float(x.mean()), float(lo), float(hi)
 
 
+def balanced_accuracy(pred: np.ndarray, label: np.ndarray) -> float:
+    """The mean over the classes present in ``label`` of their recall: answering one class
+    always scores 1 / (classes present), however unbalanced the labels.
+
+    >>> balanced_accuracy(np.array([0, 0, 0, 0]), np.array([0, 0, 0, 1]))
+    0.5
+    >>> balanced_accuracy(np.array([0, 1, 1, 1]), np.array([0, 0, 1, 1]))
+    0.75
+    """
+    classes = np.unique(label)
+    return float(np.mean([(pred[label == c] == c).mean() for c in classes]))
+
+
+def grouped_bootstrap(
+    stat,
+    groups: np.ndarray,
+    *,
+    reps: int = 1000,
+    seed: int = 0,
+    confidence: float = 0.95,
+    stream: str = "grouped-bootstrap",
+) -> tuple[float, float, float]:
+    """``stat(index)`` over every item and its percentile interval, resampling whole
+    groups with replacement (items that share a cause, e.g. a goal's views, stay together);
+    ``stream`` names the seeded random stream.
+
+    >>> x = np.arange(8.0)
+    >>> value, lo, hi = grouped_bootstrap(lambda i: x[i].mean(), np.arange(8) // 2)
+    >>> value, lo <= value <= hi
+    (3.5, True)
+    """
+    _, inverse = np.unique(groups, return_inverse=True)
+    members = [np.flatnonzero(inverse == g) for g in range(inverse.max() + 1)]
+    picks = rng(stream, seed, len(members)).integers(0, len(members), size=(reps, len(members)))
+    draws = [stat(np.concatenate([members[i] for i in row])) for row in picks]
+    lo, hi = np.percentile(draws, [_tail(confidence), 100.0 - _tail(confidence)])
+    return float(stat(np.arange(len(groups)))), float(lo), float(hi)
+
+
 def iqm(scores: Sequence[float] | np.ndarray) -> float:
     """Interquartile mean: the mean after cutting ``int(0.25 n)`` scores from each end
     (``scipy.stats.trim_mean(x, 0.25)``, rliable's ``aggregate_iqm``)."""

@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from benchmark.diagnostics import probe_report
-from benchmark.diagnostics.probe import _labels, balanced_accuracy, grouped_bootstrap
+from benchmark.diagnostics.probe import _labels
+from benchmark.report.stats import balanced_accuracy, grouped_bootstrap
 
 
 @pytest.mark.parametrize(
@@ -113,9 +114,11 @@ def test_closed_loop_sr_reads_the_profiles_own_clean_records(tmp_path):
         path = tmp_path / name
         path.mkdir()
         agg = {"dataset": "rooms", "split": "val", "control": "", "difficulty": "all"}
-        (path / "summary.json").write_text(
-            json.dumps({"aggregates": [{**agg, "success": success}], "overrides": {}})
-        )
+        agg |= {"success": success, "success_lo": success, "success_hi": success}
+        ident = dict(task="imagenav", agent="mf:depth2", trainer="dagger", profile="mini")
+        summary = {**ident, "seed": 0, "episodes": 100, "wall_seconds": 1.0}
+        summary |= {"metrics": ["success"], "aggregates": [agg], "overrides": {}}
+        (path / "summary.json").write_text(json.dumps(summary))
         session = {"argv": list(argv), "dirty": bool(argv)}
         (path / "meta.json").write_text(json.dumps({"sessions": [session]}))
 
