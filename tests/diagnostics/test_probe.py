@@ -138,3 +138,10 @@ def test_every_ablation_table_has_a_section_of_learned_variants():
         "mf:depth4",
     ]
     assert all(agents and "blind" not in agents for agents in sections.values())
+
+
+def test_kendall_ranks_agreeing_orders_at_plus_one_and_reversed_at_minus_one():
+    up = [0.1, 0.2, 0.3, 0.4, 0.5]
+    tau, p = probe_report.kendall(up, [1.0, 2.0, 3.0, 4.0, 5.0])
+    assert tau == pytest.approx(1.0) and 0.0 <= p < 0.1
+    assert probe_report.kendall(up, [5.0, 4.0, 3.0, 2.0, 1.0])[0] == pytest.approx(-1.0)
